@@ -1,0 +1,19 @@
+//! talkface: speech acoustics to facial motion.
+//!
+//! A re-implementation of Yehia, Kuratate & Vatikiotis-Bateson (1999),
+//! *Using speech acoustics to drive facial motion*, and beyond. The data flow
+//! is one way, each arrow an import:
+//!
+//! ```text
+//! WAV --audio--> Signal --features--> Features --+
+//!                                                +--> model --> estimate --> eval
+//! corpus.toml + tracks --corpus--> Track --------+
+//! ```
+//!
+//! The core (everything in this crate except the `viewer` feature's modules)
+//! builds without any GUI or audio-device dependency.
+
+pub mod audio;
+pub mod corpus;
+pub mod features;
+pub mod io;
