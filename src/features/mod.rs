@@ -1,0 +1,457 @@
+//! The paper's acoustic front end: frames centred at given times, Hamming
+//! window, LPC by autocorrelation + Levinson-Durbin, LPC to LSP, optional RMS
+//! energy.
+//!
+//! # Framing convention (exact; other implementations are compared with it)
+//! With analysis rate fs (default 8040 Hz) and L = round(frame_secs · fs)
+//! samples (402 at 8040 Hz), the frame centred at time t starts at resampled
+//! sample round(t · fs) − floor(L / 2) (round half away from zero) and is
+//! zero-padded past either end of the signal. Fixed-rate frames are at
+//! t = k / rate for k = 0, 1, … while t < duration, duration = samples /
+//! original rate. The window is the symmetric Hamming window
+//! w[n] = 0.54 − 0.46 cos(2πn / (L − 1)) (MATLAB `hamming(L)`, scipy
+//! `get_window("hamming", L, fftbins=False)`). Pre-emphasis, when on, filters
+//! the whole resampled signal, y[n] = x[n] − α x[n−1] with x[−1] = 0, before
+//! framing.
+//!
+//! # Degenerate frames
+//! A frame with no energy (digital silence, or zero padding only) gives
+//! A(z) = 1, whose LSPs are kπ/(P+1). See [`lsp`] for the other fallbacks;
+//! [`Features::degenerate_frames`] counts every frame that needed one.
+
+pub mod lpc;
+pub mod lsp;
+
+use serde::{Deserialize, Serialize};
+
+use crate::audio::{self, AudioError, Signal};
+use lsp::{LspOutcome, LspSolver};
+
+/// The front end's settings; the defaults are the paper's.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, clap::Args)]
+#[serde(default, deny_unknown_fields)]
+pub struct FeatureConfig {
+    /// Analysis sample rate (Hz) the audio is resampled to.
+    #[arg(long, default_value_t = 8040, value_name = "HZ")]
+    pub analysis_rate_hz: u32,
+    /// Frame length in seconds (L = round(frame_secs · analysis rate) samples).
+    #[arg(long, default_value_t = 0.050, value_name = "SECS")]
+    pub frame_secs: f64,
+    /// Frame rate (Hz) of the fixed-rate frames, t = k / rate.
+    #[arg(long = "rate", default_value_t = 60.0, value_name = "HZ")]
+    pub frame_rate_hz: f64,
+    /// LPC order P (= number of LSPs).
+    #[arg(long, default_value_t = 10, value_name = "P")]
+    pub lpc_order: usize,
+    /// Pre-emphasis coefficient α of y[n] = x[n] − α x[n−1]; 0 = off (the paper).
+    #[arg(long, default_value_t = 0.0, value_name = "ALPHA")]
+    pub pre_emphasis: f64,
+    /// White-noise correction λ: r[0] ← r[0] · (1 + λ) before Levinson; 0 = off.
+    /// 1e-4 (a −40 dB noise floor) is the usual choice of speech coders.
+    #[arg(long, default_value_t = 0.0, value_name = "LAMBDA")]
+    pub white_noise_correction: f64,
+    /// Bandwidth expansion (Hz): a_k ← γ^k a_k with γ = exp(−π B / fs); 0 = off.
+    #[arg(long, default_value_t = 0.0, value_name = "HZ")]
+    pub bandwidth_expansion_hz: f64,
+    /// Append the frame's RMS energy in dB (re full scale, floored at −100 dB).
+    #[arg(long)]
+    pub rms: bool,
+}
+
+impl Default for FeatureConfig {
+    fn default() -> Self {
+        Self {
+            analysis_rate_hz: 8040,
+            frame_secs: 0.050,
+            frame_rate_hz: 60.0,
+            lpc_order: 10,
+            pre_emphasis: 0.0,
+            white_noise_correction: 0.0,
+            bandwidth_expansion_hz: 0.0,
+            rms: false,
+        }
+    }
+}
+
+/// Floor of the RMS energy feature, in dB re full scale.
+pub const RMS_FLOOR_DB: f64 = -100.0;
+
+/// Errors of the features module.
+#[derive(Debug, thiserror::Error)]
+pub enum FeatureError {
+    #[error("invalid feature setting: {0}")]
+    Config(String),
+    #[error(transparent)]
+    Audio(#[from] AudioError),
+    #[error("frame times must be finite and increasing: time {index} is {value} after {prev}")]
+    Times { index: usize, value: f64, prev: f64 },
+}
+
+impl FeatureConfig {
+    /// Frame length L in samples at the analysis rate.
+    pub fn frame_len(&self) -> usize {
+        (self.frame_secs * self.analysis_rate_hz as f64).round() as usize
+    }
+
+    /// Number of feature dimensions (P LSPs, plus one with `rms`).
+    pub fn dims(&self) -> usize {
+        self.lpc_order + usize::from(self.rms)
+    }
+
+    /// Column names: lsp1..lspP (and rms_db).
+    pub fn names(&self) -> Vec<String> {
+        let mut names: Vec<String> = (1..=self.lpc_order).map(|k| format!("lsp{k}")).collect();
+        if self.rms {
+            names.push("rms_db".into());
+        }
+        names
+    }
+
+    /// Checks every field; called before any work.
+    pub fn validate(&self) -> Result<(), FeatureError> {
+        let bad = |m: String| Err(FeatureError::Config(m));
+        if self.analysis_rate_hz == 0 {
+            return bad("analysis rate must be positive".into());
+        }
+        if !(self.lpc_order >= 1 && self.lpc_order <= lsp::MAX_ORDER) {
+            return bad(format!("LPC order {} outside 1..={}", self.lpc_order, lsp::MAX_ORDER));
+        }
+        if !(self.frame_secs.is_finite() && self.frame_secs > 0.0) {
+            return bad(format!("frame length {} s must be positive", self.frame_secs));
+        }
+        if self.frame_len() <= self.lpc_order {
+            return bad(format!(
+                "frame of {} samples is too short for LPC order {}",
+                self.frame_len(),
+                self.lpc_order
+            ));
+        }
+        if !(self.frame_rate_hz.is_finite() && self.frame_rate_hz > 0.0) {
+            return bad(format!("frame rate {} Hz must be positive", self.frame_rate_hz));
+        }
+        if !(self.pre_emphasis.is_finite() && (0.0..1.0).contains(&self.pre_emphasis)) {
+            return bad(format!("pre-emphasis {} outside [0, 1)", self.pre_emphasis));
+        }
+        if !(self.white_noise_correction.is_finite() && self.white_noise_correction >= 0.0) {
+            return bad(format!("white-noise correction {} must be >= 0", self.white_noise_correction));
+        }
+        let nyquist = self.analysis_rate_hz as f64 / 2.0;
+        if !(self.bandwidth_expansion_hz.is_finite() && (0.0..nyquist).contains(&self.bandwidth_expansion_hz)) {
+            return bad(format!("bandwidth expansion {} Hz outside [0, {nyquist})", self.bandwidth_expansion_hz));
+        }
+        Ok(())
+    }
+
+    /// Fixed-rate frame times for audio of `duration_secs`: k / rate while < duration.
+    pub fn fixed_times(&self, duration_secs: f64) -> Vec<f64> {
+        let mut times = Vec::new();
+        let mut k = 0u64;
+        loop {
+            let t = k as f64 / self.frame_rate_hz;
+            if !(t < duration_secs) {
+                break;
+            }
+            times.push(t);
+            k += 1;
+        }
+        times
+    }
+}
+
+/// Checks that frame times are finite and strictly increasing.
+pub fn check_times(times: &[f64]) -> Result<(), FeatureError> {
+    let mut prev = f64::NEG_INFINITY;
+    for (index, &value) in times.iter().enumerate() {
+        if !(value.is_finite() && value > prev) {
+            return Err(FeatureError::Times { index, value, prev });
+        }
+        prev = value;
+    }
+    Ok(())
+}
+
+/// Features of one utterance: frames × dims, row-major.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Features {
+    pub times_s: Vec<f64>,
+    pub names: Vec<String>,
+    pub data: Vec<f64>,
+    /// Frames that needed a fallback (no energy, finer grid, expansion, flat).
+    pub degenerate_frames: usize,
+}
+
+impl Features {
+    pub fn frames(&self) -> usize {
+        self.times_s.len()
+    }
+    pub fn dims(&self) -> usize {
+        self.names.len()
+    }
+    pub fn row(&self, frame: usize) -> &[f64] {
+        let d = self.dims();
+        &self.data[frame * d..(frame + 1) * d]
+    }
+}
+
+/// Frame-by-frame analysis of a signal already at the analysis rate.
+/// Holds its buffers: extracting allocates only the output.
+pub struct FeatureExtractor {
+    config: FeatureConfig,
+    window: Vec<f64>,
+    frame: Vec<f64>,
+    r: Vec<f64>,
+    a: Vec<f64>,
+    refl: Vec<f64>,
+    solver: LspSolver,
+    gamma: f64,
+}
+
+impl FeatureExtractor {
+    pub fn new(config: &FeatureConfig) -> Result<Self, FeatureError> {
+        config.validate()?;
+        let len = config.frame_len();
+        let p = config.lpc_order;
+        Ok(Self {
+            window: hamming(len),
+            frame: vec![0.0; len],
+            r: vec![0.0; p + 1],
+            a: vec![0.0; p + 1],
+            refl: vec![0.0; p],
+            solver: LspSolver::new(p),
+            gamma: lpc::bandwidth_gamma(config.bandwidth_expansion_hz, config.analysis_rate_hz as f64),
+            config: config.clone(),
+        })
+    }
+
+    pub fn config(&self) -> &FeatureConfig {
+        &self.config
+    }
+
+    /// Analyses the frame centred at `time_s` of `signal` (at the analysis
+    /// rate, already pre-emphasised) into `out[0..dims]`. Returns false when
+    /// the frame needed a fallback.
+    pub fn frame_at(&mut self, signal: &[f32], time_s: f64, out: &mut [f64]) -> bool {
+        let fs = self.config.analysis_rate_hz as f64;
+        let len = self.frame.len();
+        let start = (time_s * fs).round() as i64 - (len / 2) as i64;
+        let mut sum_sq = 0.0;
+        for (n, (f, w)) in self.frame.iter_mut().zip(&self.window).enumerate() {
+            let idx = start + n as i64;
+            let x = if idx >= 0 && (idx as usize) < signal.len() { signal[idx as usize] as f64 } else { 0.0 };
+            sum_sq += x * x;
+            *f = x * w;
+        }
+        lpc::autocorrelation(&self.frame, &mut self.r);
+        self.r[0] *= 1.0 + self.config.white_noise_correction;
+        let fit = lpc::levinson_durbin(&self.r, &mut self.a, &mut self.refl);
+        if self.config.bandwidth_expansion_hz > 0.0 {
+            lpc::expand_bandwidth(&mut self.a, self.gamma);
+        }
+        let p = self.config.lpc_order;
+        let outcome = self.solver.lpc_to_lsp(&self.a, &mut out[..p]);
+        if self.config.rms {
+            let rms = (sum_sq / len as f64).sqrt();
+            out[p] = (20.0 * rms.log10()).max(RMS_FLOOR_DB);
+        }
+        !fit.is_degenerate() && fit.order == p && outcome == LspOutcome::Exact
+    }
+
+    /// Features of `signal` (at the analysis rate, pre-emphasis not yet
+    /// applied) at the given frame centres.
+    pub fn extract(&mut self, signal: &Signal, times_s: &[f64]) -> Result<Features, FeatureError> {
+        if signal.sample_rate_hz != self.config.analysis_rate_hz {
+            return Err(FeatureError::Config(format!(
+                "signal at {} Hz given to an extractor for {} Hz",
+                signal.sample_rate_hz, self.config.analysis_rate_hz
+            )));
+        }
+        check_times(times_s)?;
+        let emphasised;
+        let samples: &[f32] = if self.config.pre_emphasis > 0.0 {
+            emphasised = pre_emphasise(&signal.samples, self.config.pre_emphasis);
+            &emphasised
+        } else {
+            &signal.samples
+        };
+        let dims = self.config.dims();
+        let mut data = vec![0.0; times_s.len() * dims];
+        let mut degenerate = 0;
+        for (t, out) in times_s.iter().zip(data.chunks_exact_mut(dims)) {
+            if !self.frame_at(samples, *t, out) {
+                degenerate += 1;
+            }
+        }
+        Ok(Features { times_s: times_s.to_vec(), names: self.config.names(), data, degenerate_frames: degenerate })
+    }
+}
+
+/// Where the frames go.
+#[derive(Debug, Clone)]
+pub enum FrameTimes {
+    /// t = k / `FeatureConfig::frame_rate_hz` while t < duration.
+    Fixed,
+    /// These centres (seconds, increasing).
+    Given(Vec<f64>),
+}
+
+/// Audio at any rate → resampled → features: the whole front end.
+pub fn features_of(signal: &Signal, config: &FeatureConfig, times: &FrameTimes) -> Result<Features, FeatureError> {
+    config.validate()?;
+    let times_s = match times {
+        FrameTimes::Fixed => config.fixed_times(signal.duration_secs()),
+        FrameTimes::Given(t) => t.clone(),
+    };
+    let resampled = audio::resample(signal, config.analysis_rate_hz)?;
+    FeatureExtractor::new(config)?.extract(&resampled, &times_s)
+}
+
+/// Reads `path` (channel `channel`) and computes its features: the front end
+/// from a file. Audio shorter than one frame is an error.
+pub fn features_of_wav(
+    path: &std::path::Path,
+    channel: usize,
+    config: &FeatureConfig,
+    times: &FrameTimes,
+) -> Result<Features, FeatureError> {
+    config.validate()?;
+    let signal = audio::read_wav(path, channel)?;
+    let needed = (config.frame_secs * signal.sample_rate_hz as f64).round() as usize;
+    if signal.samples.len() < needed {
+        return Err(AudioError::TooShort {
+            path: path.to_owned(),
+            samples: signal.samples.len(),
+            needed,
+            frame_ms: config.frame_secs * 1e3,
+        }
+        .into());
+    }
+    features_of(&signal, config, times)
+}
+
+/// The symmetric Hamming window of `len` samples.
+pub fn hamming(len: usize) -> Vec<f64> {
+    if len == 1 {
+        return vec![1.0];
+    }
+    (0..len)
+        .map(|n| 0.54 - 0.46 * (2.0 * std::f64::consts::PI * n as f64 / (len - 1) as f64).cos())
+        .collect()
+}
+
+/// y[n] = x[n] − α x[n−1], x[−1] = 0.
+pub fn pre_emphasise(x: &[f32], alpha: f64) -> Vec<f32> {
+    let mut prev = 0.0f64;
+    x.iter()
+        .map(|&v| {
+            let v = v as f64;
+            let y = v - alpha * prev;
+            prev = v;
+            y as f32
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn default_frame_length_is_402() {
+        assert_eq!(FeatureConfig::default().frame_len(), 402);
+    }
+
+    #[test]
+    fn fixed_times_stop_before_duration() {
+        let c = FeatureConfig::default();
+        let t = c.fixed_times(0.05);
+        assert_eq!(t.len(), 3); // 0, 1/60, 2/60 < 0.05; 3/60 = 0.05 is not < 0.05
+        assert_eq!(c.fixed_times(0.0).len(), 0);
+    }
+
+    #[test]
+    fn hamming_matches_definition_endpoints() {
+        let w = hamming(402);
+        assert!((w[0] - 0.08).abs() < 1e-15 && (w[401] - 0.08).abs() < 1e-15);
+        assert!(w[200] > 0.99 && w[201] > 0.99);
+    }
+
+    fn check_valid(f: &Features, p: usize) {
+        for frame in 0..f.frames() {
+            let row = f.row(frame);
+            assert!(row[..p].iter().all(|v| v.is_finite()));
+            assert!(row[0] > 0.0 && row[p - 1] < std::f64::consts::PI, "{row:?}");
+            assert!(row[..p].windows(2).all(|w| w[0] < w[1]), "{row:?}");
+        }
+    }
+
+    #[test]
+    fn stable_on_silence_dc_and_clipping() {
+        let config = FeatureConfig { rms: true, ..FeatureConfig::default() };
+        let mut ex = FeatureExtractor::new(&config).unwrap();
+        let fs = config.analysis_rate_hz;
+        let n = fs as usize;
+        let silence = Signal::new(vec![0.0; n], fs);
+        let dc = Signal::new(vec![0.7; n], fs);
+        let clipped = Signal::new(
+            (0..n).map(|i| (5.0 * (i as f32 * 0.07).sin()).clamp(-1.0, 1.0)).collect(),
+            fs,
+        );
+        let tone = Signal::new((0..n).map(|i| (i as f32 * 0.3).sin()).collect(), fs);
+        let times = config.fixed_times(1.0);
+        for s in [&silence, &dc, &clipped, &tone] {
+            let f = ex.extract(s, &times).unwrap();
+            check_valid(&f, 10);
+        }
+        // Silence: the documented flat LSPs and the RMS floor.
+        let f = ex.extract(&silence, &times).unwrap();
+        assert_eq!(f.degenerate_frames, times.len());
+        for (k, v) in f.row(3)[..10].iter().enumerate() {
+            assert!((v - std::f64::consts::PI * (k + 1) as f64 / 11.0).abs() < 1e-12);
+        }
+        assert_eq!(f.row(3)[10], RMS_FLOOR_DB);
+    }
+
+    #[test]
+    fn rms_of_full_scale_sine_is_minus_3db() {
+        let config = FeatureConfig { rms: true, ..FeatureConfig::default() };
+        let fs = config.analysis_rate_hz;
+        // 200 Hz: exactly 10 periods in 402 samples at 8040 Hz.
+        let s = Signal::new(
+            (0..fs).map(|i| (2.0 * std::f64::consts::PI * 200.0 * i as f64 / fs as f64).sin() as f32).collect(),
+            fs,
+        );
+        let f = FeatureExtractor::new(&config).unwrap().extract(&s, &[0.5]).unwrap();
+        assert!((f.row(0)[10] - (-3.0103)).abs() < 1e-3, "{}", f.row(0)[10]);
+    }
+
+    #[test]
+    fn rejects_bad_config_and_times() {
+        let bad = FeatureConfig { lpc_order: 0, ..FeatureConfig::default() };
+        assert!(bad.validate().is_err());
+        let bad = FeatureConfig { frame_secs: 0.001, ..FeatureConfig::default() };
+        assert!(bad.validate().is_err());
+        let bad = FeatureConfig { pre_emphasis: 1.0, ..FeatureConfig::default() };
+        assert!(bad.validate().is_err());
+        assert!(check_times(&[0.0, 0.1, 0.1]).is_err());
+        assert!(check_times(&[0.0, f64::NAN]).is_err());
+    }
+}
+
+#[cfg(test)]
+mod cli_defaults {
+    use super::FeatureConfig;
+    use clap::Parser;
+
+    #[derive(Parser)]
+    struct Wrapper {
+        #[command(flatten)]
+        config: FeatureConfig,
+    }
+
+    #[test]
+    fn cli_defaults_are_the_struct_defaults() {
+        assert_eq!(Wrapper::parse_from(["x"]).config, FeatureConfig::default());
+        let c = Wrapper::parse_from(["x", "--lpc-order", "12", "--rms", "--pre-emphasis", "0.97"]).config;
+        assert_eq!((c.lpc_order, c.rms, c.pre_emphasis), (12, true, 0.97));
+    }
+}
