@@ -1,0 +1,400 @@
+//! The corpus format of FORMAT.md (corpus.toml + audio/*.wav + tracks/*.csv),
+//! C3D marker files, and the paper's train/test split.
+//!
+//! A track file is `tracks/<id>.csv`, or `tracks/<id>.c3d` when there is no
+//! CSV (C3D points in the corpus `units`, times from 0 at POINT:RATE).
+
+pub mod c3d;
+pub mod tracks;
+
+use std::collections::{BTreeMap, HashMap};
+use std::path::{Path, PathBuf};
+
+use serde::Deserialize;
+use toml::Spanned;
+
+pub use tracks::{Source, Track};
+
+use crate::audio::{self, AudioError, Signal};
+
+/// Errors of the corpus module; each names the file (and line where known).
+#[derive(Debug, thiserror::Error)]
+pub enum CorpusError {
+    #[error("{path}: {source}")]
+    Io { path: PathBuf, source: std::io::Error },
+    #[error("{path}: {msg}")]
+    Toml { path: PathBuf, msg: String },
+    #[error("{path}, line {line}: {msg}")]
+    Manifest { path: PathBuf, line: usize, msg: String },
+    #[error("{path}, line {line}: {msg}")]
+    Csv { path: PathBuf, line: u64, msg: String },
+    #[error("{path}: {msg}")]
+    C3d { path: PathBuf, msg: String },
+    #[error("{path}: {msg}")]
+    Track { path: PathBuf, msg: String },
+    #[error(transparent)]
+    Audio(#[from] AudioError),
+}
+
+#[derive(Debug, Deserialize)]
+struct RawManifest {
+    name: String,
+    #[serde(default)]
+    description: String,
+    frame_rate_hz: Spanned<f64>,
+    units: String,
+    #[serde(default)]
+    axes: String,
+    #[serde(default)]
+    regions: Option<Spanned<toml::Table>>,
+    #[serde(default, rename = "utterance")]
+    utterances: Vec<Spanned<RawUtterance>>,
+}
+
+#[derive(Debug, Deserialize)]
+struct RawUtterance {
+    id: Spanned<String>,
+    speaker: String,
+    sentence: String,
+    take: Spanned<i64>,
+    #[serde(default)]
+    text: String,
+    #[serde(default)]
+    split: Option<Spanned<String>>,
+}
+
+/// Which set an utterance belongs to.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Role {
+    Train,
+    Test,
+}
+
+/// A facial region: the markers or channels scored together.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Region {
+    pub name: String,
+    pub members: Vec<String>,
+}
+
+/// One utterance of the manifest, with its files.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Utterance {
+    pub id: String,
+    pub speaker: String,
+    pub sentence: String,
+    pub take: u32,
+    pub text: String,
+    /// The manifest's `split`, when it gives one.
+    pub split: Option<Role>,
+    pub audio_path: PathBuf,
+    pub track_path: PathBuf,
+}
+
+/// Which take of each sentence the paper's protocol holds out.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum HoldOut {
+    /// The take with the largest `take` number (default).
+    #[default]
+    Largest,
+    /// The take with the smallest `take` number.
+    Smallest,
+    /// The take with this number (sentences without it hold nothing out).
+    Take(u32),
+}
+
+impl std::str::FromStr for HoldOut {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "largest" | "last" => Ok(Self::Largest),
+            "smallest" | "first" => Ok(Self::Smallest),
+            n => n
+                .parse::<u32>()
+                .map(Self::Take)
+                .map_err(|_| format!("`{s}`: expected largest, smallest or a take number")),
+        }
+    }
+}
+
+/// An opened, validated corpus.
+#[derive(Debug, Clone)]
+pub struct Corpus {
+    pub root: PathBuf,
+    pub manifest_path: PathBuf,
+    pub name: String,
+    pub description: String,
+    pub frame_rate_hz: f64,
+    pub units: String,
+    pub axes: String,
+    pub regions: Vec<Region>,
+    pub utterances: Vec<Utterance>,
+}
+
+fn line_of(text: &str, offset: usize) -> usize {
+    text[..offset.min(text.len())].bytes().filter(|&b| b == b'\n').count() + 1
+}
+
+/// True when `id` is a plain file stem that cannot leave the corpus folder.
+fn is_plain_id(id: &str) -> bool {
+    !id.is_empty()
+        && !id.starts_with('.')
+        && id.chars().all(|c| c.is_ascii_alphanumeric() || "-_+.@".contains(c))
+}
+
+impl Corpus {
+    /// Opens `dir/corpus.toml`, checks it and every file it names.
+    ///
+    /// Checks: TOML syntax; required fields; frame rate > 0; ids unique and
+    /// plain file stems; takes >= 1; `split` on all utterances or none, and
+    /// only "train"/"test"; audio and track files exist; every region member
+    /// is a marker or channel of at least one track.
+    pub fn open(dir: &Path) -> Result<Corpus, CorpusError> {
+        let manifest_path = dir.join("corpus.toml");
+        let text = std::fs::read_to_string(&manifest_path)
+            .map_err(|source| CorpusError::Io { path: manifest_path.clone(), source })?;
+        let raw: RawManifest = toml::from_str(&text)
+            .map_err(|e| CorpusError::Toml { path: manifest_path.clone(), msg: toml_message(&text, &e) })?;
+        let err = |offset: usize, msg: String| CorpusError::Manifest {
+            path: manifest_path.clone(),
+            line: line_of(&text, offset),
+            msg,
+        };
+
+        let rate = *raw.frame_rate_hz.get_ref();
+        if !(rate.is_finite() && rate > 0.0) {
+            return Err(err(raw.frame_rate_hz.span().start, format!("frame_rate_hz = {rate} must be positive")));
+        }
+        let mut regions = Vec::new();
+        let empty = toml::Table::new();
+        let regions_at = raw.regions.as_ref().map(|r| r.span().start).unwrap_or(0);
+        let region_table = raw.regions.as_ref().map(|r| r.get_ref()).unwrap_or(&empty);
+        for (name, members) in region_table {
+            let list = members.as_array().ok_or_else(|| {
+                err(regions_at, format!("region `{name}` must be a list of names"))
+            })?;
+            let mut names = Vec::new();
+            for m in list {
+                let s = m.as_str().ok_or_else(|| {
+                    err(regions_at, format!("region `{name}`: `{m}` is not a name"))
+                })?;
+                names.push(s.to_string());
+            }
+            if names.is_empty() {
+                return Err(err(regions_at, format!("region `{name}` is empty")));
+            }
+            regions.push(Region { name: name.clone(), members: names });
+        }
+
+        if raw.utterances.is_empty() {
+            return Err(err(0, "no [[utterance]] entries".into()));
+        }
+        let with_split = raw.utterances.iter().filter(|u| u.get_ref().split.is_some()).count();
+        if with_split != 0 && with_split != raw.utterances.len() {
+            let first_missing = raw.utterances.iter().find(|u| u.get_ref().split.is_none()).unwrap();
+            return Err(err(
+                first_missing.span().start,
+                format!(
+                    "`split` is given on {with_split} of {} utterances: give it on every utterance or on none",
+                    raw.utterances.len()
+                ),
+            ));
+        }
+        let mut seen: HashMap<String, usize> = HashMap::new();
+        let mut utterances = Vec::new();
+        for su in &raw.utterances {
+            let u = su.get_ref();
+            let id = u.id.get_ref().clone();
+            let id_at = u.id.span().start;
+            if !is_plain_id(&id) {
+                return Err(err(id_at, format!("id `{id}` must be a plain file name (letters, digits, - _ + . @; no path)")));
+            }
+            if let Some(prev) = seen.insert(id.clone(), id_at) {
+                return Err(err(id_at, format!("duplicate id `{id}` (first at line {})", line_of(&text, prev))));
+            }
+            let take = *u.take.get_ref();
+            if !(1..=u32::MAX as i64).contains(&take) {
+                return Err(err(u.take.span().start, format!("take = {take} must be a positive integer")));
+            }
+            let split = match &u.split {
+                None => None,
+                Some(s) => Some(match s.get_ref().as_str() {
+                    "train" => Role::Train,
+                    "test" => Role::Test,
+                    other => {
+                        return Err(err(s.span().start, format!("split = \"{other}\": expected \"train\" or \"test\"")));
+                    }
+                }),
+            };
+            let audio_path = dir.join("audio").join(format!("{id}.wav"));
+            if !audio_path.is_file() {
+                return Err(err(id_at, format!("utterance `{id}`: missing audio file {}", audio_path.display())));
+            }
+            let csv = dir.join("tracks").join(format!("{id}.csv"));
+            let c3d = dir.join("tracks").join(format!("{id}.c3d"));
+            let track_path = if csv.is_file() {
+                csv
+            } else if c3d.is_file() {
+                c3d
+            } else {
+                return Err(err(id_at, format!("utterance `{id}`: missing track file {}", csv.display())));
+            };
+            utterances.push(Utterance {
+                id,
+                speaker: u.speaker.clone(),
+                sentence: u.sentence.clone(),
+                take: take as u32,
+                text: u.text.clone(),
+                split,
+                audio_path,
+                track_path,
+            });
+        }
+
+        let corpus = Corpus {
+            root: dir.to_owned(),
+            manifest_path: manifest_path.clone(),
+            name: raw.name,
+            description: raw.description,
+            frame_rate_hz: rate,
+            units: raw.units,
+            axes: raw.axes,
+            regions,
+            utterances,
+        };
+        // Every region member must be in some track.
+        let mut names_in_tracks = std::collections::HashSet::new();
+        for u in &corpus.utterances {
+            for s in corpus.track_sources(u)? {
+                names_in_tracks.insert(s);
+            }
+        }
+        for r in &corpus.regions {
+            for m in &r.members {
+                if !names_in_tracks.contains(m) {
+                    let at = text.find(&format!("\"{m}\"")).unwrap_or(regions_at);
+                    return Err(err(at, format!("region `{}` names `{m}`, which no track has", r.name)));
+                }
+            }
+        }
+        Ok(corpus)
+    }
+
+    /// The marker and channel names of an utterance's track (CSV: header only).
+    fn track_sources(&self, u: &Utterance) -> Result<Vec<String>, CorpusError> {
+        if u.track_path.extension().is_some_and(|e| e == "c3d") {
+            return Ok(self.load_track(u)?.sources.into_iter().map(|s| s.name).collect());
+        }
+        let path = &u.track_path;
+        let file = std::fs::File::open(path).map_err(|source| CorpusError::Io { path: path.clone(), source })?;
+        let mut rdr = csv::ReaderBuilder::new().has_headers(true).from_reader(std::io::BufReader::new(file));
+        let headers = rdr
+            .headers()
+            .map_err(|e| CorpusError::Csv { path: path.clone(), line: 1, msg: e.to_string() })?;
+        let columns: Vec<String> = headers.iter().skip(1).map(|h| h.trim().to_string()).collect();
+        Ok(tracks::group_sources(&columns).into_iter().map(|s| s.name).collect())
+    }
+
+    pub fn utterance(&self, id: &str) -> Option<&Utterance> {
+        self.utterances.iter().find(|u| u.id == id)
+    }
+
+    /// Speakers in manifest order.
+    pub fn speakers(&self) -> Vec<String> {
+        let mut out: Vec<String> = Vec::new();
+        for u in &self.utterances {
+            if !out.contains(&u.speaker) {
+                out.push(u.speaker.clone());
+            }
+        }
+        out
+    }
+
+    /// True when the manifest gives `split` (on every utterance).
+    pub fn has_manifest_split(&self) -> bool {
+        self.utterances.first().is_some_and(|u| u.split.is_some())
+    }
+
+    /// The role of every utterance (same order as `utterances`).
+    ///
+    /// With the manifest's `split`, that. Otherwise the paper's protocol: per
+    /// speaker and sentence, the take chosen by `hold_out` is the test take
+    /// and the others train; a sentence with a single take has nothing to
+    /// hold out and trains.
+    pub fn split(&self, hold_out: HoldOut) -> Vec<Role> {
+        if self.has_manifest_split() {
+            return self.utterances.iter().map(|u| u.split.unwrap_or(Role::Train)).collect();
+        }
+        let mut groups: BTreeMap<(&str, &str), Vec<u32>> = BTreeMap::new();
+        for u in &self.utterances {
+            groups.entry((&u.speaker, &u.sentence)).or_default().push(u.take);
+        }
+        self.utterances
+            .iter()
+            .map(|u| {
+                let takes = &groups[&(u.speaker.as_str(), u.sentence.as_str())];
+                if takes.len() < 2 {
+                    return Role::Train;
+                }
+                let held = match hold_out {
+                    HoldOut::Largest => *takes.iter().max().unwrap(),
+                    HoldOut::Smallest => *takes.iter().min().unwrap(),
+                    HoldOut::Take(n) => n,
+                };
+                if u.take == held { Role::Test } else { Role::Train }
+            })
+            .collect()
+    }
+
+    /// Reads an utterance's track, checked against the corpus frame rate.
+    pub fn load_track(&self, u: &Utterance) -> Result<Track, CorpusError> {
+        let track = if u.track_path.extension().is_some_and(|e| e == "c3d") {
+            let (track, info) = c3d::read_c3d(&u.track_path)?;
+            if (info.frame_rate_hz - self.frame_rate_hz).abs() > 1e-3 * self.frame_rate_hz {
+                return Err(CorpusError::Track {
+                    path: u.track_path.clone(),
+                    msg: format!("POINT:RATE {} Hz, the manifest says {} Hz", info.frame_rate_hz, self.frame_rate_hz),
+                });
+            }
+            track
+        } else {
+            tracks::read_csv(&u.track_path)?
+        };
+        if track.frames() >= 2 {
+            let n = track.frames();
+            let mean_dt = (track.times_s[n - 1] - track.times_s[0]) / (n - 1) as f64;
+            let want = 1.0 / self.frame_rate_hz;
+            if (mean_dt - want).abs() > 0.02 * want {
+                return Err(CorpusError::Track {
+                    path: u.track_path.clone(),
+                    msg: format!(
+                        "frames are {:.3} ms apart on average, but frame_rate_hz = {} means {:.3} ms",
+                        mean_dt * 1e3,
+                        self.frame_rate_hz,
+                        want * 1e3
+                    ),
+                });
+            }
+        }
+        Ok(track)
+    }
+
+    /// Reads an utterance's audio (`channel` counts from 0).
+    pub fn load_audio(&self, u: &Utterance, channel: usize) -> Result<Signal, CorpusError> {
+        Ok(audio::read_wav(&u.audio_path, channel)?)
+    }
+}
+
+/// A TOML error as one line: "line L, column C: message".
+fn toml_message(text: &str, e: &toml::de::Error) -> String {
+    let msg = e.message().trim().replace('\n', " ");
+    match e.span() {
+        Some(span) => {
+            let line = line_of(text, span.start);
+            let col = span.start - text[..span.start.min(text.len())].rfind('\n').map(|i| i + 1).unwrap_or(0) + 1;
+            format!("line {line}, column {col}: {msg}")
+        }
+        None => msg,
+    }
+}

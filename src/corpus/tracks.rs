@@ -1,0 +1,266 @@
+//! Facial-motion tracks: FORMAT.md's CSV (`time_s`, then `M_x,M_y,M_z` for
+//! a 3D marker `M` or one column per scalar channel), and resampling to
+//! feature frame times.
+
+use std::path::{Path, PathBuf};
+
+use super::CorpusError;
+
+/// One marker (three columns) or scalar channel (one column).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Source {
+    pub name: String,
+    /// Column indices into [`Track::columns`]: 3 for a marker (x, y, z), 1 for a channel.
+    pub columns: Vec<usize>,
+}
+
+impl Source {
+    pub fn is_marker(&self) -> bool {
+        self.columns.len() == 3
+    }
+}
+
+/// Frames × coordinate columns of one utterance; NaN = missing.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Track {
+    pub path: PathBuf,
+    pub times_s: Vec<f64>,
+    /// Coordinate column names in file order (`UL_x`, ..., or channel names).
+    pub columns: Vec<String>,
+    pub sources: Vec<Source>,
+    /// frames × columns, row-major.
+    pub data: Vec<f64>,
+}
+
+impl Track {
+    pub fn frames(&self) -> usize {
+        self.times_s.len()
+    }
+
+    pub fn width(&self) -> usize {
+        self.columns.len()
+    }
+
+    pub fn row(&self, frame: usize) -> &[f64] {
+        &self.data[frame * self.width()..(frame + 1) * self.width()]
+    }
+
+    pub fn source(&self, name: &str) -> Option<&Source> {
+        self.sources.iter().find(|s| s.name == name)
+    }
+
+    /// Builds a track from its parts, grouping `X_x, X_y, X_z` into markers.
+    pub fn from_columns(path: PathBuf, times_s: Vec<f64>, columns: Vec<String>, data: Vec<f64>) -> Self {
+        let sources = group_sources(&columns);
+        Self { path, times_s, columns, sources, data }
+    }
+
+    /// Linear interpolation of every column at `times_s`. A time outside the
+    /// track's first..last frame, or next to a missing value, gives NaN.
+    pub fn resample_at(&self, times_s: &[f64]) -> Track {
+        let w = self.width();
+        let mut data = vec![f64::NAN; times_s.len() * w];
+        let n = self.frames();
+        let mut j = 0usize;
+        for (i, &t) in times_s.iter().enumerate() {
+            if n == 0 || !(t >= self.times_s[0] - 1e-9 && t <= self.times_s[n - 1] + 1e-9) {
+                continue;
+            }
+            while j + 1 < n && self.times_s[j + 1] <= t {
+                j += 1;
+            }
+            while j > 0 && self.times_s[j] > t {
+                j -= 1;
+            }
+            let out = &mut data[i * w..(i + 1) * w];
+            if j + 1 >= n || (t - self.times_s[j]).abs() < 1e-12 {
+                out.copy_from_slice(self.row(j.min(n - 1)));
+                continue;
+            }
+            let (t0, t1) = (self.times_s[j], self.times_s[j + 1]);
+            let frac = ((t - t0) / (t1 - t0)).clamp(0.0, 1.0);
+            let (r0, r1) = (self.row(j), self.row(j + 1));
+            for c in 0..w {
+                // NaN on either side propagates: a gap stays a gap.
+                out[c] = r0[c] + frac * (r1[c] - r0[c]);
+            }
+        }
+        Track {
+            path: self.path.clone(),
+            times_s: times_s.to_vec(),
+            columns: self.columns.clone(),
+            sources: self.sources.clone(),
+            data,
+        }
+    }
+}
+
+/// Groups `X_x, X_y, X_z` (adjacent or not) into marker `X`; any other column
+/// is a scalar channel. Sources keep the order of their first column.
+pub fn group_sources(columns: &[String]) -> Vec<Source> {
+    let mut sources: Vec<Source> = Vec::new();
+    let mut used = vec![false; columns.len()];
+    for (i, c) in columns.iter().enumerate() {
+        if used[i] {
+            continue;
+        }
+        if let Some(base) = c.strip_suffix("_x") {
+            let find = |suffix: &str| columns.iter().position(|o| o == &format!("{base}{suffix}"));
+            if let (Some(y), Some(z)) = (find("_y"), find("_z")) {
+                used[i] = true;
+                used[y] = true;
+                used[z] = true;
+                sources.push(Source { name: base.to_string(), columns: vec![i, y, z] });
+                continue;
+            }
+        }
+        used[i] = true;
+        sources.push(Source { name: c.clone(), columns: vec![i] });
+    }
+    // Columns named `_y`/`_z` were consumed by their `_x`; those left (no `_x`)
+    // are channels, already pushed above in order.
+    sources
+}
+
+fn parse_value(field: &str) -> Option<f64> {
+    let f = field.trim();
+    if f.is_empty() || f.eq_ignore_ascii_case("nan") {
+        return Some(f64::NAN);
+    }
+    f.parse::<f64>().ok()
+}
+
+/// Reads a FORMAT.md tracks CSV. Errors name the file and the line.
+pub fn read_csv(path: &Path) -> Result<Track, CorpusError> {
+    let file = std::fs::File::open(path).map_err(|source| CorpusError::Io { path: path.to_owned(), source })?;
+    read_csv_from(std::io::BufReader::new(file), path)
+}
+
+/// [`read_csv`] from any reader (`path` is for messages).
+pub fn read_csv_from<R: std::io::Read>(reader: R, path: &Path) -> Result<Track, CorpusError> {
+    let bad = |line: u64, msg: String| CorpusError::Csv { path: path.to_owned(), line, msg };
+    let mut rdr = csv::ReaderBuilder::new().has_headers(true).flexible(true).from_reader(reader);
+    let headers = rdr.headers().map_err(|e| bad(1, e.to_string()))?.clone();
+    if headers.is_empty() || headers.get(0).map(str::trim) != Some("time_s") {
+        return Err(bad(1, "the first column must be `time_s`".into()));
+    }
+    let columns: Vec<String> = headers.iter().skip(1).map(|h| h.trim().to_string()).collect();
+    if columns.is_empty() {
+        return Err(bad(1, "no track columns after `time_s`".into()));
+    }
+    for (i, c) in columns.iter().enumerate() {
+        if c.is_empty() {
+            return Err(bad(1, format!("column {} has an empty name", i + 2)));
+        }
+        if c == "time_s" || columns[..i].contains(c) {
+            return Err(bad(1, format!("column `{c}` appears twice")));
+        }
+    }
+    let width = columns.len();
+    let mut times = Vec::new();
+    let mut data = Vec::new();
+    let mut record = csv::StringRecord::new();
+    loop {
+        let more = rdr.read_record(&mut record).map_err(|e| {
+            let line = e.position().map(|p| p.line()).unwrap_or(0);
+            bad(line, e.to_string())
+        })?;
+        if !more {
+            break;
+        }
+        let line = record.position().map(|p| p.line()).unwrap_or(0);
+        if record.len() != width + 1 {
+            return Err(bad(line, format!("{} fields, the header has {}", record.len(), width + 1)));
+        }
+        let t = record[0].trim().parse::<f64>().map_err(|_| bad(line, format!("time_s `{}` is not a number", &record[0])))?;
+        if !t.is_finite() {
+            return Err(bad(line, format!("time_s is {t}")));
+        }
+        if let Some(&prev) = times.last() {
+            if !(t > prev) {
+                return Err(bad(line, format!("time_s {t} does not increase (previous {prev})")));
+            }
+        }
+        times.push(t);
+        for (c, field) in record.iter().skip(1).enumerate() {
+            let v = parse_value(field)
+                .ok_or_else(|| bad(line, format!("`{field}` in column `{}` is not a number", columns[c])))?;
+            if v.is_infinite() {
+                return Err(bad(line, format!("column `{}` is {v}", columns[c])));
+            }
+            data.push(v);
+        }
+    }
+    if times.is_empty() {
+        return Err(bad(1, "no frames".into()));
+    }
+    Ok(Track::from_columns(path.to_owned(), times, columns, data))
+}
+
+/// Writes a track as FORMAT.md CSV (NaN written as `nan`), atomically.
+pub fn write_csv(path: &Path, track: &Track) -> std::io::Result<()> {
+    crate::io::write_atomic(path, |w| {
+        use std::io::Write;
+        write!(w, "time_s")?;
+        for c in &track.columns {
+            write!(w, ",{c}")?;
+        }
+        writeln!(w)?;
+        for f in 0..track.frames() {
+            write!(w, "{}", track.times_s[f])?;
+            for v in track.row(f) {
+                if v.is_nan() {
+                    write!(w, ",nan")?;
+                } else {
+                    write!(w, ",{v}")?;
+                }
+            }
+            writeln!(w)?;
+        }
+        Ok(())
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn parse(s: &str) -> Result<Track, CorpusError> {
+        read_csv_from(s.as_bytes(), Path::new("t.csv"))
+    }
+
+    #[test]
+    fn groups_markers_and_channels() {
+        let t = parse("time_s,A_x,A_y,A_z,jaw,B_x\n0,1,2,3,0.5,9\n0.1,,nan,3,0.6,8\n").unwrap();
+        assert_eq!(t.sources.len(), 3);
+        assert_eq!(t.sources[0], Source { name: "A".into(), columns: vec![0, 1, 2] });
+        assert_eq!(t.sources[1].name, "jaw");
+        assert_eq!(t.sources[2].name, "B_x");
+        assert!(t.row(1)[0].is_nan() && t.row(1)[1].is_nan());
+    }
+
+    #[test]
+    fn errors_name_file_and_line() {
+        let e = parse("time_s,a\n0,1\n0.1,2,3\n").unwrap_err().to_string();
+        assert!(e.contains("t.csv") && e.contains("line 3"), "{e}");
+        let e = parse("time_s,a\n0,1\n0,2\n").unwrap_err().to_string();
+        assert!(e.contains("line 3") && e.contains("does not increase"), "{e}");
+        let e = parse("time_s,a\n0,x\n").unwrap_err().to_string();
+        assert!(e.contains("line 2") && e.contains("not a number"), "{e}");
+        let e = parse("t,a\n0,1\n").unwrap_err().to_string();
+        assert!(e.contains("time_s"), "{e}");
+    }
+
+    #[test]
+    fn resampling_interpolates_and_keeps_gaps() {
+        let t = parse("time_s,a,b\n0,0,0\n0.1,1,nan\n0.2,3,2\n").unwrap();
+        let r = t.resample_at(&[-0.05, 0.0, 0.05, 0.15, 0.2, 0.25]);
+        let col = |c: usize| (0..6).map(|i| r.row(i)[c]).collect::<Vec<_>>();
+        let a = col(0);
+        assert!(a[0].is_nan() && a[5].is_nan());
+        assert!((a[1] - 0.0).abs() < 1e-12 && (a[2] - 0.5).abs() < 1e-12);
+        assert!((a[3] - 2.0).abs() < 1e-12 && (a[4] - 3.0).abs() < 1e-12);
+        let b = col(1);
+        assert!(b[2].is_nan() && b[3].is_nan() && b[4] == 2.0);
+    }
+}
