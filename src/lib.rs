@@ -17,3 +17,5 @@ pub mod audio;
 pub mod corpus;
 pub mod features;
 pub mod io;
+pub mod mesh;
+pub mod synth;

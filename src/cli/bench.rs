@@ -35,11 +35,14 @@ pub enum BenchWhat {
         #[arg(long)]
         no_reference: bool,
     },
+    /// Generating the default synthetic demo corpus, on one core.
+    Synth,
 }
 
 pub fn run(args: BenchArgs) -> anyhow::Result<ExitCode> {
     match args.what {
         BenchWhat::Features { secs, repeat, audio, no_reference } => bench_features(secs, repeat, audio.as_deref(), no_reference),
+        BenchWhat::Synth => super::synth_cmd::bench(),
     }
 }
 

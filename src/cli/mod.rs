@@ -5,6 +5,8 @@ mod bench;
 mod corpus_cmd;
 mod demo;
 mod features_cmd;
+mod mesh_cmd;
+mod synth_cmd;
 
 use std::process::ExitCode;
 
@@ -31,6 +33,10 @@ enum Command {
     Features(features_cmd::FeaturesArgs),
     /// Check a corpus (FORMAT.md layout) and print what it holds and its split.
     Corpus(corpus_cmd::CorpusArgs),
+    /// Generate the synthetic talking-face corpus (a stand-in for real recordings).
+    Synth(synth_cmd::SynthArgs),
+    /// Make or import face meshes (glTF with morph targets).
+    Mesh(mesh_cmd::MeshArgs),
     /// Benchmarks that print ratios against a baseline run in the same process.
     Bench(bench::BenchArgs),
 }
@@ -49,6 +55,8 @@ pub fn run() -> anyhow::Result<ExitCode> {
         Command::Demo(args) => demo::run(args),
         Command::Features(args) => features_cmd::run(args),
         Command::Corpus(args) => corpus_cmd::run(args),
+        Command::Synth(args) => synth_cmd::run(args),
+        Command::Mesh(args) => mesh_cmd::run(args),
         Command::Bench(args) => bench::run(args),
     }
 }

@@ -1,0 +1,1 @@
+//! The synthetic talking-face corpus generator (issue 4). Being written.
