@@ -15,7 +15,11 @@
 
 pub mod audio;
 pub mod corpus;
+pub mod eval;
 pub mod features;
 pub mod io;
 pub mod mesh;
+pub mod model;
+pub mod pipeline;
+pub mod smooth;
 pub mod synth;

@@ -37,12 +37,33 @@ pub enum BenchWhat {
     },
     /// Generating the default synthetic demo corpus, on one core.
     Synth,
+    /// Training on a paper-size corpus (3,180 frames, P = 10, K = 7) and
+    /// predicting 60 s of audio, against the numpy reference.
+    Model {
+        /// Training frames.
+        #[arg(long, default_value_t = 3180)]
+        frames: usize,
+        /// Epochs of the matched run (no early stopping on either side).
+        #[arg(long, default_value_t = 50)]
+        epochs: usize,
+        /// Runs of each side (the best is kept).
+        #[arg(long, default_value_t = 3)]
+        repeat: usize,
+        /// Skip the numpy/scipy reference.
+        #[arg(long)]
+        no_reference: bool,
+    },
 }
 
 pub fn run(args: BenchArgs) -> anyhow::Result<ExitCode> {
     match args.what {
-        BenchWhat::Features { secs, repeat, audio, no_reference } => bench_features(secs, repeat, audio.as_deref(), no_reference),
+        BenchWhat::Features { secs, repeat, audio, no_reference } => {
+            // "On one core": the front end's frame loop would otherwise use every thread.
+            let one = rayon::ThreadPoolBuilder::new().num_threads(1).build()?;
+            one.install(|| bench_features(secs, repeat, audio.as_deref(), no_reference))
+        }
         BenchWhat::Synth => super::synth_cmd::bench(),
+        BenchWhat::Model { frames, epochs, repeat, no_reference } => bench_model(frames, epochs, repeat, no_reference),
     }
 }
 
@@ -133,5 +154,145 @@ fn bench_features(secs: f64, repeat: usize, audio_path: Option<&Path>, no_refere
         ref_secs / best,
         if ref_secs / best >= 50.0 { "met" } else { "NOT met" }
     );
+    Ok(ExitCode::SUCCESS)
+}
+
+/// The model reference, embedded like the features one.
+pub const MODEL_REFERENCE_PY: &str = include_str!("../../tests/reference/model_ref.py");
+
+/// A paper-size training set: LSPs of the speech-like signal and 18 face
+/// coordinates (6 markers) that depend smoothly and nonlinearly on them.
+pub fn paper_size_set(frames: usize) -> anyhow::Result<talkface::model::TrainSet> {
+    use nalgebra::DMatrix;
+    let config = FeatureConfig::default();
+    let secs = frames as f64 / config.frame_rate_hz;
+    let signal = audio::speechlike(secs + 0.01, 16_000);
+    let f = features::features_of(&signal, &config, &FrameTimes::Given(config.fixed_times(secs)))?;
+    let n = f.frames();
+    let inputs = DMatrix::from_row_slice(n, f.dims(), &f.data);
+    let mut rng = talkface::model::neural::SplitMix64::new(7);
+    let hidden: Vec<(Vec<f64>, f64)> =
+        (0..6).map(|_| ((0..f.dims()).map(|_| 2.0 * rng.uniform_pm1()).collect(), rng.uniform_pm1())).collect();
+    let mix: Vec<f64> = (0..18 * 6).map(|_| 3.0 * rng.uniform_pm1()).collect();
+    let targets = DMatrix::from_fn(n, 18, |r, c| {
+        let mut v = 0.0;
+        for (j, (w, b)) in hidden.iter().enumerate() {
+            let a: f64 = w.iter().enumerate().map(|(i, wi)| wi * (inputs[(r, i)] - 1.5)).sum::<f64>() + b;
+            v += mix[c * 6 + j] * a.tanh();
+        }
+        v + 0.05 * ((r * 31 + c * 17) as f64).sin()
+    });
+    let columns: Vec<String> = (0..6).flat_map(|m| ["x", "y", "z"].map(|a| format!("M{m}_{a}"))).collect();
+    Ok(talkface::model::TrainSet {
+        corpus: "bench".into(),
+        speaker: "bench".into(),
+        features: config,
+        units: "mm".into(),
+        sources: (0..6).map(|m| talkface::model::SourceInfo { name: format!("M{m}"), columns: vec![3 * m, 3 * m + 1, 3 * m + 2] }).collect(),
+        regions: vec![talkface::model::RegionInfo { name: "all".into(), columns: (0..18).collect() }],
+        columns,
+        inputs,
+        targets,
+        utterances: vec!["bench".into()],
+    })
+}
+
+fn bench_model(frames: usize, epochs: usize, repeat: usize, no_reference: bool) -> anyhow::Result<ExitCode> {
+    use talkface::model::{PcaParams, Quiet, TrainParams};
+    let set = paper_size_set(frames)?;
+    let threads = rayon::current_num_threads();
+    let repeat = repeat.max(1);
+    println!("bench model: {} frames, P = {}, K = 7, {threads} threads; best of {repeat} runs", set.inputs.nrows(), set.inputs.ncols());
+    let paper = TrainParams { pca: PcaParams { components: Some(7), ..Default::default() }, ..Default::default() };
+    let time_fit = |params: &TrainParams| -> anyhow::Result<(f64, talkface::model::FaceModel)> {
+        let mut best = f64::INFINITY;
+        let mut model = None;
+        for _ in 0..repeat {
+            let t0 = Instant::now();
+            let m = params.fit(&set, &Quiet)?;
+            best = best.min(t0.elapsed().as_secs_f64());
+            model = Some(m);
+        }
+        Ok((best, model.unwrap()))
+    };
+    let (secs, model) = time_fit(&paper)?;
+    let epochs_run: Vec<usize> = model.neural.nets.iter().map(|n| n.report.epochs).collect();
+    println!(
+        "train, paper defaults (early stopping): {:7.1} ms  (epochs per net {:?}); target < 1000 ms: {}",
+        secs * 1e3,
+        epochs_run,
+        if secs < 1.0 { "met" } else { "NOT met" }
+    );
+    let mut matched = paper.clone();
+    matched.neural.val_fraction = 0.0;
+    matched.neural.epochs = epochs;
+    matched.neural.min_grad = 0.0;
+    let (matched_secs, matched_model) = time_fit(&matched)?;
+    let matched_epochs: Vec<usize> = matched_model.neural.nets.iter().map(|n| n.report.epochs).collect();
+    println!("train, {epochs} epochs per net, no validation: {:7.1} ms  (epochs {:?})", matched_secs * 1e3, matched_epochs);
+
+    // Prediction of 60 s of 16 kHz audio: features, nets, smoothing.
+    let signal = audio::speechlike(60.0, 16_000);
+    let mut best = f64::INFINITY;
+    for _ in 0..repeat.max(5) {
+        let t0 = Instant::now();
+        let f = talkface::pipeline::signal_features(&signal, &model.features)?;
+        let inputs = nalgebra::DMatrix::from_row_slice(f.frames(), f.dims(), &f.data);
+        let x = talkface::pipeline::estimate(&model, &inputs, talkface::model::Estimator::Neural)?;
+        std::hint::black_box(&x);
+        best = best.min(t0.elapsed().as_secs_f64());
+    }
+    println!("predict 60 s of 16 kHz audio (features + nets + 8 Hz smoothing): {:6.2} ms; target < 20 ms: {}", best * 1e3, if best < 0.020 { "met" } else { "NOT met" });
+
+    if no_reference {
+        return Ok(ExitCode::SUCCESS);
+    }
+    if !python_has_scipy() {
+        println!("reference: skipped (python3 with numpy and scipy not found)");
+        return Ok(ExitCode::SUCCESS);
+    }
+    let dir = tempfile::tempdir()?;
+    let data = dir.path().join("data.csv");
+    let mut text = String::new();
+    let (n, d, c) = (set.inputs.nrows(), set.inputs.ncols(), set.targets.ncols());
+    let names: Vec<String> = (0..d).map(|i| format!("f{i}")).chain((0..c).map(|i| format!("t{i}"))).collect();
+    text.push_str(&names.join(","));
+    text.push('\n');
+    for r in 0..n {
+        let row: Vec<String> = set.inputs.row(r).iter().chain(set.targets.row(r).iter()).map(|v| v.to_string()).collect();
+        text.push_str(&row.join(","));
+        text.push('\n');
+    }
+    std::fs::write(&data, text)?;
+    let script = dir.path().join("model_ref.py");
+    std::fs::write(&script, MODEL_REFERENCE_PY)?;
+    std::fs::write(dir.path().join("features_ref.py"), REFERENCE_PY)?;
+    let run = |args: &[&std::ffi::OsStr]| -> anyhow::Result<serde_json::Value> {
+        let out = std::process::Command::new("python3")
+            .arg(&script)
+            .args(args)
+            .env("OMP_NUM_THREADS", threads.to_string())
+            .env("OPENBLAS_NUM_THREADS", threads.to_string())
+            .env("MKL_NUM_THREADS", threads.to_string())
+            .output()
+            .context("running python3")?;
+        if !out.status.success() {
+            anyhow::bail!("the numpy reference failed: {}", String::from_utf8_lossy(&out.stderr).trim());
+        }
+        Ok(serde_json::from_slice(&out.stdout)?)
+    };
+    let e = epochs.to_string();
+    let v = run(&[data.as_os_str(), "7".as_ref(), e.as_ref(), "--repeat".as_ref(), "1".as_ref()])?;
+    let ref_secs = v["train_secs"].as_f64().context("no time from the reference")?;
+    println!(
+        "numpy ref, {epochs} epochs per net: {:7.1} ms  -> talkface is {:.1}x faster",
+        ref_secs * 1e3,
+        ref_secs / matched_secs
+    );
+    let wav = dir.path().join("speech.wav");
+    audio::write_wav_i16(&wav, &signal)?;
+    let v = run(&["predict".as_ref(), wav.as_os_str(), "--repeat".as_ref(), "3".as_ref()])?;
+    let ref_pred = v["predict_secs"].as_f64().context("no time from the reference")?;
+    println!("numpy ref, predict 60 s: {:7.1} ms  -> talkface is {:.1}x faster", ref_pred * 1e3, ref_pred / best);
     Ok(ExitCode::SUCCESS)
 }

@@ -6,11 +6,13 @@ mod corpus_cmd;
 mod demo;
 mod features_cmd;
 mod mesh_cmd;
+mod model_cmd;
 mod synth_cmd;
 
 use std::process::ExitCode;
 
-use clap::{Parser, Subcommand};
+use clap::parser::ValueSource;
+use clap::{CommandFactory, FromArgMatches, Parser, Subcommand};
 
 #[derive(Debug, Parser)]
 #[command(
@@ -31,6 +33,12 @@ enum Command {
     Demo(demo::DemoArgs),
     /// Compute the paper's LSP features of a WAV file and write them as CSV.
     Features(features_cmd::FeaturesArgs),
+    /// Train the paper's estimators (PCA, linear map, LM nets) on a corpus, one model per speaker.
+    Train(model_cmd::TrainCmd),
+    /// Score estimators on held-out takes: the paper's experiment, or one model.
+    Eval(model_cmd::EvalCmd),
+    /// Estimate face trajectories from speech with a trained model.
+    Predict(model_cmd::PredictCmd),
     /// Check a corpus (FORMAT.md layout) and print what it holds and its split.
     Corpus(corpus_cmd::CorpusArgs),
     /// Generate the synthetic talking-face corpus (a stand-in for real recordings).
@@ -42,8 +50,9 @@ enum Command {
 }
 
 pub fn run() -> anyhow::Result<ExitCode> {
-    let cli = match Cli::try_parse() {
-        Ok(cli) => cli,
+    let parsed = Cli::command().try_get_matches().and_then(|m| Cli::from_arg_matches(&m).map(|c| (c, m)));
+    let (mut cli, matches) = match parsed {
+        Ok(p) => p,
         Err(e) => {
             // --help and --version print and succeed; usage errors exit 2.
             let code = if e.use_stderr() { 2 } else { 0 };
@@ -51,10 +60,23 @@ pub fn run() -> anyhow::Result<ExitCode> {
             return Ok(ExitCode::from(code));
         }
     };
+    // train and eval put one feature frame on each face frame (the corpus
+    // rate) unless --rate is given explicitly.
+    if let Some((_, sub)) = matches.subcommand() {
+        let given = sub.try_get_raw("frame_rate_hz").is_ok() && sub.value_source("frame_rate_hz") == Some(ValueSource::CommandLine);
+        match &mut cli.command {
+            Command::Train(a) => a.train.rate_given = given,
+            Command::Eval(a) => a.train.rate_given = given,
+            _ => {}
+        }
+    }
     match cli.command {
         Command::Demo(args) => demo::run(args),
         Command::Features(args) => features_cmd::run(args),
         Command::Corpus(args) => corpus_cmd::run(args),
+        Command::Train(args) => model_cmd::train(args),
+        Command::Eval(args) => model_cmd::eval(args),
+        Command::Predict(args) => model_cmd::predict(args),
         Command::Synth(args) => synth_cmd::run(args),
         Command::Mesh(args) => mesh_cmd::run(args),
         Command::Bench(args) => bench::run(args),

@@ -285,6 +285,44 @@ impl FeatureExtractor {
     }
 }
 
+/// [`FeatureExtractor::extract`] spread over rayon's threads in blocks of
+/// frames (each frame is independent, so the result is identical).
+pub fn extract_parallel(config: &FeatureConfig, signal: &Signal, times_s: &[f64]) -> Result<Features, FeatureError> {
+    use rayon::prelude::*;
+    const BLOCK: usize = 256;
+    if times_s.len() <= BLOCK {
+        return FeatureExtractor::new(config)?.extract(signal, times_s);
+    }
+    config.validate()?;
+    if signal.sample_rate_hz != config.analysis_rate_hz {
+        return Err(FeatureError::Config(format!(
+            "signal at {} Hz given to an extractor for {} Hz",
+            signal.sample_rate_hz, config.analysis_rate_hz
+        )));
+    }
+    check_times(times_s)?;
+    let emphasised;
+    let samples: &[f32] = if config.pre_emphasis > 0.0 {
+        emphasised = pre_emphasise(&signal.samples, config.pre_emphasis);
+        &emphasised
+    } else {
+        &signal.samples
+    };
+    let dims = config.dims();
+    let mut data = vec![0.0; times_s.len() * dims];
+    let degenerate: usize = data
+        .par_chunks_mut(dims * BLOCK)
+        .zip(times_s.par_chunks(BLOCK))
+        .map_init(
+            || FeatureExtractor::new(config).expect("validated above"),
+            |ex, (out, ts)| {
+                ts.iter().zip(out.chunks_exact_mut(dims)).map(|(t, o)| usize::from(!ex.frame_at(samples, *t, o))).sum::<usize>()
+            },
+        )
+        .sum();
+    Ok(Features { times_s: times_s.to_vec(), names: config.names(), data, degenerate_frames: degenerate })
+}
+
 /// Where the frames go.
 #[derive(Debug, Clone)]
 pub enum FrameTimes {
@@ -294,7 +332,8 @@ pub enum FrameTimes {
     Given(Vec<f64>),
 }
 
-/// Audio at any rate → resampled → features: the whole front end.
+/// Audio at any rate → resampled → features: the whole front end (frames
+/// analysed on rayon's threads).
 pub fn features_of(signal: &Signal, config: &FeatureConfig, times: &FrameTimes) -> Result<Features, FeatureError> {
     config.validate()?;
     let times_s = match times {
@@ -302,7 +341,7 @@ pub fn features_of(signal: &Signal, config: &FeatureConfig, times: &FrameTimes) 
         FrameTimes::Given(t) => t.clone(),
     };
     let resampled = audio::resample(signal, config.analysis_rate_hz)?;
-    FeatureExtractor::new(config)?.extract(&resampled, &times_s)
+    extract_parallel(config, &resampled, &times_s)
 }
 
 /// Reads `path` (channel `channel`) and computes its features: the front end

@@ -60,3 +60,60 @@ pub fn read_numeric_csv(path: &std::path::Path) -> (Vec<String>, Vec<Vec<f64>>) 
     let rows = lines.map(|l| l.split(',').map(|v| v.parse::<f64>().unwrap()).collect()).collect();
     (header, rows)
 }
+
+/// Writes a small corpus in FORMAT.md's layout whose marker tracks are a
+/// smooth nonlinear function of the audio's LSPs (so that estimators have
+/// something to find): `speakers` × `sentences` × `takes` utterances of
+/// about 2 s, 3 markers (A, B, C) in regions `r1` (A, B) and `r2` (C).
+pub fn tiny_corpus(dir: &std::path::Path, speakers: usize, sentences: usize, takes: usize) {
+    use talkface::audio::{self, Signal};
+    use talkface::features::{self, FeatureConfig, FrameTimes};
+    std::fs::create_dir_all(dir.join("audio")).unwrap();
+    std::fs::create_dir_all(dir.join("tracks")).unwrap();
+    let long = audio::speechlike(60.0, 16_000);
+    let mut manifest = String::from(
+        "name = \"tiny\"\ndescription = \"test corpus: tracks made from the audio's own LSPs\"\nframe_rate_hz = 60.0\nunits = \"mm\"\naxes = \"test\"\n[regions]\nr1 = [\"A\", \"B\"]\nr2 = [\"C\"]\n",
+    );
+    let mut k = 0;
+    for s in 0..speakers {
+        for t in 0..sentences {
+            for take in 1..=takes {
+                let id = format!("S{s}_T{t}_K{take}");
+                let start = (k * 7919) % (long.samples.len() - 40_000);
+                let len = 30_000 + (k * 1543) % 8000;
+                k += 1;
+                let sig = Signal::new(long.samples[start..start + len].to_vec(), 16_000);
+                audio::write_wav_i16(&dir.join("audio").join(format!("{id}.wav")), &sig).unwrap();
+                let f = features::features_of(&sig, &FeatureConfig::default(), &FrameTimes::Fixed).unwrap();
+                let mut csv = String::from("time_s,A_x,A_y,A_z,B_x,B_y,B_z,C_x,C_y,C_z\n");
+                for i in 0..f.frames() {
+                    let l = f.row(i);
+                    let a = (3.0 * (l[0] - 0.3)).tanh();
+                    let b = (2.0 * (l[2] - l[1] - 0.4)).tanh();
+                    let c = (l[4] - 1.2).sin();
+                    let vals = [
+                        10.0 + a + 0.3 * b,
+                        -5.0 + 2.0 * b,
+                        1.0 + a * b,
+                        3.0 * c + s as f64,
+                        a - c,
+                        0.5 * b + 0.2 * c,
+                        2.0 * a * a,
+                        -b + 0.1 * (i as f64 * 0.7).sin(),
+                        c * c + a,
+                    ];
+                    csv.push_str(&format!("{}", f.times_s[i]));
+                    for v in vals {
+                        csv.push_str(&format!(",{v}"));
+                    }
+                    csv.push('\n');
+                }
+                std::fs::write(dir.join("tracks").join(format!("{id}.csv")), csv).unwrap();
+                manifest.push_str(&format!(
+                    "[[utterance]]\nid = \"{id}\"\nspeaker = \"S{s}\"\nsentence = \"T{t}\"\ntake = {take}\n"
+                ));
+            }
+        }
+    }
+    std::fs::write(dir.join("corpus.toml"), manifest).unwrap();
+}

@@ -1,0 +1,304 @@
+//! `talkface train`, `eval` and `predict`.
+
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::sync::Mutex;
+
+use anyhow::Context;
+use clap::Args;
+use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
+
+use talkface::corpus::{tracks::Track, Corpus, HoldOut};
+use talkface::features::{FeatureConfig, FrameTimes};
+use talkface::model::neural::TrainReport;
+use talkface::model::{Estimator, FaceModel, LinearParams, NeuralParams, PcaParams, Progress, Smoothing, TrainParams};
+use talkface::pipeline::{self, SpeakerData};
+
+/// The estimators' settings; defaults are the paper's (and MATLAB trainlm's).
+#[derive(Debug, Args, Clone)]
+pub struct TrainArgs {
+    /// Keep the PCA components reaching this fraction of the variance.
+    #[arg(long, default_value_t = 0.99, value_name = "FRACTION")]
+    pub variance: f64,
+    /// Keep exactly K PCA components instead.
+    #[arg(long, value_name = "K")]
+    pub components: Option<usize>,
+    /// Ridge penalty of the linear map (0 = least squares, the paper).
+    #[arg(long, default_value_t = 0.0, value_name = "LAMBDA")]
+    pub ridge: f64,
+    /// Hidden units per net.
+    #[arg(long, default_value_t = 10, value_name = "Q")]
+    pub hidden: usize,
+    /// Levenberg-Marquardt epoch cap.
+    #[arg(long, default_value_t = 100)]
+    pub epochs: usize,
+    /// Initial mu of Levenberg-Marquardt.
+    #[arg(long, default_value_t = 1e-3)]
+    pub mu: f64,
+    #[arg(long, default_value_t = 0.1)]
+    pub mu_dec: f64,
+    #[arg(long, default_value_t = 10.0)]
+    pub mu_inc: f64,
+    #[arg(long, default_value_t = 1e10)]
+    pub mu_max: f64,
+    #[arg(long, default_value_t = 1e-7)]
+    pub min_grad: f64,
+    /// Epochs without a better validation error before stopping.
+    #[arg(long, default_value_t = 6)]
+    pub max_fail: usize,
+    /// Fraction of the training frames (the last, contiguous) for early stopping; 0 = none.
+    #[arg(long, default_value_t = 0.15, value_name = "FRACTION")]
+    pub val_fraction: f64,
+    /// Seed of the nets' initial weights.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Cut-off of the zero-phase Butterworth smoothing of the trajectories (Hz).
+    #[arg(long, default_value_t = 8.0, value_name = "HZ")]
+    pub smooth_hz: f64,
+    /// Order of the smoothing filter.
+    #[arg(long, default_value_t = 4)]
+    pub smooth_order: usize,
+    /// Do not smooth the recovered trajectories.
+    #[arg(long)]
+    pub no_smooth: bool,
+    /// Which take of each sentence is held out: largest (default), smallest or a take number.
+    #[arg(long, default_value = "largest", value_name = "WHICH")]
+    pub test_take: HoldOut,
+    /// Feature settings. `--rate` defaults to the corpus frame rate here:
+    /// one feature frame per face frame, as in the paper.
+    #[command(flatten)]
+    pub features: FeatureConfig,
+    /// Whether `--rate` was given (set after parsing).
+    #[arg(skip)]
+    pub rate_given: bool,
+}
+
+impl TrainArgs {
+    /// The feature settings for `corpus`: its frame rate unless `--rate` was given.
+    pub fn features_for(&self, corpus: &Corpus) -> FeatureConfig {
+        let mut f = self.features.clone();
+        if !self.rate_given {
+            f.frame_rate_hz = corpus.frame_rate_hz;
+        }
+        f
+    }
+
+    pub fn params(&self) -> TrainParams {
+        TrainParams {
+            pca: PcaParams { variance_fraction: self.variance, components: self.components },
+            linear: LinearParams { ridge: self.ridge },
+            neural: NeuralParams {
+                hidden: self.hidden,
+                epochs: self.epochs,
+                mu_init: self.mu,
+                mu_dec: self.mu_dec,
+                mu_inc: self.mu_inc,
+                mu_max: self.mu_max,
+                min_grad: self.min_grad,
+                max_fail: self.max_fail,
+                val_fraction: self.val_fraction,
+                seed: self.seed,
+            },
+            smoothing: Smoothing { cutoff_hz: (!self.no_smooth).then_some(self.smooth_hz), order: self.smooth_order },
+        }
+    }
+}
+
+/// One progress bar per net on a terminal; nothing otherwise.
+pub struct Bars {
+    multi: Option<MultiProgress>,
+    bars: Mutex<Vec<Option<ProgressBar>>>,
+    label: String,
+    epochs: usize,
+}
+
+impl Bars {
+    pub fn new(label: &str, epochs: usize) -> Self {
+        let multi = std::io::stderr().is_terminal().then(MultiProgress::new);
+        Self { multi, bars: Mutex::new(Vec::new()), label: label.to_string(), epochs }
+    }
+
+    fn bar(&self, net: usize) -> Option<ProgressBar> {
+        let multi = self.multi.as_ref()?;
+        let mut bars = self.bars.lock().unwrap();
+        if bars.len() <= net {
+            bars.resize(net + 1, None);
+        }
+        Some(
+            bars[net]
+                .get_or_insert_with(|| {
+                    let b = multi.add(ProgressBar::new(self.epochs as u64));
+                    b.set_style(
+                        ProgressStyle::with_template("{prefix} [{bar:30}] {pos:>3}/{len} {msg}")
+                            .unwrap()
+                            .progress_chars("=> "),
+                    );
+                    b.set_prefix(format!("{} net {:>2}", self.label, net + 1));
+                    b
+                })
+                .clone(),
+        )
+    }
+}
+
+impl Progress for Bars {
+    fn epoch(&self, net: usize, epoch: usize, train_mse: f64, mu: f64) {
+        if let Some(b) = self.bar(net) {
+            b.set_position(epoch as u64);
+            b.set_message(format!("mse {train_mse:.3e} mu {mu:.0e}"));
+        }
+    }
+    fn done(&self, net: usize, report: &TrainReport) {
+        if let Some(b) = self.bar(net) {
+            b.finish_with_message(format!("{:?} at epoch {} (best {})", report.stop, report.epochs, report.best_epoch));
+        }
+    }
+}
+
+fn warn_all(warnings: &[String]) {
+    for w in warnings {
+        eprintln!("talkface: warning: {w}");
+    }
+}
+
+#[derive(Debug, Args)]
+pub struct TrainCmd {
+    /// Corpus folder.
+    #[arg(long)]
+    pub corpus: PathBuf,
+    /// Train for this speaker only (one model per speaker, as in the paper).
+    #[arg(long)]
+    pub speaker: Option<String>,
+    /// Model file; with several speakers and no --speaker, a folder that
+    /// receives <speaker>.tfmodel for each.
+    #[arg(long, short)]
+    pub out: PathBuf,
+    #[command(flatten)]
+    pub train: TrainArgs,
+}
+
+pub fn train(args: TrainCmd) -> anyhow::Result<ExitCode> {
+    let corpus = Corpus::open(&args.corpus)?;
+    let params = args.train.params();
+    params.check()?;
+    let speakers = match &args.speaker {
+        Some(s) => vec![s.clone()],
+        None => corpus.speakers(),
+    };
+    let to_folder = speakers.len() > 1;
+    if to_folder {
+        std::fs::create_dir_all(&args.out).with_context(|| format!("{}: cannot create the model folder", args.out.display()))?;
+    }
+    for speaker in speakers {
+        let data = SpeakerData::load(&corpus, &speaker, &args.train.features_for(&corpus), args.train.test_take)?;
+        warn_all(&data.warnings);
+        let set = data.train_set()?;
+        let bars = Bars::new(&speaker, params.neural.epochs);
+        let model = params.fit(&set, &bars).map_err(|e| anyhow::anyhow!("speaker {speaker}: {e}"))?;
+        let path = if to_folder { args.out.join(format!("{speaker}.tfmodel")) } else { args.out.clone() };
+        model.save(&path)?;
+        println!(
+            "{}: speaker {speaker}, {} training frames from {} takes, K = {} ({:.1}% of the variance), {} columns",
+            path.display(),
+            model.training.frames,
+            model.training.utterances.len(),
+            model.pca.k,
+            100.0 * model.pca.variance_explained,
+            model.columns.len()
+        );
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+#[derive(Debug, Args)]
+pub struct EvalCmd {
+    /// Corpus folder.
+    #[arg(long)]
+    pub corpus: PathBuf,
+    /// Score this model on the corpus's test takes of its speaker, instead
+    /// of running the paper's whole experiment (train and score every speaker).
+    #[arg(long)]
+    pub model: Option<PathBuf>,
+    /// Also write the results as JSON (per-utterance detail).
+    #[arg(long, value_name = "FILE")]
+    pub json: Option<PathBuf>,
+    #[command(flatten)]
+    pub train: TrainArgs,
+}
+
+pub fn eval(args: EvalCmd) -> anyhow::Result<ExitCode> {
+    let corpus = Corpus::open(&args.corpus)?;
+    let (report, warnings) = match &args.model {
+        Some(path) => {
+            let model = FaceModel::load(path)?;
+            pipeline::evaluate_model(&model, path, &corpus, args.train.test_take)?
+        }
+        None => {
+            let params = args.train.params();
+            let bars = Bars::new("train", params.neural.epochs);
+            let (report, _, warnings) =
+                pipeline::experiment(&corpus, &params, &args.train.features_for(&corpus), args.train.test_take, &bars)?;
+            (report, warnings)
+        }
+    };
+    warn_all(&warnings);
+    print!("{}", report.table());
+    if let Some(path) = &args.json {
+        let mut text = serde_json::to_string_pretty(&report.json())?;
+        text.push('\n');
+        talkface::io::write_bytes_atomic(path, text.as_bytes()).with_context(|| format!("{}: cannot write", path.display()))?;
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Which {
+    Neural,
+    Linear,
+    Both,
+}
+
+#[derive(Debug, Args)]
+pub struct PredictCmd {
+    /// Model file (from `talkface train`).
+    #[arg(long)]
+    pub model: PathBuf,
+    /// Speech to drive the face with.
+    #[arg(long)]
+    pub audio: PathBuf,
+    /// WAV channel (from 0).
+    #[arg(long, default_value_t = 0)]
+    pub channel: usize,
+    #[arg(long, value_enum, default_value_t = Which::Neural)]
+    pub estimator: Which,
+    /// Tracks CSV in FORMAT.md's layout; with `both`, X.neural.csv and X.linear.csv.
+    #[arg(long, short)]
+    pub out: PathBuf,
+}
+
+fn suffixed(path: &Path, tag: &str) -> PathBuf {
+    let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+    let ext = path.extension().map(|e| e.to_string_lossy().into_owned()).unwrap_or_else(|| "csv".into());
+    path.with_file_name(format!("{stem}.{tag}.{ext}"))
+}
+
+pub fn predict(args: PredictCmd) -> anyhow::Result<ExitCode> {
+    let model = FaceModel::load(&args.model)?;
+    let f = talkface::features::features_of_wav(&args.audio, args.channel, &model.features, &FrameTimes::Fixed)?;
+    let inputs = nalgebra::DMatrix::from_row_slice(f.frames(), f.dims(), &f.data);
+    let which: Vec<Estimator> = match args.estimator {
+        Which::Neural => vec![Estimator::Neural],
+        Which::Linear => vec![Estimator::Linear],
+        Which::Both => Estimator::ALL.to_vec(),
+    };
+    for est in which {
+        let x = pipeline::estimate(&model, &inputs, est)?;
+        let path = if args.estimator == Which::Both { suffixed(&args.out, est.name()) } else { args.out.clone() };
+        let data: Vec<f64> = (0..x.nrows()).flat_map(|r| x.row(r).iter().copied().collect::<Vec<_>>()).collect();
+        let track = Track::from_columns(path.clone(), f.times_s.clone(), model.columns.clone(), data);
+        talkface::corpus::tracks::write_csv(&path, &track).with_context(|| format!("{}: cannot write", path.display()))?;
+        println!("{}: {} frames x {} columns ({} estimator)", path.display(), x.nrows(), x.ncols(), est.name());
+    }
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,283 @@
+//! Scores as the paper reports them (its Table 3): Pearson r between the
+//! measured and estimated trajectory of every coordinate, averaged per
+//! region and globally, then mean (s.d.) over the held-out takes.
+//!
+//! * A coordinate is scored on the frames where it was measured; with fewer
+//!   than 3 such frames, or no variance in the measured or the estimated
+//!   trajectory over them, it is skipped (and counted).
+//! * Region r of an utterance = mean r of the region's scored coordinates;
+//!   the global r = mean r of all scored coordinates. A region with no
+//!   scored coordinate has no value for that utterance.
+//! * Over the held-out takes: mean and sample standard deviation (n − 1) of
+//!   the utterance values; the s.d. of a single take is reported as 0.
+
+use nalgebra::DMatrix;
+use serde::Serialize;
+
+use crate::model::{Estimator, RegionInfo};
+
+/// Pearson correlation of two equally long series; None without variance.
+pub fn pearson(a: &[f64], b: &[f64]) -> Option<f64> {
+    let n = a.len();
+    if n < 3 || b.len() != n {
+        return None;
+    }
+    let ma = a.iter().sum::<f64>() / n as f64;
+    let mb = b.iter().sum::<f64>() / n as f64;
+    let (mut sab, mut saa, mut sbb) = (0.0, 0.0, 0.0);
+    for (x, y) in a.iter().zip(b) {
+        let (dx, dy) = (x - ma, y - mb);
+        sab += dx * dy;
+        saa += dx * dx;
+        sbb += dy * dy;
+    }
+    // "No variance": below rounding relative to the values' size.
+    let tiny = |ss: f64, m: f64| ss <= 1e-24 * n as f64 * (1.0 + m * m);
+    if tiny(saa, ma) || tiny(sbb, mb) {
+        return None;
+    }
+    Some((sab / (saa.sqrt() * sbb.sqrt())).clamp(-1.0, 1.0))
+}
+
+/// Scores of one utterance by one estimator.
+#[derive(Debug, Clone, PartialEq)]
+pub struct UtteranceScore {
+    pub id: String,
+    pub global: Option<f64>,
+    /// In the order of the regions given.
+    pub regions: Vec<(String, Option<f64>)>,
+    /// r per face-vector column (None = skipped).
+    pub columns: Vec<Option<f64>>,
+    /// Coordinates skipped for no measured values or no variance.
+    pub skipped: usize,
+}
+
+/// Scores `estimated` against `measured` (both frames × columns; NaN in
+/// `measured` = not measured).
+pub fn score_utterance(id: &str, measured: &DMatrix<f64>, estimated: &DMatrix<f64>, regions: &[RegionInfo]) -> UtteranceScore {
+    assert_eq!(measured.shape(), estimated.shape());
+    let mut columns = Vec::with_capacity(measured.ncols());
+    let (mut a, mut b) = (Vec::new(), Vec::new());
+    for c in 0..measured.ncols() {
+        a.clear();
+        b.clear();
+        for r in 0..measured.nrows() {
+            let (m, e) = (measured[(r, c)], estimated[(r, c)]);
+            if m.is_finite() && e.is_finite() {
+                a.push(m);
+                b.push(e);
+            }
+        }
+        columns.push(pearson(&a, &b));
+    }
+    let mean = |it: &mut dyn Iterator<Item = f64>| {
+        let (mut s, mut n) = (0.0, 0usize);
+        for v in it {
+            s += v;
+            n += 1;
+        }
+        (n > 0).then(|| s / n as f64)
+    };
+    let global = mean(&mut columns.iter().flatten().copied());
+    let regions = regions
+        .iter()
+        .map(|r| (r.name.clone(), mean(&mut r.columns.iter().filter_map(|&c| columns[c]))))
+        .collect();
+    let skipped = columns.iter().filter(|c| c.is_none()).count();
+    UtteranceScore { id: id.to_string(), global, regions, columns, skipped }
+}
+
+/// Mean and sample s.d. (0 for a single value) of the values present.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Summary {
+    pub mean: f64,
+    pub sd: f64,
+    #[serde(skip)]
+    pub n: usize,
+}
+
+pub fn summarise(values: impl IntoIterator<Item = f64>) -> Option<Summary> {
+    let v: Vec<f64> = values.into_iter().collect();
+    let n = v.len();
+    if n == 0 {
+        return None;
+    }
+    let mean = v.iter().sum::<f64>() / n as f64;
+    let sd = if n > 1 { (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1) as f64).sqrt() } else { 0.0 };
+    Some(Summary { mean, sd, n })
+}
+
+/// One row of Table 3: a speaker's estimator over its held-out takes.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EstimatorResult {
+    pub speaker: String,
+    pub estimator: Estimator,
+    pub k: usize,
+    pub variance_explained: f64,
+    pub global: Option<Summary>,
+    pub regions: Vec<(String, Option<Summary>)>,
+    pub utterances: Vec<UtteranceScore>,
+}
+
+impl EstimatorResult {
+    pub fn new(speaker: &str, estimator: Estimator, k: usize, variance_explained: f64, regions: &[RegionInfo], utterances: Vec<UtteranceScore>) -> Self {
+        let global = summarise(utterances.iter().filter_map(|u| u.global));
+        let regions = regions
+            .iter()
+            .enumerate()
+            .map(|(i, r)| (r.name.clone(), summarise(utterances.iter().filter_map(|u| u.regions[i].1))))
+            .collect();
+        Self { speaker: speaker.to_string(), estimator, k, variance_explained, global, regions, utterances }
+    }
+}
+
+/// A whole experiment's results.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Report {
+    pub corpus: String,
+    pub results: Vec<EstimatorResult>,
+}
+
+fn cell(s: &Option<Summary>) -> String {
+    match s {
+        Some(s) => format!("{:.3} ({:.3})", s.mean, s.sd),
+        None => "—".to_string(),
+    }
+}
+
+impl Report {
+    /// Table 3 as text: rows speaker × estimator, columns Global then the regions.
+    pub fn table(&self) -> String {
+        let mut regions: Vec<String> = Vec::new();
+        for r in &self.results {
+            for (name, _) in &r.regions {
+                if !regions.contains(name) {
+                    regions.push(name.clone());
+                }
+            }
+        }
+        let mut header = vec!["speaker".to_string(), "estimator".into(), "K".into(), "takes".into(), "Global".into()];
+        header.extend(regions.iter().cloned());
+        let mut rows = vec![header];
+        for r in &self.results {
+            let mut row = vec![
+                r.speaker.clone(),
+                r.estimator.name().to_string(),
+                r.k.to_string(),
+                r.utterances.len().to_string(),
+                cell(&r.global),
+            ];
+            for name in &regions {
+                row.push(r.regions.iter().find(|(n, _)| n == name).map(|(_, s)| cell(s)).unwrap_or_else(|| "—".into()));
+            }
+            rows.push(row);
+        }
+        let widths: Vec<usize> =
+            (0..rows[0].len()).map(|c| rows.iter().map(|r| r[c].chars().count()).max().unwrap_or(0)).collect();
+        let mut out = format!("Pearson r, mean (s.d.) over held-out takes — corpus {}\n", self.corpus);
+        for (i, row) in rows.iter().enumerate() {
+            let line: Vec<String> = row
+                .iter()
+                .enumerate()
+                .map(|(c, v)| {
+                    let pad = widths[c] - v.chars().count();
+                    if c < 2 { format!("{v}{}", " ".repeat(pad)) } else { format!("{}{v}", " ".repeat(pad)) }
+                })
+                .collect();
+            out.push_str(line.join("  ").trim_end());
+            out.push('\n');
+            if i == 0 {
+                out.push_str(&"-".repeat(widths.iter().sum::<usize>() + 2 * (widths.len() - 1)));
+                out.push('\n');
+            }
+        }
+        out
+    }
+
+    /// The fixed JSON shape of `eval --json`.
+    pub fn json(&self) -> serde_json::Value {
+        use serde_json::{json, Map, Value};
+        let summary = |s: &Option<Summary>| match s {
+            Some(s) => json!({"mean": s.mean, "sd": s.sd}),
+            None => json!({"mean": Value::Null, "sd": Value::Null}),
+        };
+        let results: Vec<Value> = self
+            .results
+            .iter()
+            .map(|r| {
+                let mut regions = Map::new();
+                for (name, s) in &r.regions {
+                    regions.insert(name.clone(), summary(s));
+                }
+                let utterances: Vec<Value> = r
+                    .utterances
+                    .iter()
+                    .map(|u| {
+                        let mut reg = Map::new();
+                        for (name, v) in &u.regions {
+                            reg.insert(name.clone(), json!(v));
+                        }
+                        json!({"id": u.id, "global": u.global, "regions": reg, "skipped_coordinates": u.skipped})
+                    })
+                    .collect();
+                json!({
+                    "speaker": r.speaker,
+                    "estimator": r.estimator.name(),
+                    "k": r.k,
+                    "variance_explained": r.variance_explained,
+                    "global": summary(&r.global),
+                    "regions": regions,
+                    "utterances": utterances,
+                })
+            })
+            .collect();
+        json!({"corpus": self.corpus, "results": results})
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn pearson_known_values() {
+        let a = [1.0, 2.0, 3.0, 4.0, 5.0];
+        assert!((pearson(&a, &[2.0, 4.0, 6.0, 8.0, 10.0]).unwrap() - 1.0).abs() < 1e-15);
+        assert!((pearson(&a, &[5.0, 4.0, 3.0, 2.0, 1.0]).unwrap() + 1.0).abs() < 1e-15);
+        // scipy.stats.pearsonr([1,2,3,4,5], [2,1,4,3,5]) = 0.8
+        assert!((pearson(&a, &[2.0, 1.0, 4.0, 3.0, 5.0]).unwrap() - 0.8).abs() < 1e-15);
+        assert_eq!(pearson(&a, &[3.0; 5]), None);
+        assert_eq!(pearson(&[1.0, 2.0], &[1.0, 2.0]), None);
+    }
+
+    #[test]
+    fn regions_global_and_skips() {
+        let n = 50;
+        let measured = DMatrix::from_fn(n, 3, |r, c| match c {
+            0 => r as f64,
+            1 => if r < 10 { f64::NAN } else { (r as f64).sin() },
+            _ => 7.0,
+        });
+        let estimated = DMatrix::from_fn(n, 3, |r, c| match c {
+            0 => 2.0 * r as f64 + 1.0,
+            1 => (r as f64).sin(),
+            _ => r as f64,
+        });
+        let regions = vec![
+            RegionInfo { name: "a".into(), columns: vec![0, 1] },
+            RegionInfo { name: "b".into(), columns: vec![2] },
+        ];
+        let s = score_utterance("u", &measured, &estimated, &regions);
+        assert_eq!(s.skipped, 1);
+        assert!((s.global.unwrap() - 1.0).abs() < 1e-12);
+        assert_eq!(s.regions[1].1, None);
+        let r = EstimatorResult::new("S", Estimator::Linear, 2, 0.99, &regions, vec![s.clone(), s]);
+        assert_eq!(r.global.unwrap().n, 2);
+        assert!(r.regions[1].1.is_none());
+        let report = Report { corpus: "c".into(), results: vec![r] };
+        assert!(report.table().contains("1.000 (0.000)"));
+        let j = report.json();
+        assert_eq!(j["results"][0]["regions"]["b"]["mean"], serde_json::Value::Null);
+        assert_eq!(j["results"][0]["estimator"], "linear");
+    }
+}

@@ -1,0 +1,615 @@
+//! The paper's neural estimator: K independent one-hidden-layer nets, one per
+//! PCA coefficient, p_k = w2 · tanh(W1 f + b1) + b2, trained by
+//! Levenberg-Marquardt as MATLAB's `trainlm` does it.
+//!
+//! * Inputs and targets are mapped to [−1, 1] on the training data
+//!   (MATLAB's `mapminmax`; a constant input maps to 0); the scales are
+//!   stored in the model.
+//! * Initialisation: Nguyen-Widrow (MATLAB's `initnw`) for the hidden layer,
+//!   w = 2 · 0.7 Q^(1/D) · (random unit rows), b = 2 · 0.7 Q^(1/D) ·
+//!   linspace(−1, 1, Q) · sign(w[:, 0]) (the 2 maps tanh's active range);
+//!   uniform [−1, 1] for the linear output layer. Random numbers come from
+//!   a SplitMix64 stream seeded by (seed, k), so each net is reproducible on
+//!   its own and the result does not depend on the thread count.
+//! * LM: δ = −(JᵀJ + μI)⁻¹ Jᵀr with the analytic Jacobian J of the outputs
+//!   and r = y − t; μ starts at 1e-3, ×0.1 after a step that lowers the
+//!   training MSE (floored at 1e-20), ×10 until one does; training stops at
+//!   the epoch cap (default 100), when μ exceeds 1e10, when the gradient
+//!   2‖Jᵀr‖ falls below 1e-7, or after `max_fail` (default 6) epochs in a row
+//!   without a new best MSE on the validation block; the weights of the best
+//!   validation epoch are kept.
+//! * Validation block: the last `val_fraction` (default 0.15) of the
+//!   training frames, contiguous (whole utterances at the end of the
+//!   training set, so that no validation frame has a training neighbour).
+
+use nalgebra::{DMatrix, DVector};
+use serde::{Deserialize, Serialize};
+
+use super::ModelError;
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct NeuralParams {
+    /// Hidden units Q.
+    pub hidden: usize,
+    /// Epoch cap.
+    pub epochs: usize,
+    pub mu_init: f64,
+    pub mu_dec: f64,
+    pub mu_inc: f64,
+    pub mu_max: f64,
+    pub min_grad: f64,
+    /// Validation epochs without improvement before stopping.
+    pub max_fail: usize,
+    /// Fraction of the training frames (the last ones) used for early stopping; 0 = none.
+    pub val_fraction: f64,
+    pub seed: u64,
+}
+
+impl Default for NeuralParams {
+    fn default() -> Self {
+        Self {
+            hidden: 10,
+            epochs: 100,
+            mu_init: 1e-3,
+            mu_dec: 0.1,
+            mu_inc: 10.0,
+            mu_max: 1e10,
+            min_grad: 1e-7,
+            max_fail: 6,
+            val_fraction: 0.15,
+            seed: 1,
+        }
+    }
+}
+
+/// Why training of one net ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StopReason {
+    EpochCap,
+    MuMax,
+    MinGradient,
+    ValidationStop,
+    PerfectFit,
+}
+
+/// Progress of the nets, for a progress display (called from worker threads).
+pub trait Progress: Sync {
+    fn epoch(&self, net: usize, epoch: usize, train_mse: f64, mu: f64);
+    fn done(&self, net: usize, report: &TrainReport);
+}
+
+/// No display.
+pub struct Quiet;
+
+impl Progress for Quiet {
+    fn epoch(&self, _: usize, _: usize, _: f64, _: f64) {}
+    fn done(&self, _: usize, _: &TrainReport) {}
+}
+
+/// How one net's training went.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TrainReport {
+    pub epochs: usize,
+    pub best_epoch: usize,
+    pub stop: StopReason,
+    /// Training and validation MSE (scaled targets) of the kept weights.
+    pub train_mse: f64,
+    pub val_mse: Option<f64>,
+}
+
+/// Per-dimension affine map to [−1, 1]: y = gain (x − min) − 1.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct MinMax {
+    pub min: Vec<f64>,
+    pub gain: Vec<f64>,
+}
+
+impl MinMax {
+    fn fit(x: &DMatrix<f64>) -> Self {
+        let mut min = Vec::new();
+        let mut gain = Vec::new();
+        for c in x.column_iter() {
+            let (lo, hi) = (c.min(), c.max());
+            min.push(lo);
+            // A constant column maps to 0 (gain 0, offset below).
+            gain.push(if hi > lo { 2.0 / (hi - lo) } else { 0.0 });
+        }
+        Self { min, gain }
+    }
+
+    fn apply(&self, x: &DMatrix<f64>) -> DMatrix<f64> {
+        DMatrix::from_fn(x.nrows(), x.ncols(), |r, c| {
+            if self.gain[c] == 0.0 { 0.0 } else { self.gain[c] * (x[(r, c)] - self.min[c]) - 1.0 }
+        })
+    }
+
+    fn invert(&self, c: usize, y: f64) -> f64 {
+        if self.gain[c] == 0.0 { self.min[c] } else { (y + 1.0) / self.gain[c] + self.min[c] }
+    }
+}
+
+/// One trained net.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Net {
+    /// hidden × inputs, row-major.
+    pub w1: Vec<f64>,
+    pub b1: Vec<f64>,
+    pub w2: Vec<f64>,
+    pub b2: f64,
+    pub report: TrainReport,
+}
+
+/// The fitted neural estimator.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Neural {
+    pub inputs: usize,
+    pub hidden: usize,
+    pub input_scaling: MinMax,
+    pub target_scaling: MinMax,
+    pub nets: Vec<Net>,
+}
+
+impl NeuralParams {
+    pub fn check(&self) -> Result<(), ModelError> {
+        let bad = |m: String| Err(ModelError::Params(m));
+        if self.hidden == 0 {
+            return bad("0 hidden units".into());
+        }
+        if !(0.0..0.9).contains(&self.val_fraction) {
+            return bad(format!("validation fraction {} outside [0, 0.9)", self.val_fraction));
+        }
+        if !(self.mu_init > 0.0 && self.mu_dec > 0.0 && self.mu_dec < 1.0 && self.mu_inc > 1.0 && self.mu_max >= self.mu_init) {
+            return bad("mu schedule must have 0 < mu_init <= mu_max, 0 < mu_dec < 1 < mu_inc".into());
+        }
+        if !(self.min_grad >= 0.0) {
+            return bad("min_grad must be >= 0".into());
+        }
+        Ok(())
+    }
+
+    /// Number of weights of one net for `inputs` inputs.
+    pub fn weights_per_net(&self, inputs: usize) -> usize {
+        self.hidden * inputs + 2 * self.hidden + 1
+    }
+
+    /// Trains one net per column of `p` on features `f` (frames × inputs),
+    /// the K nets in parallel.
+    pub fn fit(&self, f: &DMatrix<f64>, p: &DMatrix<f64>, progress: &dyn Progress) -> Result<Neural, ModelError> {
+        self.check()?;
+        let (n, d) = f.shape();
+        if p.nrows() != n {
+            return Err(ModelError::Data(format!("{n} feature frames but {} target frames", p.nrows())));
+        }
+        if f.iter().chain(p.iter()).any(|v| !v.is_finite()) {
+            return Err(ModelError::Data("NaN or Inf in the training data".into()));
+        }
+        let n_val = if self.val_fraction > 0.0 { ((n as f64) * self.val_fraction).ceil() as usize } else { 0 };
+        let n_train = n - n_val;
+        let weights = self.weights_per_net(d);
+        if n_train < weights {
+            return Err(ModelError::Data(format!(
+                "{n_train} training frames (after {n_val} for validation) for nets of {weights} weights each"
+            )));
+        }
+        let input_scaling = MinMax::fit(&f.rows(0, n_train).into_owned());
+        let target_scaling = MinMax::fit(&p.rows(0, n_train).into_owned());
+        let fs = input_scaling.apply(f);
+        let ps = target_scaling.apply(p);
+        let (f_train, f_val) = (fs.rows(0, n_train).into_owned(), fs.rows(n_train, n_val).into_owned());
+        use rayon::prelude::*;
+        let nets: Vec<Net> = (0..p.ncols())
+            .into_par_iter()
+            .map(|k| {
+                let t_train = ps.view((0, k), (n_train, 1)).column(0).into_owned();
+                let t_val = ps.view((n_train, k), (n_val, 1)).column(0).into_owned();
+                let net = self.train_one(k, &f_train, &t_train, &f_val, &t_val, progress);
+                progress.done(k, &net.report);
+                net
+            })
+            .collect();
+        Ok(Neural { inputs: d, hidden: self.hidden, input_scaling, target_scaling, nets })
+    }
+
+    fn init(&self, k: usize, d: usize) -> Vec<f64> {
+        let q = self.hidden;
+        let mut rng = SplitMix64::new(self.seed ^ (0x9E37_79B9_7F4A_7C15u64.wrapping_mul(k as u64 + 1)));
+        let mag = 2.0 * 0.7 * (q as f64).powf(1.0 / d as f64);
+        let mut x = vec![0.0; self.weights_per_net(d)];
+        for row in 0..q {
+            let w = &mut x[row * d..(row + 1) * d];
+            let mut norm = 0.0;
+            for v in w.iter_mut() {
+                *v = rng.uniform_pm1();
+                norm += *v * *v;
+            }
+            let norm = norm.sqrt().max(1e-12);
+            for v in w.iter_mut() {
+                *v *= mag / norm;
+            }
+        }
+        for row in 0..q {
+            let lin = if q == 1 { 0.0 } else { -1.0 + 2.0 * row as f64 / (q - 1) as f64 };
+            let sign = if x[row * d] < 0.0 { -1.0 } else { 1.0 };
+            x[q * d + row] = mag * lin * sign;
+        }
+        for v in &mut x[q * d + q..] {
+            *v = rng.uniform_pm1();
+        }
+        x
+    }
+
+    fn train_one(
+        &self,
+        k: usize,
+        f: &DMatrix<f64>,
+        t: &DVector<f64>,
+        f_val: &DMatrix<f64>,
+        t_val: &DVector<f64>,
+        progress: &dyn Progress,
+    ) -> Net {
+        let d = f.ncols();
+        let q = self.hidden;
+        let n_w = self.weights_per_net(d);
+        let mut x = self.init(k, d);
+        let mut h = DMatrix::zeros(f.nrows(), q);
+        let mut jac = DMatrix::zeros(f.nrows(), n_w);
+        let mut y = DVector::zeros(f.nrows());
+        let mut perf = forward(&x, d, q, f, &mut h, &mut y, t);
+        let has_val = f_val.nrows() > 0;
+        let mut h_val = DMatrix::zeros(f_val.nrows(), q);
+        let mut y_val = DVector::zeros(f_val.nrows());
+        let mut best_vperf = if has_val { forward(&x, d, q, f_val, &mut h_val, &mut y_val, t_val) } else { f64::INFINITY };
+        let mut best_x = x.clone();
+        let mut best_epoch = 0;
+        let mut best_perf = perf;
+        let mut val_fail = 0;
+        let mut mu = self.mu_init;
+        let mut trial = vec![0.0; n_w];
+        let mut jj = DMatrix::zeros(n_w, n_w);
+        let mut a = DMatrix::zeros(n_w, n_w);
+        let mut epoch = 0;
+        let stop = loop {
+            // Jacobian of the outputs, gradient and Gauss-Newton matrix at x.
+            jacobian(&x, d, q, f, &h, &mut jac);
+            let r = &y - t;
+            let g = jac.tr_mul(&r);
+            let gradient = 2.0 * g.norm();
+            if perf == 0.0 {
+                break StopReason::PerfectFit;
+            }
+            if epoch == self.epochs {
+                break StopReason::EpochCap;
+            }
+            if mu > self.mu_max {
+                break StopReason::MuMax;
+            }
+            if gradient < self.min_grad {
+                break StopReason::MinGradient;
+            }
+            if has_val && val_fail >= self.max_fail {
+                break StopReason::ValidationStop;
+            }
+            gram(&jac, &mut jj);
+            let mut improved = false;
+            while mu <= self.mu_max {
+                a.copy_from(&jj);
+                for i in 0..n_w {
+                    a[(i, i)] += mu;
+                }
+                if let Some(chol) = a.clone().cholesky() {
+                    let step = chol.solve(&g);
+                    for i in 0..n_w {
+                        trial[i] = x[i] - step[i];
+                    }
+                    let perf2 = forward(&trial, d, q, f, &mut h, &mut y, t);
+                    if perf2 < perf {
+                        x.copy_from_slice(&trial);
+                        perf = perf2;
+                        mu = (mu * self.mu_dec).max(1e-20);
+                        improved = true;
+                        break;
+                    }
+                }
+                mu *= self.mu_inc;
+            }
+            if !improved {
+                // Restore h and y for x (the last trial overwrote them).
+                perf = forward(&x, d, q, f, &mut h, &mut y, t);
+            }
+            epoch += 1;
+            if has_val {
+                let vperf = forward(&x, d, q, f_val, &mut h_val, &mut y_val, t_val);
+                if vperf < best_vperf {
+                    best_vperf = vperf;
+                    best_x.copy_from_slice(&x);
+                    best_epoch = epoch;
+                    best_perf = perf;
+                    val_fail = 0;
+                } else if vperf > best_vperf {
+                    val_fail += 1;
+                }
+            } else {
+                best_x.copy_from_slice(&x);
+                best_epoch = epoch;
+                best_perf = perf;
+            }
+            progress.epoch(k, epoch, perf, mu);
+        };
+        let report = TrainReport {
+            epochs: epoch,
+            best_epoch,
+            stop,
+            train_mse: best_perf,
+            val_mse: if has_val { Some(best_vperf) } else { None },
+        };
+        let (w1, rest) = best_x.split_at(q * d);
+        let (b1, rest) = rest.split_at(q);
+        let (w2, b2) = rest.split_at(q);
+        Net { w1: w1.to_vec(), b1: b1.to_vec(), w2: w2.to_vec(), b2: b2[0], report }
+    }
+}
+
+/// The Gauss-Newton matrix JᵀJ by a blocked matrix product (matrixmultiply's
+/// dgemm, which uses AVX/FMA where the CPU has them): the bulk of LM's cost.
+fn gram(jac: &DMatrix<f64>, out: &mut DMatrix<f64>) {
+    let (n, p) = jac.shape();
+    assert_eq!(out.shape(), (p, p));
+    // Jᵀ (p × n) has row stride n and column stride 1 in J's column-major
+    // storage; J (n × p) has row stride 1 and column stride n.
+    // SAFETY: the pointers and strides describe exactly the two buffers,
+    // whose shapes are checked above.
+    unsafe {
+        matrixmultiply::dgemm(
+            p,
+            n,
+            p,
+            1.0,
+            jac.as_ptr(),
+            n as isize,
+            1,
+            jac.as_ptr(),
+            1,
+            n as isize,
+            0.0,
+            out.as_mut_ptr(),
+            1,
+            p as isize,
+        );
+    }
+}
+
+/// Hidden activations and outputs of the net `x` on `f`; returns the MSE against `t`.
+fn forward(x: &[f64], d: usize, q: usize, f: &DMatrix<f64>, h: &mut DMatrix<f64>, y: &mut DVector<f64>, t: &DVector<f64>) -> f64 {
+    let n = f.nrows();
+    if n == 0 {
+        return 0.0;
+    }
+    let (w1, rest) = x.split_at(q * d);
+    let (b1, rest) = rest.split_at(q);
+    let (w2, b2) = rest.split_at(q);
+    y.fill(b2[0]);
+    for j in 0..q {
+        let wj = &w1[j * d..(j + 1) * d];
+        let mut col = h.column_mut(j);
+        col.fill(b1[j]);
+        for (i, w) in wj.iter().enumerate() {
+            col.axpy(*w, &f.column(i), 1.0);
+        }
+        for v in col.iter_mut() {
+            *v = tanh(*v);
+        }
+        y.axpy(w2[j], &col, 1.0);
+    }
+    let mut sse = 0.0;
+    for i in 0..n {
+        let e = y[i] - t[i];
+        sse += e * e;
+    }
+    sse / n as f64
+}
+
+/// Analytic Jacobian of the outputs with respect to [W1 (row-major), b1, w2, b2].
+fn jacobian(x: &[f64], d: usize, q: usize, f: &DMatrix<f64>, h: &DMatrix<f64>, jac: &mut DMatrix<f64>) {
+    let w2 = &x[q * d + q..q * d + 2 * q];
+    let n = f.nrows();
+    for j in 0..q {
+        // dy/db1_j = w2_j (1 − h_j²); dy/dW1_ji = that × f_i; dy/dw2_j = h_j.
+        let hj = h.column(j);
+        let mut gate = jac.column_mut(q * d + j);
+        for r in 0..n {
+            gate[r] = w2[j] * (1.0 - hj[r] * hj[r]);
+        }
+        let gate = jac.column(q * d + j).into_owned();
+        for i in 0..d {
+            let mut col = jac.column_mut(j * d + i);
+            col.copy_from(&gate);
+            col.component_mul_assign(&f.column(i));
+        }
+        jac.column_mut(q * d + q + j).copy_from(&hj);
+    }
+    jac.column_mut(q * d + 2 * q).fill(1.0);
+}
+
+impl Neural {
+    /// PCA coefficients for each row of `f` (frames × inputs) → frames × K.
+    pub fn predict(&self, f: &DMatrix<f64>) -> DMatrix<f64> {
+        let fs = self.input_scaling.apply(f);
+        let (d, q) = (self.inputs, self.hidden);
+        DMatrix::from_fn(f.nrows(), self.nets.len(), |r, k| {
+            let net = &self.nets[k];
+            let mut out = net.b2;
+            for j in 0..q {
+                let mut a = net.b1[j];
+                for i in 0..d {
+                    a += net.w1[j * d + i] * fs[(r, i)];
+                }
+                out += net.w2[j] * tanh(a);
+            }
+            self.target_scaling.invert(k, out)
+        })
+    }
+
+    pub(crate) fn check_shapes(&self, k: usize) -> Result<(), String> {
+        let (d, q) = (self.inputs, self.hidden);
+        if self.nets.len() != k {
+            return Err(format!("{} nets for {k} PCA components", self.nets.len()));
+        }
+        if self.input_scaling.min.len() != d || self.input_scaling.gain.len() != d {
+            return Err("input scaling does not match the inputs".into());
+        }
+        if self.target_scaling.min.len() != k || self.target_scaling.gain.len() != k {
+            return Err("target scaling does not match the components".into());
+        }
+        for (i, n) in self.nets.iter().enumerate() {
+            if n.w1.len() != q * d || n.b1.len() != q || n.w2.len() != q {
+                return Err(format!("net {i} has the wrong number of weights"));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// tanh to within a few ulp, written as plain arithmetic so that loops over
+/// it vectorise (libm's tanh is a scalar call and was a quarter of LM's
+/// time): tanh x = sign(x) (1 − e) / (1 + e), e = exp(−2|x|), with exp by
+/// Cody-Waite reduction to [−ln2/2, ln2/2] and its degree-13 Taylor
+/// polynomial (error < 1e-16 there).
+#[inline(always)]
+pub fn tanh(x: f64) -> f64 {
+    // tanh(20) = 1 - 8.5e-18 is 1 in double; NaN stays NaN (the comparison is false).
+    let a = if x.abs() > 20.0 { 20.0 } else { x.abs() };
+    let z = -2.0 * a;
+    // exp(z) = 2^n exp(r), r = z - n ln2.
+    const LOG2E: f64 = std::f64::consts::LOG2_E;
+    const LN2_HI: f64 = 6.931_471_803_691_238_164_9e-1;
+    const LN2_LO: f64 = 1.908_214_929_270_587_700_0e-10;
+    let n = (z * LOG2E).round();
+    let r = (z - n * LN2_HI) - n * LN2_LO;
+    let mut p = 1.0 / 6_227_020_800.0;
+    for c in [1.0 / 479_001_600.0, 1.0 / 39_916_800.0, 1.0 / 3_628_800.0, 1.0 / 362_880.0, 1.0 / 40_320.0, 1.0 / 5_040.0, 1.0 / 720.0, 1.0 / 120.0, 1.0 / 24.0, 1.0 / 6.0, 0.5, 1.0, 1.0] {
+        p = p * r + c;
+    }
+    // 2^n for n in [-58, 0]: build the exponent bits.
+    let scale = f64::from_bits(((n as i64 + 1023) as u64) << 52);
+    let e = p * scale;
+    let t = (1.0 - e) / (1.0 + e);
+    t.copysign(x)
+}
+
+/// SplitMix64 (Steele, Lea & Flood 2014): small, fast, and enough for
+/// weight initialisation.
+pub struct SplitMix64(u64);
+
+impl SplitMix64 {
+    pub fn new(seed: u64) -> Self {
+        Self(seed)
+    }
+    pub fn next_u64(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+    /// Uniform in [−1, 1).
+    pub fn uniform_pm1(&mut self) -> f64 {
+        (self.next_u64() >> 11) as f64 / (1u64 << 52) as f64 - 1.0
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn jacobian_matches_finite_differences() {
+        let params = NeuralParams { hidden: 4, ..Default::default() };
+        let (d, q) = (3, 4);
+        let x = params.init(0, d);
+        let f = DMatrix::from_fn(7, d, |r, c| ((r * 3 + c) as f64 * 0.7).sin());
+        let t = DVector::zeros(7);
+        let mut h = DMatrix::zeros(7, q);
+        let mut y = DVector::zeros(7);
+        forward(&x, d, q, &f, &mut h, &mut y, &t);
+        let mut jac = DMatrix::zeros(7, params.weights_per_net(d));
+        jacobian(&x, d, q, &f, &h, &mut jac);
+        for w in 0..x.len() {
+            let eps = 1e-6;
+            let (mut xp, mut xm) = (x.clone(), x.clone());
+            xp[w] += eps;
+            xm[w] -= eps;
+            let (mut yp, mut ym) = (DVector::zeros(7), DVector::zeros(7));
+            forward(&xp, d, q, &f, &mut h.clone(), &mut yp, &t);
+            forward(&xm, d, q, &f, &mut h.clone(), &mut ym, &t);
+            for r in 0..7 {
+                let num = (yp[r] - ym[r]) / (2.0 * eps);
+                assert!((num - jac[(r, w)]).abs() < 1e-7, "weight {w} row {r}: {num} vs {}", jac[(r, w)]);
+            }
+        }
+    }
+
+    #[test]
+    fn fast_tanh_matches_libm() {
+        let mut worst: f64 = 0.0;
+        for i in -400_000..=400_000 {
+            let x = i as f64 * 1e-4;
+            worst = worst.max((tanh(x) - x.tanh()).abs());
+        }
+        assert!(worst < 4e-16, "worst {worst}");
+        assert_eq!(tanh(0.0), 0.0);
+        assert_eq!(tanh(50.0), 1.0);
+        assert_eq!(tanh(-800.0), -1.0);
+        assert!(tanh(f64::NAN).is_nan());
+    }
+
+    #[test]
+    fn gram_matches_naive_product() {
+        let j = DMatrix::from_fn(37, 5, |r, c| ((r * 5 + c) as f64 * 0.3).cos());
+        let mut g = DMatrix::zeros(5, 5);
+        gram(&j, &mut g);
+        assert!((g - j.transpose() * &j).abs().max() < 1e-12);
+    }
+
+    #[test]
+    fn fits_a_net_it_could_represent() {
+        // Targets made by a random net of the same shape: LM must drive the
+        // error near zero.
+        let (d, n) = (2, 400);
+        let teacher = NeuralParams { hidden: 3, seed: 99, ..Default::default() };
+        let xt = teacher.init(0, d);
+        let f = DMatrix::from_fn(n, d, |r, c| ((r as f64 * 0.013 * (c + 1) as f64) * 7.0).sin());
+        let mut h = DMatrix::zeros(n, 3);
+        let mut y = DVector::zeros(n);
+        forward(&xt, d, 3, &f, &mut h, &mut y, &DVector::zeros(n));
+        let p = DMatrix::from_column_slice(n, 1, y.as_slice());
+        let student = NeuralParams { hidden: 3, val_fraction: 0.0, epochs: 300, seed: 5, ..Default::default() };
+        let model = student.fit(&f, &p, &Quiet).unwrap();
+        let pred = model.predict(&f);
+        let err = (pred - &p).abs().max();
+        let range = p.max() - p.min();
+        assert!(err < 1e-3 * range, "max error {err} of range {range}: {:?}", model.nets[0].report);
+    }
+
+    #[test]
+    fn same_seed_same_nets_any_thread_count() {
+        let f = DMatrix::from_fn(300, 3, |r, c| ((r * (c + 2)) as f64 * 0.05).sin());
+        let p = DMatrix::from_fn(300, 3, |r, k| f[(r, 0)].powi(k as i32 + 1) + f[(r, 1)] * f[(r, 2)]);
+        let params = NeuralParams { epochs: 20, ..Default::default() };
+        let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+        let three = rayon::ThreadPoolBuilder::new().num_threads(3).build().unwrap();
+        let a = one.install(|| params.fit(&f, &p, &Quiet).unwrap());
+        let b = three.install(|| params.fit(&f, &p, &Quiet).unwrap());
+        assert_eq!(a, b);
+        let c = NeuralParams { seed: 2, ..params.clone() }.fit(&f, &p, &Quiet).unwrap();
+        assert_ne!(a, c);
+    }
+
+    #[test]
+    fn rejects_too_few_frames() {
+        let f = DMatrix::from_fn(50, 10, |r, c| (r + c) as f64);
+        let p = DMatrix::from_fn(50, 1, |r, _| r as f64);
+        assert!(matches!(NeuralParams::default().fit(&f, &p, &Quiet), Err(ModelError::Data(_))));
+    }
+}

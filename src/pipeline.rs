@@ -1,0 +1,336 @@
+//! The paper's experiment, end to end: corpus + front end → per-speaker
+//! training sets → models → recovered, smoothed trajectories → Table 3.
+//!
+//! Frames: features at the fixed rate of the feature settings
+//! (t = k / rate while t < the audio's duration); tracks are linearly
+//! interpolated to those times (see [`Track::resample_at`]). The CLI's
+//! `train` and `eval` set that rate to the corpus frame rate unless told
+//! otherwise: one feature frame per face frame, as in the paper (whose face
+//! ran at 60 Hz).
+//!
+//! Per speaker: a face-vector column with no value in any of the speaker's
+//! training utterances (a sensor that speaker did not wear), or constant over
+//! all of them, is dropped for that speaker (with a warning); a region left
+//! without columns is not scored. Training uses the frames of the training
+//! utterances where every kept column has a value; scoring uses, per
+//! coordinate, the frames where it was measured.
+
+use std::path::Path;
+
+use nalgebra::DMatrix;
+use rayon::prelude::*;
+
+use crate::audio::Signal;
+use crate::corpus::{Corpus, CorpusError, HoldOut, Role, Track, Utterance};
+use crate::eval::{self, EstimatorResult, Report};
+use crate::features::{self, FeatureConfig, FeatureError, Features, FrameTimes};
+use crate::model::{Estimator, FaceModel, ModelError, Progress, RegionInfo, SourceInfo, TrainParams, TrainSet};
+use crate::smooth::{SmoothError, ZeroPhaseLowpass};
+
+#[derive(Debug, thiserror::Error)]
+pub enum PipelineError {
+    #[error(transparent)]
+    Corpus(#[from] CorpusError),
+    #[error("{path}: {source}")]
+    Feature { path: std::path::PathBuf, source: FeatureError },
+    #[error(transparent)]
+    Model(#[from] ModelError),
+    #[error(transparent)]
+    Smooth(#[from] SmoothError),
+    #[error("{0}")]
+    Data(String),
+}
+
+/// One utterance at the feature frames.
+#[derive(Debug, Clone)]
+pub struct UtteranceData {
+    pub id: String,
+    pub role: Role,
+    pub times_s: Vec<f64>,
+    /// frames × feature dims.
+    pub inputs: DMatrix<f64>,
+    /// frames × the speaker's kept columns, NaN = not measured.
+    pub measured: DMatrix<f64>,
+}
+
+/// A speaker's utterances, restricted to the columns that speaker has.
+#[derive(Debug, Clone)]
+pub struct SpeakerData {
+    pub corpus: String,
+    pub speaker: String,
+    pub features: FeatureConfig,
+    pub units: String,
+    pub columns: Vec<String>,
+    pub sources: Vec<SourceInfo>,
+    pub regions: Vec<RegionInfo>,
+    pub utterances: Vec<UtteranceData>,
+    /// Dropped columns and the like, for the user.
+    pub warnings: Vec<String>,
+}
+
+fn to_matrix(f: &Features) -> DMatrix<f64> {
+    DMatrix::from_row_slice(f.frames(), f.dims(), &f.data)
+}
+
+/// Features of a signal at its fixed-rate frames, as a matrix.
+pub fn signal_features(signal: &Signal, config: &FeatureConfig) -> Result<Features, FeatureError> {
+    features::features_of(signal, config, &FrameTimes::Fixed)
+}
+
+fn load_utterance(corpus: &Corpus, u: &Utterance, config: &FeatureConfig, channel: usize) -> Result<(Features, Track), PipelineError> {
+    let signal = corpus.load_audio(u, channel)?;
+    let f = signal_features(&signal, config).map_err(|source| PipelineError::Feature { path: u.audio_path.clone(), source })?;
+    let track = corpus.load_track(u)?.resample_at(&f.times_s);
+    Ok((f, track))
+}
+
+impl SpeakerData {
+    /// Loads every utterance of `speaker` (features computed in parallel).
+    pub fn load(corpus: &Corpus, speaker: &str, config: &FeatureConfig, hold_out: HoldOut) -> Result<Self, PipelineError> {
+        config.validate().map_err(|source| PipelineError::Feature { path: corpus.manifest_path.clone(), source })?;
+        let roles = corpus.split(hold_out);
+        let picked: Vec<(&Utterance, Role)> =
+            corpus.utterances.iter().zip(roles).filter(|(u, _)| u.speaker == speaker).collect();
+        if picked.is_empty() {
+            return Err(PipelineError::Data(format!(
+                "{}: no utterances of speaker `{speaker}` (speakers: {})",
+                corpus.manifest_path.display(),
+                corpus.speakers().join(", ")
+            )));
+        }
+        let loaded: Vec<(Features, Track)> =
+            picked.par_iter().map(|(u, _)| load_utterance(corpus, u, config, 0)).collect::<Result<_, _>>()?;
+        // Every track must have the first one's columns.
+        let columns = loaded[0].1.columns.clone();
+        for ((u, _), (_, t)) in picked.iter().zip(&loaded) {
+            if t.columns != columns {
+                return Err(PipelineError::Data(format!(
+                    "{}: its columns differ from those of {} (every track of a speaker must have the same columns)",
+                    u.track_path.display(),
+                    picked[0].0.track_path.display()
+                )));
+            }
+        }
+        // Keep the columns with a value, and some variation, in training.
+        let mut warnings = Vec::new();
+        let width = columns.len();
+        let mut keep = Vec::new();
+        for c in 0..width {
+            let mut values = picked
+                .iter()
+                .zip(&loaded)
+                .filter(|((_, role), _)| *role == Role::Train)
+                .flat_map(|(_, (_, t))| (0..t.frames()).map(move |f| t.row(f)[c]))
+                .filter(|v| v.is_finite());
+            match values.next() {
+                None => warnings.push(format!("speaker {speaker}: `{}` has no values in training: dropped", columns[c])),
+                Some(first) => {
+                    if values.all(|v| v == first) {
+                        warnings.push(format!("speaker {speaker}: `{}` is constant in training: dropped", columns[c]));
+                    } else {
+                        keep.push(c);
+                    }
+                }
+            }
+        }
+        if keep.is_empty() {
+            return Err(PipelineError::Data(format!(
+                "{}: speaker {speaker} has no track column that varies in the training takes",
+                corpus.manifest_path.display()
+            )));
+        }
+        let new_index = |c: usize| keep.iter().position(|&k| k == c);
+        let kept_columns: Vec<String> = keep.iter().map(|&c| columns[c].clone()).collect();
+        let sources: Vec<SourceInfo> = loaded[0]
+            .1
+            .sources
+            .iter()
+            .filter_map(|s| {
+                let cols: Vec<usize> = s.columns.iter().filter_map(|&c| new_index(c)).collect();
+                (!cols.is_empty()).then(|| SourceInfo { name: s.name.clone(), columns: cols })
+            })
+            .collect();
+        let mut regions = Vec::new();
+        for r in &corpus.regions {
+            let cols: Vec<usize> = r
+                .members
+                .iter()
+                .filter_map(|m| loaded[0].1.sources.iter().find(|s| &s.name == m))
+                .flat_map(|s| s.columns.iter().filter_map(|&c| new_index(c)))
+                .collect();
+            if cols.is_empty() {
+                warnings.push(format!("speaker {speaker}: region `{}` has no columns left: not scored", r.name));
+            } else {
+                regions.push(RegionInfo { name: r.name.clone(), columns: cols });
+            }
+        }
+        let utterances = picked
+            .iter()
+            .zip(loaded)
+            .map(|((u, role), (f, t))| UtteranceData {
+                id: u.id.clone(),
+                role: *role,
+                inputs: to_matrix(&f),
+                measured: DMatrix::from_fn(t.frames(), keep.len(), |r, j| t.row(r)[keep[j]]),
+                times_s: f.times_s,
+            })
+            .collect();
+        Ok(Self {
+            corpus: corpus.name.clone(),
+            speaker: speaker.to_string(),
+            features: config.clone(),
+            units: corpus.units.clone(),
+            columns: kept_columns,
+            sources,
+            regions,
+            utterances,
+            warnings,
+        })
+    }
+
+    pub fn test_utterances(&self) -> impl Iterator<Item = &UtteranceData> {
+        self.utterances.iter().filter(|u| u.role == Role::Test)
+    }
+
+    /// The complete frames of the training utterances, in corpus order.
+    pub fn train_set(&self) -> Result<TrainSet, PipelineError> {
+        let train: Vec<&UtteranceData> = self.utterances.iter().filter(|u| u.role == Role::Train).collect();
+        if train.is_empty() {
+            return Err(PipelineError::Data(format!("speaker {} has no training takes", self.speaker)));
+        }
+        let d = self.features.dims();
+        let c = self.columns.len();
+        let mut rows_in = Vec::new();
+        let mut rows_out = Vec::new();
+        for u in &train {
+            for r in 0..u.measured.nrows() {
+                let row = u.measured.row(r);
+                if row.iter().all(|v| v.is_finite()) {
+                    rows_in.extend(u.inputs.row(r).iter().copied());
+                    rows_out.extend(row.iter().copied());
+                }
+            }
+        }
+        let n = rows_out.len() / c;
+        if n == 0 {
+            return Err(PipelineError::Data(format!(
+                "speaker {}: no training frame has every column measured",
+                self.speaker
+            )));
+        }
+        Ok(TrainSet {
+            corpus: self.corpus.clone(),
+            speaker: self.speaker.clone(),
+            features: self.features.clone(),
+            units: self.units.clone(),
+            columns: self.columns.clone(),
+            sources: self.sources.clone(),
+            regions: self.regions.clone(),
+            inputs: DMatrix::from_row_slice(n, d, &rows_in),
+            targets: DMatrix::from_row_slice(n, c, &rows_out),
+            utterances: train.iter().map(|u| u.id.clone()).collect(),
+        })
+    }
+}
+
+/// Recovered and smoothed trajectories (frames × the model's columns).
+pub fn estimate(model: &FaceModel, inputs: &DMatrix<f64>, estimator: Estimator) -> Result<DMatrix<f64>, PipelineError> {
+    let mut x = model.recover(inputs, estimator);
+    if let Some(hz) = model.params.smoothing.cutoff_hz {
+        let filter = ZeroPhaseLowpass::butterworth(model.params.smoothing.order, hz, model.features.frame_rate_hz)?;
+        let mut out = vec![0.0; x.nrows()];
+        let mut scratch = Vec::new();
+        for mut col in x.column_iter_mut() {
+            let input: Vec<f64> = col.iter().copied().collect();
+            filter.apply(&input, &mut out, &mut scratch);
+            col.copy_from_slice(&out);
+        }
+    }
+    Ok(x)
+}
+
+/// Scores `model` on the test takes in `data`.
+pub fn score(model: &FaceModel, data: &SpeakerData) -> Result<Vec<EstimatorResult>, PipelineError> {
+    let mut results = Vec::new();
+    for est in Estimator::ALL {
+        let mut scores = Vec::new();
+        for u in data.test_utterances() {
+            let x = estimate(model, &u.inputs, est)?;
+            scores.push(eval::score_utterance(&u.id, &u.measured, &x, &data.regions));
+        }
+        results.push(EstimatorResult::new(&data.speaker, est, model.pca.k, model.pca.variance_explained, &data.regions, scores));
+    }
+    Ok(results)
+}
+
+/// The paper's whole experiment: per speaker, train on the training takes
+/// and score the held-out ones. Speakers without a held-out take are skipped
+/// with a warning (returned).
+pub fn experiment(
+    corpus: &Corpus,
+    params: &TrainParams,
+    config: &FeatureConfig,
+    hold_out: HoldOut,
+    progress: &dyn Progress,
+) -> Result<(Report, Vec<FaceModel>, Vec<String>), PipelineError> {
+    params.check()?;
+    let roles = corpus.split(hold_out);
+    let mut warnings = Vec::new();
+    let mut results = Vec::new();
+    let mut models = Vec::new();
+    for speaker in corpus.speakers() {
+        let has_test = corpus.utterances.iter().zip(&roles).any(|(u, r)| u.speaker == speaker && *r == Role::Test);
+        if !has_test {
+            warnings.push(format!("speaker {speaker}: no held-out take (every sentence has one take): skipped"));
+            continue;
+        }
+        let data = SpeakerData::load(corpus, &speaker, config, hold_out)?;
+        warnings.extend(data.warnings.iter().cloned());
+        let model = params.fit(&data.train_set()?, progress).map_err(|e| match e {
+            ModelError::Data(m) => PipelineError::Data(format!("speaker {speaker}: {m}")),
+            other => other.into(),
+        })?;
+        results.extend(score(&model, &data)?);
+        models.push(model);
+    }
+    if results.is_empty() {
+        return Err(PipelineError::Data(format!(
+            "{}: no speaker has a held-out take, so there is nothing to score",
+            corpus.manifest_path.display()
+        )));
+    }
+    Ok((Report { corpus: corpus.name.clone(), results }, models, warnings))
+}
+
+/// Scores a trained model on the corpus's test takes of its speaker.
+pub fn evaluate_model(model: &FaceModel, model_path: &Path, corpus: &Corpus, hold_out: HoldOut) -> Result<(Report, Vec<String>), PipelineError> {
+    let data = SpeakerData::load(corpus, &model.speaker, &model.features, hold_out)?;
+    // The model's columns must all be in the corpus for this speaker.
+    let missing: Vec<&String> = model.columns.iter().filter(|c| !data.columns.contains(c)).collect();
+    if !missing.is_empty() {
+        return Err(PipelineError::Data(format!(
+            "{}: the model's columns {} are not in corpus {} for speaker {}",
+            model_path.display(),
+            missing.iter().map(|s| format!("`{s}`")).collect::<Vec<_>>().join(", "),
+            corpus.name,
+            model.speaker
+        )));
+    }
+    if data.test_utterances().next().is_none() {
+        return Err(PipelineError::Data(format!(
+            "{}: speaker {} has no held-out take to score",
+            corpus.manifest_path.display(),
+            model.speaker
+        )));
+    }
+    // Re-index the measured columns to the model's order and regions.
+    let index: Vec<usize> = model.columns.iter().map(|c| data.columns.iter().position(|d| d == c).unwrap()).collect();
+    let mut data = data;
+    for u in &mut data.utterances {
+        u.measured = DMatrix::from_fn(u.measured.nrows(), index.len(), |r, j| u.measured[(r, index[j])]);
+    }
+    data.columns = model.columns.clone();
+    data.regions = model.regions.clone();
+    let results = score(model, &data)?;
+    Ok((Report { corpus: corpus.name.clone(), results }, data.warnings))
+}
