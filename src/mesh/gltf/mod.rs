@@ -1,0 +1,611 @@
+//! glTF 2.0 import into [`CpuMesh`] and export of a [`CpuMesh`] as GLB.
+//!
+//! **Import** reads `.glb` and `.gltf` (buffers from the GLB BIN chunk,
+//! external files relative to the `.gltf`, or `data:` URIs) and flattens every
+//! mesh primitive under the default scene (the first scene when none is
+//! marked; every root node when there are no scenes; every mesh when there are
+//! no nodes) into one [`CpuMesh`], with node transforms applied to positions,
+//! normals and morph deltas (a mirroring transform flips the winding).
+//! Attributes: POSITION (required), NORMAL (smooth normals are computed when
+//! absent), TEXCOORD_0, COLOR_0 (RGB or RGBA, float or normalized integers);
+//! indices are generated when absent; triangle strips and fans become
+//! triangle lists; points and lines are an error. Sparse accessors and
+//! accessors without a bufferView (all zeros) are supported. Morph target
+//! names come from `mesh.extras.targetNames` (else `target0`, `target1`, ...);
+//! targets of different meshes with the same name are merged. Materials give
+//! the base colour factor, roughness, metallic and double-sidedness
+//! (textures are ignored). A primitive is named by `extras.name`, else
+//! `extras.part`, else its material's name, else `<mesh>_<index>`.
+//!
+//! **Export** ([`to_glb`], [`write_glb`], [`write_gltf`]) writes one mesh
+//! with one node, one material per primitive, f32 positions (with min/max),
+//! normals and UVs, u8-normalized colours, u16 or u32 indices, morph targets
+//! as sparse accessors where smaller than dense ones (accessors without a
+//! bufferView where a target moves nothing), `mesh.extras.targetNames` and
+//! `mesh.weights`. The output passes [`crate::mesh::gltf_check`].
+
+pub(crate) mod json;
+
+mod export;
+
+pub use export::{ExportOptions, to_glb, to_gltf_parts, write_glb, write_gltf};
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use serde_json::Value;
+
+use super::{CpuMesh, Material, MeshError, MorphTarget, Primitive, normalize_or, smooth_normals};
+use json::{AccessorData, Root};
+
+/// Limits that keep a hostile or broken file from exhausting memory.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ImportLimits {
+    /// Largest `.glb` / `.gltf` / `.bin` file read (default 256 MiB).
+    pub max_file_bytes: u64,
+    /// Most vertices over all primitives (default 4,000,000).
+    pub max_vertices: usize,
+    /// Most triangles over all primitives (default 8,000,000).
+    pub max_triangles: usize,
+}
+
+impl Default for ImportLimits {
+    fn default() -> Self {
+        ImportLimits { max_file_bytes: 256 << 20, max_vertices: 4_000_000, max_triangles: 8_000_000 }
+    }
+}
+
+/// Loads a `.glb` or `.gltf` file (told apart by the `glTF` magic) with the default limits.
+pub fn load(path: &Path) -> Result<CpuMesh, MeshError> {
+    load_with(path, &ImportLimits::default())
+}
+
+/// [`load`] with explicit limits.
+pub fn load_with(path: &Path, limits: &ImportLimits) -> Result<CpuMesh, MeshError> {
+    let bytes = read_limited(path, limits.max_file_bytes)?;
+    let base = path.parent().map(Path::to_path_buf).unwrap_or_default();
+    from_bytes(&bytes, Some(&base), path, limits)
+}
+
+/// Reads a whole file, refusing one over `max_bytes`.
+pub(crate) fn read_limited(path: &Path, max_bytes: u64) -> Result<Vec<u8>, MeshError> {
+    let meta = std::fs::metadata(path).map_err(|e| MeshError::io(path, e))?;
+    if meta.is_dir() {
+        return Err(MeshError::Gltf { path: path.into(), msg: "is a folder, not a file".into() });
+    }
+    if meta.len() > max_bytes {
+        return Err(MeshError::Gltf {
+            path: path.into(),
+            msg: format!("file is {} bytes, over the limit of {max_bytes}", meta.len()),
+        });
+    }
+    std::fs::read(path).map_err(|e| MeshError::io(path, e))
+}
+
+/// Parses glTF or GLB bytes. External buffers are looked up relative to
+/// `base_dir` (none: external buffers are an error); `path` names the file in errors.
+pub fn from_bytes(bytes: &[u8], base_dir: Option<&Path>, path: &Path, limits: &ImportLimits) -> Result<CpuMesh, MeshError> {
+    let err = |msg: String| MeshError::Gltf { path: path.to_path_buf(), msg };
+    let (root, buffers) = parse_document(bytes, base_dir, path, limits.max_file_bytes)?;
+    let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+    Importer { root: &root, buffers: &buffers, limits, vertices: 0, triangles: 0 }.run(&stem).map_err(err)
+}
+
+/// Parses the container and JSON and loads every buffer (shared with the checker).
+pub(crate) fn parse_document(
+    bytes: &[u8],
+    base_dir: Option<&Path>,
+    path: &Path,
+    max_file_bytes: u64,
+) -> Result<(Root, Vec<Vec<u8>>), MeshError> {
+    let err = |msg: String| MeshError::Gltf { path: path.to_path_buf(), msg };
+    let (json_bytes, bin) = if bytes.starts_with(json::GLB_MAGIC) {
+        let glb = json::parse_glb(bytes).map_err(err)?;
+        (glb.json, glb.bin)
+    } else {
+        (bytes, None)
+    };
+    let json_bytes = json_bytes.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(json_bytes);
+    let root: Root = serde_json::from_slice(json_bytes).map_err(|e| err(format!("invalid glTF JSON: {e}")))?;
+    match &root.asset {
+        None => return Err(err("no `asset` object: not a glTF 2.0 file".into())),
+        Some(a) if !a.version.starts_with("2.") => {
+            return Err(err(format!("glTF version `{}` is not supported (only 2.x)", a.version)));
+        }
+        _ => {}
+    }
+    for ext in &root.extensions_required {
+        if !matches!(ext.as_str(), "KHR_mesh_quantization" | "KHR_texture_transform" | "KHR_materials_unlit") {
+            return Err(err(format!("the file requires extension {ext}, which talkface does not read")));
+        }
+    }
+    let buffers = load_buffers(&root, bin, base_dir, path, max_file_bytes)?;
+    Ok((root, buffers))
+}
+
+fn load_buffers(root: &Root, bin: Option<&[u8]>, base_dir: Option<&Path>, path: &Path, max_bytes: u64) -> Result<Vec<Vec<u8>>, MeshError> {
+    let err = |msg: String| MeshError::Gltf { path: path.to_path_buf(), msg };
+    let mut out = Vec::with_capacity(root.buffers.len());
+    for (i, b) in root.buffers.iter().enumerate() {
+        let data = match &b.uri {
+            None => {
+                let bin = bin.ok_or_else(|| err(format!("buffer {i} has no uri and there is no GLB BIN chunk")))?;
+                if i != 0 {
+                    return Err(err(format!("buffer {i} has no uri; only buffer 0 may use the GLB BIN chunk")));
+                }
+                bin.to_vec()
+            }
+            Some(uri) if uri.starts_with("data:") => decode_data_uri(uri).map_err(|e| err(format!("buffer {i}: {e}")))?,
+            Some(uri) => {
+                let rel = percent_decode(uri);
+                if rel.contains("://") || rel.starts_with('/') || rel.starts_with('\\') {
+                    return Err(err(format!("buffer {i}: uri `{uri}` is not a relative file path")));
+                }
+                let base = base_dir.ok_or_else(|| err(format!("buffer {i}: external uri `{uri}` but no folder to look in")))?;
+                let file = base.join(&rel);
+                read_limited(&file, max_bytes).map_err(|e| match e {
+                    MeshError::Io { source, .. } => err(format!("buffer {i}: cannot read `{}`: {source}", file.display())),
+                    other => other,
+                })?
+            }
+        };
+        if (data.len() as u64) < b.byte_length {
+            return Err(err(format!("buffer {i}: byteLength {} but only {} bytes of data", b.byte_length, data.len())));
+        }
+        out.push(data);
+    }
+    Ok(out)
+}
+
+/// Decodes a `data:[<mime>][;base64],<payload>` URI.
+fn decode_data_uri(uri: &str) -> Result<Vec<u8>, String> {
+    let rest = &uri[5..];
+    let comma = rest.find(',').ok_or("data: URI without a comma")?;
+    let (head, payload) = (&rest[..comma], &rest[comma + 1..]);
+    if head.ends_with(";base64") {
+        super::base64::decode(payload)
+    } else {
+        Ok(percent_decode(payload).into_bytes())
+    }
+}
+
+fn percent_decode(s: &str) -> String {
+    let b = s.as_bytes();
+    let hex = |c: u8| (c as char).to_digit(16).map(|d| d as u8);
+    let mut out = Vec::with_capacity(b.len());
+    let mut i = 0;
+    while i < b.len() {
+        if b[i] == b'%' && i + 2 < b.len() {
+            if let (Some(h), Some(l)) = (hex(b[i + 1]), hex(b[i + 2])) {
+                out.push(h * 16 + l);
+                i += 3;
+                continue;
+            }
+        }
+        out.push(b[i]);
+        i += 1;
+    }
+    String::from_utf8_lossy(&out).into_owned()
+}
+
+/// Column-major 4x4 affine transform in f64.
+type Mat4 = [f64; 16];
+
+const IDENTITY: Mat4 = [1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0];
+
+fn mat_mul(a: &Mat4, b: &Mat4) -> Mat4 {
+    let mut m = [0.0; 16];
+    for c in 0..4 {
+        for r in 0..4 {
+            m[c * 4 + r] = (0..4).map(|k| a[k * 4 + r] * b[c * 4 + k]).sum();
+        }
+    }
+    m
+}
+
+fn node_matrix(n: &json::Node) -> Mat4 {
+    if let Some(m) = n.matrix {
+        return m;
+    }
+    let t = n.translation.unwrap_or([0.0; 3]);
+    let [x, y, z, w] = n.rotation.unwrap_or([0.0, 0.0, 0.0, 1.0]);
+    let len = (x * x + y * y + z * z + w * w).sqrt();
+    let (x, y, z, w) = if len > 0.0 { (x / len, y / len, z / len, w / len) } else { (0.0, 0.0, 0.0, 1.0) };
+    let s = n.scale.unwrap_or([1.0; 3]);
+    // Columns of R * S.
+    let r = [
+        [1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y + z * w), 2.0 * (x * z - y * w)],
+        [2.0 * (x * y - z * w), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z + x * w)],
+        [2.0 * (x * z + y * w), 2.0 * (y * z - x * w), 1.0 - 2.0 * (x * x + y * y)],
+    ];
+    let mut m = IDENTITY;
+    for c in 0..3 {
+        for k in 0..3 {
+            m[c * 4 + k] = r[c][k] * s[c];
+        }
+    }
+    m[12] = t[0];
+    m[13] = t[1];
+    m[14] = t[2];
+    m
+}
+
+/// A mesh placed in the scene by a node.
+struct Instance {
+    mesh: usize,
+    world: Mat4,
+}
+
+struct Importer<'a> {
+    root: &'a Root,
+    buffers: &'a [Vec<u8>],
+    limits: &'a ImportLimits,
+    vertices: usize,
+    triangles: usize,
+}
+
+impl Importer<'_> {
+    fn run(mut self, stem: &str) -> Result<CpuMesh, String> {
+        let instances = self.instances()?;
+        if instances.is_empty() {
+            return Err("the scene holds no mesh".into());
+        }
+        let mut out = CpuMesh { name: String::new(), ..Default::default() };
+        // Target names per mesh, merged by name in order of appearance.
+        let mut per_prim_targets: Vec<(usize, Vec<String>)> = Vec::new();
+        for inst in &instances {
+            let mesh = &self.root.meshes[inst.mesh];
+            let mesh_label = mesh.name.clone().unwrap_or_else(|| format!("mesh{}", inst.mesh));
+            if out.name.is_empty() {
+                out.name = mesh.name.clone().unwrap_or_else(|| stem.to_string());
+            }
+            let n_targets = mesh.primitives.first().map_or(0, |p| p.targets.len());
+            if let Some((pi, p)) = mesh.primitives.iter().enumerate().find(|(_, p)| p.targets.len() != n_targets) {
+                return Err(format!(
+                    "mesh {} primitive {pi}: {} morph targets, primitive 0 has {n_targets}",
+                    inst.mesh,
+                    p.targets.len()
+                ));
+            }
+            let names = target_names(mesh, n_targets);
+            for (ti, name) in names.iter().enumerate() {
+                if !out.target_names.contains(name) {
+                    out.target_names.push(name.clone());
+                    let w = mesh.weights.as_ref().filter(|w| w.len() == n_targets).map_or(0.0, |w| w[ti]);
+                    out.default_weights.push(if w.is_finite() { w } else { 0.0 });
+                }
+            }
+            for (pi, p) in mesh.primitives.iter().enumerate() {
+                let label = format!("mesh {} ({mesh_label}) primitive {pi}", inst.mesh);
+                let prim = self.primitive(p, &inst.world, &label).map_err(|e| format!("{label}: {e}"))?;
+                let mut prim = prim;
+                prim.name = primitive_name(p, self.root, &mesh_label, pi);
+                per_prim_targets.push((out.primitives.len(), names.clone()));
+                out.primitives.push(prim);
+            }
+        }
+        // Align every primitive's targets with the merged names.
+        for (pi, names) in per_prim_targets {
+            let prim = &mut out.primitives[pi];
+            let n = prim.positions_m.len();
+            let mut own: BTreeMap<&str, MorphTarget> = BTreeMap::new();
+            for (name, t) in names.iter().zip(std::mem::take(&mut prim.targets)) {
+                own.insert(name, t);
+            }
+            prim.targets = out.target_names.iter().map(|name| own.remove(name.as_str()).unwrap_or_else(|| MorphTarget::zeros(n))).collect();
+        }
+        out.validate().map_err(|e| e.to_string())?;
+        Ok(out)
+    }
+
+    fn instances(&self) -> Result<Vec<Instance>, String> {
+        let root = self.root;
+        let roots: Vec<usize> = if !root.scenes.is_empty() {
+            let s = root.scene.unwrap_or(0);
+            root.scenes.get(s).ok_or_else(|| format!("scene {s} does not exist ({} scenes)", root.scenes.len()))?.nodes.clone()
+        } else if !root.nodes.is_empty() {
+            let mut is_child = vec![false; root.nodes.len()];
+            for n in &root.nodes {
+                for &c in &n.children {
+                    if let Some(f) = is_child.get_mut(c) {
+                        *f = true;
+                    }
+                }
+            }
+            (0..root.nodes.len()).filter(|&i| !is_child[i]).collect()
+        } else {
+            return (0..root.meshes.len()).map(|mesh| Ok(Instance { mesh, world: IDENTITY })).collect();
+        };
+        let mut out = Vec::new();
+        let mut stack: Vec<(usize, Mat4, usize)> = roots.iter().rev().map(|&n| (n, IDENTITY, 0)).collect();
+        while let Some((ni, parent, depth)) = stack.pop() {
+            let node = root.nodes.get(ni).ok_or_else(|| format!("node {ni} does not exist ({} nodes)", root.nodes.len()))?;
+            if depth > root.nodes.len() {
+                return Err(format!("node {ni}: the node hierarchy has a cycle"));
+            }
+            if out.len() > 10_000 {
+                return Err("more than 10000 mesh instances in the scene".into());
+            }
+            let world = mat_mul(&parent, &node_matrix(node));
+            if world.iter().any(|v| !v.is_finite()) {
+                return Err(format!("node {ni}: transform is not finite"));
+            }
+            if let Some(m) = node.mesh {
+                if m >= root.meshes.len() {
+                    return Err(format!("node {ni}: mesh {m} does not exist ({} meshes)", root.meshes.len()));
+                }
+                out.push(Instance { mesh: m, world });
+            }
+            for &c in node.children.iter().rev() {
+                stack.push((c, world, depth + 1));
+            }
+        }
+        Ok(out)
+    }
+
+    fn accessor(&self, index: usize, what: &str, types: &[&str]) -> Result<AccessorData, String> {
+        let acc = self.root.accessors.get(index).ok_or_else(|| format!("{what}: accessor {index} does not exist"))?;
+        if !types.contains(&acc.type_.as_str()) {
+            return Err(format!("{what}: accessor {index} has type {}, expected {}", acc.type_, types.join(" or ")));
+        }
+        let max = if what == "indices" { self.limits.max_triangles.saturating_mul(3) } else { self.limits.max_vertices };
+        json::read_accessor(self.root, self.buffers, index, max).map_err(|e| format!("{what}: {e}"))
+    }
+
+    fn primitive(&mut self, p: &json::Primitive, world: &Mat4, _label: &str) -> Result<Primitive, String> {
+        let mode = p.mode.unwrap_or(4);
+        if mode < 4 {
+            let name = ["points", "lines", "line loop", "line strip"][mode as usize];
+            return Err(format!("mode {mode} ({name}) is not a triangle primitive; only triangle meshes can be read"));
+        }
+        if mode > 6 {
+            return Err(format!("mode {mode} is not a glTF primitive mode"));
+        }
+        let pos_index = *p.attributes.get("POSITION").ok_or("no POSITION attribute")?;
+        let pos = self.accessor(pos_index, "POSITION", &["VEC3"])?;
+        let n = pos.count();
+        self.vertices += n;
+        if self.vertices > self.limits.max_vertices {
+            return Err(format!("more than {} vertices in all", self.limits.max_vertices));
+        }
+        let vec3 = |d: &AccessorData| -> Vec<[f64; 3]> { (0..d.count()).map(|i| [d.values[3 * i], d.values[3 * i + 1], d.values[3 * i + 2]]).collect() };
+        let check_count = |d: &AccessorData, what: &str| -> Result<(), String> {
+            if d.count() != n { Err(format!("{what} has {} elements, POSITION has {n}", d.count())) } else { Ok(()) }
+        };
+        let positions = vec3(&pos);
+        let normals = match p.attributes.get("NORMAL") {
+            Some(&i) => {
+                let d = self.accessor(i, "NORMAL", &["VEC3"])?;
+                check_count(&d, "NORMAL")?;
+                Some(vec3(&d))
+            }
+            None => None,
+        };
+        let uvs = match p.attributes.get("TEXCOORD_0") {
+            Some(&i) => {
+                let d = self.accessor(i, "TEXCOORD_0", &["VEC2"])?;
+                check_count(&d, "TEXCOORD_0")?;
+                Some((0..n).map(|i| [d.values[2 * i] as f32, d.values[2 * i + 1] as f32]).collect::<Vec<_>>())
+            }
+            None => None,
+        };
+        let colors = match p.attributes.get("COLOR_0") {
+            Some(&i) => {
+                let d = self.accessor(i, "COLOR_0", &["VEC3", "VEC4"])?;
+                check_count(&d, "COLOR_0")?;
+                let c = d.components;
+                Some(
+                    (0..n)
+                        .map(|i| {
+                            let e = d.element(i);
+                            [e[0] as f32, e[1] as f32, e[2] as f32, if c == 4 { e[3] as f32 } else { 1.0 }]
+                        })
+                        .collect::<Vec<_>>(),
+                )
+            }
+            None => None,
+        };
+        let raw_indices: Vec<u32> = match p.indices {
+            Some(i) => {
+                let acc = self.root.accessors.get(i).ok_or_else(|| format!("indices: accessor {i} does not exist"))?;
+                if !matches!(acc.component_type, 5121 | 5123 | 5125) || acc.normalized {
+                    return Err(format!("indices: accessor {i} must be unsigned integers, not {}", json::component_name(acc.component_type)));
+                }
+                let d = self.accessor(i, "indices", &["SCALAR"])?;
+                d.values.iter().map(|&v| v as u32).collect()
+            }
+            None => (0..n as u32).collect(),
+        };
+        if let Some(k) = raw_indices.iter().position(|&v| v as usize >= n) {
+            return Err(format!("index {k} = {} is out of range ({n} vertices)", raw_indices[k]));
+        }
+        let mut indices = match mode {
+            4 => {
+                if raw_indices.len() % 3 != 0 {
+                    return Err(format!("{} triangle indices is not a multiple of 3", raw_indices.len()));
+                }
+                raw_indices
+            }
+            5 => strip_to_list(&raw_indices),
+            _ => fan_to_list(&raw_indices),
+        };
+        self.triangles += indices.len() / 3;
+        if self.triangles > self.limits.max_triangles {
+            return Err(format!("more than {} triangles in all", self.limits.max_triangles));
+        }
+        let mut targets = Vec::with_capacity(p.targets.len());
+        for (ti, t) in p.targets.iter().enumerate() {
+            let dp = match t.get("POSITION") {
+                Some(&i) => {
+                    let d = self.accessor(i, &format!("target {ti} POSITION"), &["VEC3"])?;
+                    check_count(&d, &format!("target {ti} POSITION"))?;
+                    vec3(&d)
+                }
+                None => vec![[0.0; 3]; n],
+            };
+            let dn = match (t.get("NORMAL"), &normals) {
+                (Some(&i), Some(_)) => {
+                    let d = self.accessor(i, &format!("target {ti} NORMAL"), &["VEC3"])?;
+                    check_count(&d, &format!("target {ti} NORMAL"))?;
+                    Some(vec3(&d))
+                }
+                _ => None,
+            };
+            targets.push((dp, dn));
+        }
+
+        // Apply the node transform.
+        let identity = *world == IDENTITY;
+        let lin = |v: [f64; 3]| -> [f64; 3] {
+            [0, 1, 2].map(|r| world[r] * v[0] + world[4 + r] * v[1] + world[8 + r] * v[2])
+        };
+        let aff = |v: [f64; 3]| -> [f64; 3] {
+            let l = lin(v);
+            [l[0] + world[12], l[1] + world[13], l[2] + world[14]]
+        };
+        // Normal matrix: cofactor of the linear part (inverse-transpose up to scale).
+        let m = |r: usize, c: usize| world[c * 4 + r];
+        let cof = [
+            [m(1, 1) * m(2, 2) - m(1, 2) * m(2, 1), m(1, 2) * m(2, 0) - m(1, 0) * m(2, 2), m(1, 0) * m(2, 1) - m(1, 1) * m(2, 0)],
+            [m(0, 2) * m(2, 1) - m(0, 1) * m(2, 2), m(0, 0) * m(2, 2) - m(0, 2) * m(2, 0), m(0, 1) * m(2, 0) - m(0, 0) * m(2, 1)],
+            [m(0, 1) * m(1, 2) - m(0, 2) * m(1, 1), m(0, 2) * m(1, 0) - m(0, 0) * m(1, 2), m(0, 0) * m(1, 1) - m(0, 1) * m(1, 0)],
+        ];
+        let det = m(0, 0) * cof[0][0] + m(0, 1) * cof[0][1] + m(0, 2) * cof[0][2];
+        if det.abs() < 1e-30 {
+            return Err("node transform is singular (zero scale)".into());
+        }
+        let sign = det.signum();
+        let nrm = |v: [f64; 3]| -> [f64; 3] {
+            let r = [0, 1, 2].map(|i| sign * (cof[i][0] * v[0] + cof[i][1] * v[1] + cof[i][2] * v[2]));
+            let l = (r[0] * r[0] + r[1] * r[1] + r[2] * r[2]).sqrt();
+            if l > 0.0 { r.map(|x| x / l) } else { [0.0, 0.0, 1.0] }
+        };
+        let to32 = |v: [f64; 3]| v.map(|x| x as f32);
+        let positions_m: Vec<[f32; 3]> = positions.iter().map(|&v| to32(if identity { v } else { aff(v) })).collect();
+        if let Some(k) = positions_m.iter().position(|v| v.iter().any(|x| !x.is_finite())) {
+            return Err(format!("POSITION {k} is not finite"));
+        }
+        if det < 0.0 {
+            for t in indices.chunks_exact_mut(3) {
+                t.swap(1, 2);
+            }
+        }
+        let out_normals = match &normals {
+            Some(ns) => ns
+                .iter()
+                .map(|&v| {
+                    let v = if identity { v } else { nrm(v) };
+                    normalize_or(to32(v), [0.0, 0.0, 1.0])
+                })
+                .collect(),
+            None => smooth_normals(&positions_m, &indices),
+        };
+        let targets = targets
+            .into_iter()
+            .map(|(dp, dn)| {
+                let position_deltas_m = dp.iter().map(|&d| to32(if identity { d } else { lin(d) })).collect();
+                let normal_deltas = match (dn, &normals) {
+                    (Some(dn), Some(ns)) => Some(
+                        dn.iter()
+                            .zip(ns)
+                            .map(|(&d, &n0)| {
+                                if identity {
+                                    to32(d)
+                                } else {
+                                    let a = nrm(n0);
+                                    let b = nrm([n0[0] + d[0], n0[1] + d[1], n0[2] + d[2]]);
+                                    to32([b[0] - a[0], b[1] - a[1], b[2] - a[2]])
+                                }
+                            })
+                            .collect(),
+                    ),
+                    _ => None,
+                };
+                MorphTarget { position_deltas_m, normal_deltas }
+            })
+            .collect();
+        let material = match p.material {
+            Some(i) => {
+                let m = self.root.materials.get(i).ok_or_else(|| format!("material {i} does not exist"))?;
+                let pbr = m.pbr_metallic_roughness.as_ref();
+                Material {
+                    name: m.name.clone().unwrap_or_else(|| format!("material{i}")),
+                    base_color: pbr.and_then(|p| p.base_color_factor).unwrap_or([1.0; 4]),
+                    roughness: pbr.and_then(|p| p.roughness_factor).unwrap_or(1.0),
+                    metallic: pbr.and_then(|p| p.metallic_factor).unwrap_or(1.0),
+                    double_sided: m.double_sided,
+                }
+            }
+            None => Material { name: "default".into(), ..Material::default() },
+        };
+        Ok(Primitive { name: String::new(), positions_m, normals: out_normals, uvs, colors, indices, material, targets })
+    }
+}
+
+fn target_names(mesh: &json::Mesh, n: usize) -> Vec<String> {
+    let from_extras: Option<Vec<String>> = mesh
+        .extras
+        .as_ref()
+        .and_then(|e| e.get("targetNames"))
+        .and_then(Value::as_array)
+        .and_then(|a| a.iter().map(|v| v.as_str().map(str::to_string)).collect());
+    match from_extras {
+        Some(names) if names.len() == n => {
+            // Duplicate names would merge two targets: keep them apart.
+            let mut out: Vec<String> = Vec::with_capacity(n);
+            for (i, name) in names.into_iter().enumerate() {
+                out.push(if out.contains(&name) { format!("{name}_{i}") } else { name });
+            }
+            out
+        }
+        _ => (0..n).map(|i| format!("target{i}")).collect(),
+    }
+}
+
+fn primitive_name(p: &json::Primitive, root: &Root, mesh_label: &str, index: usize) -> String {
+    let extra = |k: &str| p.extras.as_ref().and_then(|e| e.get(k)).and_then(Value::as_str).map(str::to_string);
+    extra("name")
+        .or_else(|| extra("part"))
+        .or_else(|| p.material.and_then(|m| root.materials.get(m)).and_then(|m| m.name.clone()))
+        .unwrap_or_else(|| format!("{mesh_label}_{index}"))
+}
+
+fn strip_to_list(s: &[u32]) -> Vec<u32> {
+    let mut out = Vec::new();
+    for i in 2..s.len() {
+        let (a, b, c) = if i % 2 == 0 { (s[i - 2], s[i - 1], s[i]) } else { (s[i - 1], s[i - 2], s[i]) };
+        if a != b && b != c && a != c {
+            out.extend_from_slice(&[a, b, c]);
+        }
+    }
+    out
+}
+
+fn fan_to_list(s: &[u32]) -> Vec<u32> {
+    let mut out = Vec::new();
+    for i in 2..s.len() {
+        let (a, b, c) = (s[0], s[i - 1], s[i]);
+        if a != b && b != c && a != c {
+            out.extend_from_slice(&[a, b, c]);
+        }
+    }
+    out
+}
+
+/// The sibling `.bin` path for a `.gltf` output.
+pub(crate) fn bin_path_for(gltf: &Path) -> PathBuf {
+    gltf.with_extension("bin")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn strips_and_fans() {
+        assert_eq!(strip_to_list(&[0, 1, 2, 3]), vec![0, 1, 2, 2, 1, 3]);
+        assert_eq!(fan_to_list(&[0, 1, 2, 3]), vec![0, 1, 2, 0, 2, 3]);
+        assert_eq!(percent_decode("a%20b.bin"), "a b.bin");
+        assert_eq!(percent_decode("100%"), "100%");
+    }
+}

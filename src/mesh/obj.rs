@@ -1,0 +1,365 @@
+//! Wavefront OBJ import: a neutral head plus blendshape OBJs sharing its
+//! topology, into a [`CpuMesh`] with morph targets.
+//!
+//! Read: `v x y z [r g b]` (vertex colours when every `v` has them), `vt u v`,
+//! `vn x y z`, `f` with `v`, `v/vt`, `v//vn` and `v/vt/vn` corners (1-based or
+//! negative = relative), polygons of any size (fan-triangulated), `usemtl`
+//! (one primitive per material name, in order of first use). `o`, `g`, `s`,
+//! `mtllib`, `l`, `p` and unknown statements are ignored. Vertices are split
+//! where a position is used with different UVs or normals (as in ICT-FaceKit's
+//! glTF); normals are the file's when every corner has one, otherwise smooth
+//! area-weighted normals over the original positions (so UV seams do not show).
+//! UV v is flipped (glTF's v runs down). Blendshape files need the same number
+//! of `v` lines; a target's deltas are (shape − neutral) × unit scale and its
+//! normal deltas the change of the smooth normals.
+
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+
+use super::{CpuMesh, Material, MeshError, MorphTarget, Primitive, smooth_normals};
+
+/// Length unit of an OBJ file.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Units {
+    #[default]
+    M,
+    Cm,
+    Mm,
+}
+
+impl Units {
+    /// Metres per unit.
+    pub fn scale(self) -> f32 {
+        match self {
+            Units::M => 1.0,
+            Units::Cm => 0.01,
+            Units::Mm => 0.001,
+        }
+    }
+}
+
+impl std::str::FromStr for Units {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "m" => Ok(Units::M),
+            "cm" => Ok(Units::Cm),
+            "mm" => Ok(Units::Mm),
+            _ => Err(format!("`{s}`: expected m, cm or mm")),
+        }
+    }
+}
+
+/// A corner of a face: indices (0-based) into the file's v, vt and vn lists.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+struct Corner {
+    v: usize,
+    vt: Option<usize>,
+    vn: Option<usize>,
+}
+
+/// The parsed contents of an OBJ file.
+#[derive(Debug, Clone, Default)]
+pub struct ObjData {
+    pub positions: Vec<[f64; 3]>,
+    pub colors: Vec<[f64; 3]>,
+    pub uvs: Vec<[f64; 2]>,
+    pub normals: Vec<[f64; 3]>,
+    /// Material (usemtl) names; faces refer to them by index.
+    pub materials: Vec<String>,
+    faces: Vec<(usize, Vec<Corner>, usize)>,
+}
+
+impl ObjData {
+    pub fn face_count(&self) -> usize {
+        self.faces.len()
+    }
+}
+
+fn parse_floats<const N: usize>(words: &[&str], path: &Path, line: usize, what: &str, allow_more: bool) -> Result<[f64; N], MeshError> {
+    let bad = |msg: String| MeshError::Obj { path: path.to_path_buf(), line, msg };
+    if words.len() < N || (!allow_more && words.len() > N + 1) {
+        return Err(bad(format!("`{what}` needs {N} numbers, found {}", words.len())));
+    }
+    let mut out = [0.0; N];
+    for k in 0..N {
+        let v: f64 = words[k].parse().map_err(|_| bad(format!("`{what}`: `{}` is not a number", words[k])))?;
+        if !v.is_finite() {
+            return Err(bad(format!("`{what}`: `{}` is not finite", words[k])));
+        }
+        out[k] = v;
+    }
+    Ok(out)
+}
+
+/// Parses OBJ text; `path` names it in errors.
+pub fn parse_obj(text: &str, path: &Path) -> Result<ObjData, MeshError> {
+    let mut d = ObjData::default();
+    let mut material = 0usize;
+    let mut colors_ok = true;
+    // (line, corners as written, material, counts of v / vt / vn so far)
+    type RawFace = (usize, Vec<(i64, Option<i64>, Option<i64>)>, usize, [usize; 3]);
+    let mut raw_faces: Vec<RawFace> = Vec::new();
+    for (i, raw_line) in text.lines().enumerate() {
+        let line = i + 1;
+        let bad = |msg: String| MeshError::Obj { path: path.to_path_buf(), line, msg };
+        let content = raw_line.split('#').next().unwrap_or("").trim();
+        if content.is_empty() {
+            continue;
+        }
+        let mut words = content.split_whitespace();
+        let key = words.next().unwrap_or("");
+        let rest: Vec<&str> = words.collect();
+        match key {
+            "v" => {
+                let p = parse_floats::<3>(&rest, path, line, "v", true)?;
+                d.positions.push(p);
+                if rest.len() >= 6 {
+                    let c = parse_floats::<3>(&rest[3..], path, line, "v colour", true)?;
+                    d.colors.push(c);
+                } else {
+                    colors_ok = false;
+                }
+            }
+            "vt" => {
+                let t = parse_floats::<2>(&rest, path, line, "vt", true)?;
+                d.uvs.push(t);
+            }
+            "vn" => d.normals.push(parse_floats::<3>(&rest, path, line, "vn", false)?),
+            "f" => {
+                if rest.len() < 3 {
+                    return Err(bad(format!("a face needs at least 3 corners, found {}", rest.len())));
+                }
+                let mut corners = Vec::with_capacity(rest.len());
+                for w in &rest {
+                    let parts: Vec<&str> = w.split('/').collect();
+                    if parts.len() > 3 {
+                        return Err(bad(format!("face corner `{w}` has more than v/vt/vn")));
+                    }
+                    let num = |s: &str, what: &str| -> Result<Option<i64>, MeshError> {
+                        if s.is_empty() {
+                            return Ok(None);
+                        }
+                        let v: i64 = s.parse().map_err(|_| bad(format!("face corner `{w}`: {what} index `{s}` is not an integer")))?;
+                        if v == 0 {
+                            return Err(bad(format!("face corner `{w}`: {what} index 0 (OBJ indices start at 1)")));
+                        }
+                        Ok(Some(v))
+                    };
+                    let v = num(parts[0], "vertex")?.ok_or_else(|| bad(format!("face corner `{w}` has no vertex index")))?;
+                    let vt = match parts.get(1) {
+                        Some(s) => num(s, "texture")?,
+                        None => None,
+                    };
+                    let vn = match parts.get(2) {
+                        Some(s) => num(s, "normal")?,
+                        None => None,
+                    };
+                    corners.push((v, vt, vn));
+                }
+                raw_faces.push((line, corners, material, [d.positions.len(), d.uvs.len(), d.normals.len()]));
+            }
+            "usemtl" => {
+                let name = rest.join(" ");
+                material = match d.materials.iter().position(|m| *m == name) {
+                    Some(i) => i,
+                    None => {
+                        d.materials.push(name);
+                        d.materials.len() - 1
+                    }
+                };
+            }
+            _ => {}
+        }
+    }
+    if !colors_ok {
+        d.colors.clear();
+    }
+    if d.materials.is_empty() {
+        d.materials.push(String::new());
+    }
+    let totals = [d.positions.len(), d.uvs.len(), d.normals.len()];
+    for (line, corners, mat, counts) in raw_faces {
+        let bad = |msg: String| MeshError::Obj { path: path.to_path_buf(), line, msg };
+        let resolve = |i: i64, k: usize, what: &str| -> Result<usize, MeshError> {
+            let idx = if i > 0 { i - 1 } else { counts[k] as i64 + i };
+            if idx < 0 || idx as usize >= totals[k] {
+                return Err(bad(format!("{what} index {i} is out of range ({} defined)", if i > 0 { totals[k] } else { counts[k] })));
+            }
+            Ok(idx as usize)
+        };
+        let mut cs = Vec::with_capacity(corners.len());
+        for (v, vt, vn) in corners {
+            cs.push(Corner {
+                v: resolve(v, 0, "vertex")?,
+                vt: vt.map(|t| resolve(t, 1, "texture")).transpose()?,
+                vn: vn.map(|n| resolve(n, 2, "normal")).transpose()?,
+            });
+        }
+        d.faces.push((line, cs, mat));
+    }
+    Ok(d)
+}
+
+/// Reads and parses an OBJ file.
+pub fn read_obj(path: &Path) -> Result<ObjData, MeshError> {
+    let bytes = super::gltf::read_limited(path, super::gltf::ImportLimits::default().max_file_bytes)
+        .map_err(|e| match e {
+            MeshError::Gltf { path, msg } => MeshError::ObjFile { path, msg },
+            other => other,
+        })?;
+    let text = String::from_utf8_lossy(&bytes);
+    parse_obj(&text, path)
+}
+
+/// Imports `neutral` with blendshapes `(name, file)` as morph targets,
+/// scaling positions by `units` to metres.
+pub fn import_obj(neutral: &Path, morphs: &[(String, PathBuf)], units: Units) -> Result<CpuMesh, MeshError> {
+    let base = read_obj(neutral)?;
+    let mut shapes = Vec::with_capacity(morphs.len());
+    for (name, file) in morphs {
+        if name.trim().is_empty() {
+            return Err(MeshError::Usage(format!("{}: morph target with an empty name", file.display())));
+        }
+        if morphs.iter().filter(|(n, _)| n == name).count() > 1 {
+            return Err(MeshError::Usage(format!("morph target `{name}` is given twice")));
+        }
+        let s = read_obj(file)?;
+        if s.positions.len() != base.positions.len() {
+            return Err(MeshError::ObjFile {
+                path: file.clone(),
+                msg: format!(
+                    "blendshape `{name}` has {} vertices but {} has {}: it must share the neutral topology",
+                    s.positions.len(),
+                    neutral.display(),
+                    base.positions.len()
+                ),
+            });
+        }
+        shapes.push(s);
+    }
+    let name = neutral.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "mesh".into());
+    build_mesh(&base, &shapes, morphs.iter().map(|(n, _)| n.clone()).collect(), units.scale(), &name)
+        .map_err(|msg| MeshError::ObjFile { path: neutral.to_path_buf(), msg })
+}
+
+fn build_mesh(base: &ObjData, shapes: &[ObjData], target_names: Vec<String>, scale: f32, name: &str) -> Result<CpuMesh, String> {
+    if base.faces.is_empty() {
+        return Err("no faces (`f` lines)".into());
+    }
+    let scale64 = f64::from(scale);
+    let to32 = |p: [f64; 3]| p.map(|x| (x * scale64) as f32);
+    // Smooth normals over the original positions (neutral and each shape).
+    let tris_by_v: Vec<u32> = base
+        .faces
+        .iter()
+        .flat_map(|(_, c, _)| (1..c.len() - 1).flat_map(move |i| [c[0].v as u32, c[i].v as u32, c[i + 1].v as u32]))
+        .collect();
+    let neutral32: Vec<[f32; 3]> = base.positions.iter().map(|&p| to32(p)).collect();
+    let smooth_neutral = smooth_normals(&neutral32, &tris_by_v);
+    let shape32: Vec<Vec<[f32; 3]>> = shapes.iter().map(|s| s.positions.iter().map(|&p| to32(p)).collect()).collect();
+    let smooth_shapes: Vec<Vec<[f32; 3]>> = shape32.iter().map(|p| smooth_normals(p, &tris_by_v)).collect();
+    let file_normals = base.faces.iter().all(|(_, c, _)| c.iter().all(|k| k.vn.is_some()));
+    let has_uv = base.faces.iter().all(|(_, c, _)| c.iter().all(|k| k.vt.is_some()));
+    let has_colors = !base.colors.is_empty();
+
+    let mut mesh = CpuMesh { name: name.to_string(), default_weights: vec![0.0; target_names.len()], target_names, ..Default::default() };
+    for (mi, mat_name) in base.materials.iter().enumerate() {
+        let faces: Vec<&Vec<Corner>> = base.faces.iter().filter(|(_, _, m)| *m == mi).map(|(_, c, _)| c).collect();
+        if faces.is_empty() {
+            continue;
+        }
+        let mut map: HashMap<Corner, u32> = HashMap::new();
+        let mut corners: Vec<Corner> = Vec::new();
+        let mut indices = Vec::new();
+        for f in &faces {
+            let ids: Vec<u32> = f
+                .iter()
+                .map(|c| {
+                    let key = Corner { v: c.v, vt: if has_uv { c.vt } else { None }, vn: if file_normals { c.vn } else { None } };
+                    *map.entry(key).or_insert_with(|| {
+                        corners.push(key);
+                        (corners.len() - 1) as u32
+                    })
+                })
+                .collect();
+            for i in 1..ids.len() - 1 {
+                indices.extend_from_slice(&[ids[0], ids[i], ids[i + 1]]);
+            }
+        }
+        let positions_m: Vec<[f32; 3]> = corners.iter().map(|c| neutral32[c.v]).collect();
+        let normals: Vec<[f32; 3]> = corners
+            .iter()
+            .map(|c| match c.vn {
+                Some(n) => super::normalize_or(base.normals[n].map(|x| x as f32), smooth_neutral[c.v]),
+                None => smooth_neutral[c.v],
+            })
+            .collect();
+        let uvs = has_uv.then(|| {
+            corners
+                .iter()
+                .map(|c| {
+                    let t = base.uvs[c.vt.unwrap_or(0)];
+                    [t[0] as f32, 1.0 - t[1] as f32]
+                })
+                .collect()
+        });
+        let colors = has_colors.then(|| {
+            corners.iter().map(|c| {
+                let k = base.colors[c.v];
+                [k[0] as f32, k[1] as f32, k[2] as f32, 1.0]
+            }).collect()
+        });
+        let targets = shape32
+            .iter()
+            .zip(&smooth_shapes)
+            .map(|(sp, sn)| MorphTarget {
+                position_deltas_m: corners.iter().map(|c| super::sub3(sp[c.v], neutral32[c.v])).collect(),
+                normal_deltas: Some(
+                    corners
+                        .iter()
+                        .map(|c| {
+                            let d = super::sub3(sn[c.v], smooth_neutral[c.v]);
+                            if d.iter().all(|x| x.abs() < 1e-5) { [0.0; 3] } else { d }
+                        })
+                        .collect(),
+                ),
+            })
+            .collect();
+        let pname = if mat_name.is_empty() { name.to_string() } else { mat_name.clone() };
+        mesh.primitives.push(Primitive {
+            name: pname.clone(),
+            positions_m,
+            normals,
+            uvs,
+            colors,
+            indices,
+            material: Material {
+                name: pname,
+                base_color: [0.8, 0.6, 0.5, 1.0],
+                roughness: 0.6,
+                metallic: 0.0,
+                double_sided: false,
+            },
+            targets,
+        });
+    }
+    mesh.validate().map_err(|e| e.to_string())?;
+    Ok(mesh)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn negative_indices_and_quads() {
+        let text = "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nf -4 -3 -2 -1\n";
+        let d = parse_obj(text, Path::new("t.obj")).unwrap();
+        let m = build_mesh(&d, &[], vec![], 1.0, "t").unwrap();
+        assert_eq!(m.primitives[0].indices, vec![0, 1, 2, 0, 2, 3]);
+        assert_eq!(m.primitives[0].normals[0], [0.0, 0.0, 1.0]);
+        let e = parse_obj("v 0 0 0\nf 1 2 x\n", Path::new("t.obj")).unwrap_err().to_string();
+        assert!(e.contains("t.obj, line 2"), "{e}");
+    }
+}
