@@ -23,9 +23,28 @@ where
         fill(&mut w)?;
         w.flush()?;
     }
+    // tempfile creates files readable by their owner only; an output is an
+    // ordinary file (rw-r--r-- before the umask).
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        let umask = current_umask();
+        tmp.as_file().set_permissions(std::fs::Permissions::from_mode(0o666 & !umask))?;
+    }
     tmp.as_file().sync_all()?;
     tmp.persist(path).map_err(|e| e.error)?;
     Ok(())
+}
+
+/// The process umask (read by setting it and restoring it).
+#[cfg(unix)]
+fn current_umask() -> u32 {
+    // SAFETY: umask only swaps a process-wide mode mask; restored at once.
+    unsafe {
+        let old = libc::umask(0o022);
+        libc::umask(old);
+        old as u32
+    }
 }
 
 /// [`write_atomic`] of a byte buffer.
@@ -49,5 +68,16 @@ mod tests {
         assert!(r.is_err());
         assert_eq!(std::fs::read(&p).unwrap(), b"old");
         assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1, "temp file left behind");
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn outputs_are_ordinary_files() {
+        use std::os::unix::fs::PermissionsExt;
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("out.txt");
+        write_bytes_atomic(&p, b"x").unwrap();
+        let mode = std::fs::metadata(&p).unwrap().permissions().mode() & 0o777;
+        assert_eq!(mode, 0o666 & !current_umask(), "{mode:o}");
     }
 }

@@ -21,5 +21,7 @@ pub mod io;
 pub mod mesh;
 pub mod model;
 pub mod pipeline;
+#[cfg(feature = "viewer")]
+pub mod render;
 pub mod smooth;
 pub mod synth;

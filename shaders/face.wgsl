@@ -1,0 +1,118 @@
+// The lit face: key and fill lights, ambient, a soft Blinn-Phong specular.
+// Positions and normals come per vertex (deformed on the CPU) or, with
+// `deform_on_gpu`, the neutral ones plus a weighted sum of marker
+// displacements read from storage buffers.
+
+// Keep in sync with `FrameUniforms` in src/render/pipelines.rs.
+struct Frame {
+    view_proj: mat4x4<f32>,
+    camera_pos: vec4<f32>,
+    key_dir: vec4<f32>,      // towards the light, w unused
+    key_color: vec4<f32>,
+    fill_dir: vec4<f32>,
+    fill_color: vec4<f32>,
+    ambient: vec4<f32>,
+    // x: line depth offset (clip space), y: marker depth pull (m), z, w unused
+    params: vec4<f32>,
+};
+
+// Keep in sync with `MaterialUniforms` in src/render/pipelines.rs.
+struct Material {
+    base_color: vec4<f32>,
+    // x: roughness, y: specular strength, z: 1 if vertex colours are used, w: 1 if deform on GPU
+    params: vec4<f32>,
+    // x: markers (displacement rows per pane), y: influences per vertex, z: pane index
+    deform: vec4<u32>,
+};
+
+@group(0) @binding(0) var<uniform> frame: Frame;
+@group(1) @binding(0) var<uniform> material: Material;
+// Per vertex: `influences` (marker, weight) pairs; per pane and marker: a displacement (m).
+@group(1) @binding(1) var<storage, read> influence: array<vec2<f32>>;
+@group(1) @binding(2) var<storage, read> displacement: array<vec4<f32>>;
+
+struct VertexIn {
+    @builtin(vertex_index) index: u32,
+    @location(0) position: vec3<f32>,
+    @location(1) normal: vec3<f32>,
+    @location(2) color: vec4<f32>,
+};
+
+struct VertexOut {
+    @builtin(position) clip: vec4<f32>,
+    @location(0) world: vec3<f32>,
+    @location(1) normal: vec3<f32>,
+    @location(2) color: vec4<f32>,
+};
+
+fn deformed(v: VertexIn) -> vec3<f32> {
+    var p = v.position;
+    if (material.params.w > 0.5) {
+        let n = material.deform.y;
+        let base = material.deform.z * material.deform.x;
+        for (var i = 0u; i < n; i = i + 1u) {
+            let iw = influence[v.index * n + i];
+            p = p + iw.y * displacement[base + u32(iw.x)].xyz;
+        }
+    }
+    return p;
+}
+
+@vertex
+fn vs_main(v: VertexIn) -> VertexOut {
+    var out: VertexOut;
+    let p = deformed(v);
+    out.clip = frame.view_proj * vec4<f32>(p, 1.0);
+    out.world = p;
+    out.normal = v.normal;
+    out.color = v.color;
+    return out;
+}
+
+fn light(n: vec3<f32>, view: vec3<f32>, dir: vec3<f32>, color: vec3<f32>, rough: f32, spec: f32) -> vec3<f32> {
+    let l = normalize(dir);
+    let diffuse = max(dot(n, l), 0.0);
+    let h = normalize(l + view);
+    let shininess = mix(64.0, 4.0, rough);
+    let s = spec * pow(max(dot(n, h), 0.0), shininess) * step(0.0, dot(n, l));
+    return color * diffuse + color * s;
+}
+
+@fragment
+fn fs_main(in: VertexOut, @builtin(front_facing) front: bool) -> @location(0) vec4<f32> {
+    var n = normalize(in.normal);
+    if (!front) {
+        n = -n;
+    }
+    let view = normalize(frame.camera_pos.xyz - in.world);
+    var albedo = material.base_color.rgb;
+    if (material.params.z > 0.5) {
+        albedo = albedo * in.color.rgb;
+    }
+    let rough = material.params.x;
+    let spec = material.params.y;
+    let lit = frame.ambient.rgb
+        + light(n, view, frame.key_dir.xyz, frame.key_color.rgb, rough, spec)
+        + light(n, view, frame.fill_dir.xyz, frame.fill_color.rgb, rough, spec * 0.5);
+    return vec4<f32>(albedo * lit, 1.0);
+}
+
+// Wireframe: the same vertices drawn as lines, pulled slightly towards the
+// camera so they win the depth test against their own triangles.
+@vertex
+fn vs_lines(v: VertexIn) -> VertexOut {
+    var out: VertexOut;
+    let p = deformed(v);
+    var clip = frame.view_proj * vec4<f32>(p, 1.0);
+    clip.z = clip.z - frame.params.x * clip.w;
+    out.clip = clip;
+    out.world = p;
+    out.normal = v.normal;
+    out.color = v.color;
+    return out;
+}
+
+@fragment
+fn fs_lines(in: VertexOut) -> @location(0) vec4<f32> {
+    return vec4<f32>(0.05, 0.05, 0.08, 1.0);
+}

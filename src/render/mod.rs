@@ -1,0 +1,348 @@
+//! The GPU face renderer (wgpu): a lit face deformed by markers, marker
+//! clouds coloured by source, an optional wireframe, in one pane or several
+//! side by side, drawn offscreen into a colour + depth target that is read
+//! back as pixels or shown as a texture. Nothing here needs a window.
+//!
+//! Marker palette (Figure 2 of the paper draws measured thin black, neural
+//! thick black and linear gray; a marker cloud follows that where it can):
+//! measured = small filled black spheres, neural = large black rings (the
+//! "thick" line), linear = medium gray spheres; further estimators get
+//! distinct hues ([`Palette::for_source`]).
+
+mod context;
+mod mesh;
+mod pipelines;
+mod target;
+
+use glam::{Mat4, Vec3};
+use wgpu::util::DeviceExt;
+
+pub use context::GpuContext;
+pub use mesh::{GpuInfluences, GpuMesh};
+pub use pipelines::{FrameUniforms, MarkerInstance, MaterialUniforms};
+pub use target::{Image, OffscreenTarget, COLOR_FORMAT, DEPTH_FORMAT, SAMPLES};
+
+use crate::mesh::CpuMesh;
+
+#[derive(Debug, thiserror::Error)]
+pub enum RenderError {
+    #[error("no GPU adapter (install a Vulkan driver; on Debian `mesa-vulkan-drivers` gives lavapipe): {0}")]
+    NoAdapter(String),
+    #[error("cannot open the GPU device: {0}")]
+    Device(String),
+    #[error("render target {width}×{height} is empty or too large")]
+    Size { width: u32, height: u32 },
+    #[error("cannot read the image back: {0}")]
+    Readback(String),
+    #[error("mesh cannot be drawn: {0}")]
+    Mesh(String),
+    #[error("PNG: {0}")]
+    Png(String),
+    #[error("{path}: {source}")]
+    Io { path: std::path::PathBuf, source: std::io::Error },
+}
+
+/// How a marker cloud looks.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MarkerStyle {
+    /// Linear RGB(A).
+    pub color: [f32; 4],
+    pub radius_m: f32,
+    /// A ring instead of a filled sphere.
+    pub ring: bool,
+}
+
+/// The documented marker palette.
+pub struct Palette;
+
+impl Palette {
+    pub const MEASURED: MarkerStyle = MarkerStyle { color: [0.0, 0.0, 0.0, 1.0], radius_m: 0.0016, ring: false };
+    pub const NEURAL: MarkerStyle = MarkerStyle { color: [0.0, 0.0, 0.0, 1.0], radius_m: 0.0028, ring: true };
+    pub const LINEAR: MarkerStyle = MarkerStyle { color: [0.33, 0.33, 0.33, 1.0], radius_m: 0.0021, ring: false };
+    /// Further estimators (beyond the paper's), in turn.
+    pub const OTHERS: [[f32; 4]; 4] = [
+        [0.02, 0.22, 0.65, 1.0],
+        [0.70, 0.10, 0.05, 1.0],
+        [0.05, 0.45, 0.12, 1.0],
+        [0.55, 0.25, 0.60, 1.0],
+    ];
+
+    /// The style for a source name: "measured", "neural", "linear", or another estimator.
+    pub fn for_source(name: &str, other_index: usize) -> MarkerStyle {
+        match name {
+            "measured" => Self::MEASURED,
+            "neural" => Self::NEURAL,
+            "linear" => Self::LINEAR,
+            _ => MarkerStyle { color: Self::OTHERS[other_index % Self::OTHERS.len()], radius_m: 0.0021, ring: false },
+        }
+    }
+}
+
+/// Marker positions (mesh space, metres) drawn in one style.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MarkerCloud {
+    pub positions_m: Vec<[f32; 3]>,
+    pub style: MarkerStyle,
+}
+
+/// The pose of the face in a pane.
+#[derive(Debug, Clone, PartialEq)]
+pub enum MeshPose {
+    /// The mesh as uploaded.
+    Neutral,
+    /// Deformed on the CPU: positions and normals per primitive.
+    Cpu { positions: Vec<Vec<[f32; 3]>>, normals: Vec<Vec<[f32; 3]>> },
+    /// Deformed on the GPU: one displacement (m) per marker of the influence table.
+    Gpu { displacements_m: Vec<[f32; 3]> },
+    /// No face in this pane (markers alone).
+    Hidden,
+}
+
+/// One viewport.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Pane {
+    pub pose: MeshPose,
+    pub markers: Vec<MarkerCloud>,
+}
+
+/// An orbit camera around `target`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Camera {
+    pub target_m: [f32; 3],
+    pub distance_m: f32,
+    /// Rotation about +Y (radians; 0 looks at the face from +Z).
+    pub yaw: f32,
+    /// Elevation (radians; positive looks from above).
+    pub pitch: f32,
+    pub fov_y: f32,
+}
+
+impl Camera {
+    /// A frontal view framing `mesh`'s bounds (height fills ~90% of a pane).
+    pub fn framing(mesh: &CpuMesh) -> Camera {
+        let (center, size) = match mesh.bounds() {
+            Some(b) => (b.center(), b.size()),
+            None => ([0.0; 3], [0.2; 3]),
+        };
+        let fov_y: f32 = 30f32.to_radians();
+        let half = 0.5 * size[1].max(size[0]) / 0.9;
+        let distance = half / (0.5 * fov_y).tan() + 0.5 * size[2];
+        Camera { target_m: center, distance_m: distance, yaw: 0.0, pitch: 0.0, fov_y }
+    }
+
+    pub fn eye(&self) -> Vec3 {
+        let (sy, cy) = self.yaw.sin_cos();
+        let (sp, cp) = self.pitch.sin_cos();
+        Vec3::from(self.target_m) + self.distance_m * Vec3::new(sy * cp, sp, cy * cp)
+    }
+
+    /// Clip from world (wgpu depth range [0, 1]).
+    pub fn view_proj(&self, aspect: f32) -> Mat4 {
+        let view = glam::camera::rh::view::look_at_mat4(self.eye(), Vec3::from(self.target_m), Vec3::Y);
+        let near = (self.distance_m * 0.05).max(1e-3);
+        let far = self.distance_m * 10.0 + 1.0;
+        let proj = glam::camera::rh::proj::directx::perspective(self.fov_y, aspect, near, far);
+        proj * view
+    }
+}
+
+/// What to draw.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Scene {
+    /// Side by side, left to right (e.g. measured | neural | linear), or one pane (overlay).
+    pub panes: Vec<Pane>,
+    pub camera: Camera,
+    pub show_mesh: bool,
+    pub show_wireframe: bool,
+    pub show_markers: bool,
+    /// Linear RGB background.
+    pub background: [f32; 3],
+}
+
+/// Pipelines and per-frame buffers on one device.
+pub struct Renderer {
+    pub ctx: GpuContext,
+    pipelines: pipelines::Pipelines,
+    frame_buf: wgpu::Buffer,
+    frame_group: wgpu::BindGroup,
+}
+
+impl Renderer {
+    pub fn new(ctx: GpuContext) -> Self {
+        let pipelines = pipelines::Pipelines::new(&ctx.device);
+        let frame_buf = ctx.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("talkface frame uniforms"),
+            size: std::mem::size_of::<FrameUniforms>() as u64,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let frame_group = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("talkface frame bind group"),
+            layout: &pipelines.frame_layout,
+            entries: &[wgpu::BindGroupEntry { binding: 0, resource: frame_buf.as_entire_binding() }],
+        });
+        Self { ctx, pipelines, frame_buf, frame_group }
+    }
+
+    /// A headless renderer on the first adapter.
+    pub fn headless() -> Result<Self, RenderError> {
+        Ok(Self::new(GpuContext::new_headless()?))
+    }
+
+    /// Uploads a mesh with `panes` pose slots (and GPU deformation tables).
+    pub fn upload(&self, mesh: &CpuMesh, panes: usize, influences: Option<&GpuInfluences>) -> Result<GpuMesh, RenderError> {
+        GpuMesh::new(&self.ctx, &self.pipelines, mesh, panes, influences)
+    }
+
+    fn write_poses(&self, mesh: &GpuMesh, scene: &Scene) -> Result<(), RenderError> {
+        let q = &self.ctx.queue;
+        let mut displacements = vec![[0.0f32; 4]; mesh.panes * mesh.markers_per_pane];
+        for (pane_index, pane) in scene.panes.iter().enumerate().take(mesh.panes) {
+            let gpu = matches!(pane.pose, MeshPose::Gpu { .. });
+            if gpu && !mesh.has_gpu_deformation() {
+                return Err(RenderError::Mesh("a GPU pose for a mesh uploaded without influences".into()));
+            }
+            for (pi, prim) in mesh.primitives.iter().enumerate() {
+                let slot = &prim.slots[pane_index];
+                let mut mat = prim.material;
+                mat.params[3] = if gpu && prim.influence.is_some() { 1.0 } else { 0.0 };
+                mat.deform[2] = pane_index as u32;
+                q.write_buffer(&slot.material, 0, bytemuck::bytes_of(&mat));
+                match &pane.pose {
+                    MeshPose::Cpu { positions, normals } => {
+                        let (p, n) = (&positions[pi], &normals[pi]);
+                        if p.len() != prim.vertex_count || n.len() != prim.vertex_count {
+                            return Err(RenderError::Mesh(format!("pose of primitive {pi} has the wrong vertex count")));
+                        }
+                        if prim.vertex_count > 0 {
+                            q.write_buffer(&slot.positions, 0, bytemuck::cast_slice(p));
+                            q.write_buffer(&slot.normals, 0, bytemuck::cast_slice(n));
+                        }
+                    }
+                    MeshPose::Neutral | MeshPose::Gpu { .. } => {
+                        let (p, n) = &mesh.neutral[pi];
+                        if prim.vertex_count > 0 {
+                            q.write_buffer(&slot.positions, 0, bytemuck::cast_slice(p));
+                            q.write_buffer(&slot.normals, 0, bytemuck::cast_slice(n));
+                        }
+                    }
+                    MeshPose::Hidden => {}
+                }
+            }
+            if let MeshPose::Gpu { displacements_m } = &pane.pose {
+                for (m, d) in displacements_m.iter().enumerate().take(mesh.markers_per_pane) {
+                    displacements[pane_index * mesh.markers_per_pane + m] = [d[0], d[1], d[2], 0.0];
+                }
+            }
+        }
+        q.write_buffer(&mesh.displacement, 0, bytemuck::cast_slice(&displacements));
+        Ok(())
+    }
+
+    /// Draws `scene` into `target`; `mesh` needs at least as many pose slots as panes.
+    pub fn render(&self, mesh: Option<&GpuMesh>, scene: &Scene, target: &OffscreenTarget) -> Result<(), RenderError> {
+        let panes = scene.panes.len().max(1);
+        if let Some(m) = mesh {
+            if m.panes < scene.panes.len() {
+                return Err(RenderError::Mesh(format!("{} panes but the mesh has {} pose slots", scene.panes.len(), m.panes)));
+            }
+            self.write_poses(m, scene)?;
+        }
+        let pane_w = target.width as f32 / panes as f32;
+        let aspect = pane_w / target.height as f32;
+        let eye = scene.camera.eye();
+        let uniforms = FrameUniforms {
+            view_proj: scene.camera.view_proj(aspect).to_cols_array_2d(),
+            camera_pos: [eye.x, eye.y, eye.z, 1.0],
+            key_dir: [-0.5, 0.6, 0.8, 0.0],
+            key_color: [0.85, 0.82, 0.78, 0.0],
+            fill_dir: [0.7, 0.1, 0.5, 0.0],
+            fill_color: [0.30, 0.33, 0.38, 0.0],
+            ambient: [0.16, 0.16, 0.18, 0.0],
+            params: [2e-5, 0.002, 0.0, 0.0],
+        };
+        self.ctx.queue.write_buffer(&self.frame_buf, 0, bytemuck::bytes_of(&uniforms));
+        // Marker instances of every pane, with each pane's range.
+        let mut instances = Vec::new();
+        let mut ranges = Vec::new();
+        for pane in &scene.panes {
+            let start = instances.len() as u32;
+            if scene.show_markers {
+                for cloud in &pane.markers {
+                    for p in &cloud.positions_m {
+                        if p.iter().all(|v| v.is_finite()) {
+                            instances.push(MarkerInstance {
+                                center: *p,
+                                radius: cloud.style.radius_m,
+                                color: cloud.style.color,
+                                style: [if cloud.style.ring { 1.0 } else { 0.0 }, 0.0, 0.0, 0.0],
+                            });
+                        }
+                    }
+                }
+            }
+            ranges.push(start..instances.len() as u32);
+        }
+        let instance_buf = (!instances.is_empty()).then(|| {
+            self.ctx.device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some("talkface marker instances"),
+                contents: bytemuck::cast_slice(&instances),
+                usage: wgpu::BufferUsages::VERTEX,
+            })
+        });
+        let mut encoder = self.ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("talkface frame") });
+        {
+            let bg = scene.background;
+            let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some("talkface face pass"),
+                color_attachments: &[Some(target.color_attachment(wgpu::Color { r: bg[0] as f64, g: bg[1] as f64, b: bg[2] as f64, a: 1.0 }))],
+                depth_stencil_attachment: Some(target.depth_attachment()),
+                timestamp_writes: None,
+                occlusion_query_set: None,
+                multiview_mask: None,
+            });
+            pass.set_bind_group(0, &self.frame_group, &[]);
+            for (i, pane) in scene.panes.iter().enumerate() {
+                pass.set_viewport(i as f32 * pane_w, 0.0, pane_w, target.height as f32, 0.0, 1.0);
+                if let (Some(m), true) = (mesh, pane.pose != MeshPose::Hidden) {
+                    for prim in &m.primitives {
+                        if prim.index_count == 0 {
+                            continue;
+                        }
+                        let slot = &prim.slots[i];
+                        pass.set_bind_group(1, &slot.bind_group, &[]);
+                        pass.set_vertex_buffer(0, slot.positions.slice(..));
+                        pass.set_vertex_buffer(1, slot.normals.slice(..));
+                        pass.set_vertex_buffer(2, prim.colors.slice(..));
+                        if scene.show_mesh {
+                            pass.set_pipeline(&self.pipelines.face);
+                            pass.set_index_buffer(prim.indices.slice(..), wgpu::IndexFormat::Uint32);
+                            pass.draw_indexed(0..prim.index_count, 0, 0..1);
+                        }
+                        if scene.show_wireframe && prim.edge_count > 0 {
+                            pass.set_pipeline(&self.pipelines.lines);
+                            pass.set_index_buffer(prim.edges.slice(..), wgpu::IndexFormat::Uint32);
+                            pass.draw_indexed(0..prim.edge_count, 0, 0..1);
+                        }
+                    }
+                }
+                if let Some(buf) = &instance_buf {
+                    let r = ranges[i].clone();
+                    if !r.is_empty() {
+                        pass.set_pipeline(&self.pipelines.markers);
+                        pass.set_vertex_buffer(0, buf.slice(..));
+                        pass.draw(0..6, r);
+                    }
+                }
+            }
+        }
+        self.ctx.queue.submit([encoder.finish()]);
+        Ok(())
+    }
+
+    /// [`Renderer::render`] then read the pixels back.
+    pub fn render_image(&self, mesh: Option<&GpuMesh>, scene: &Scene, target: &OffscreenTarget) -> Result<Image, RenderError> {
+        self.render(mesh, scene, target)?;
+        target.read_rgba(&self.ctx)
+    }
+}

@@ -1,0 +1,177 @@
+//! Uniform layouts and the three pipelines: lit face triangles, wireframe
+//! lines, marker billboards. WGSL lives in `shaders/`.
+
+use bytemuck::{Pod, Zeroable};
+
+use super::target::{COLOR_FORMAT, DEPTH_FORMAT, SAMPLES};
+
+/// Per-frame constants. Keep in sync with `Frame` in shaders/face.wgsl and
+/// shaders/markers.wgsl.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Pod, Zeroable)]
+pub struct FrameUniforms {
+    pub view_proj: [[f32; 4]; 4],
+    pub camera_pos: [f32; 4],
+    pub key_dir: [f32; 4],
+    pub key_color: [f32; 4],
+    pub fill_dir: [f32; 4],
+    pub fill_color: [f32; 4],
+    pub ambient: [f32; 4],
+    /// x: wireframe depth pull (clip space), y: marker pull towards the camera (m).
+    pub params: [f32; 4],
+}
+
+/// Per primitive and pane. Keep in sync with `Material` in shaders/face.wgsl.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Pod, Zeroable)]
+pub struct MaterialUniforms {
+    pub base_color: [f32; 4],
+    /// x: roughness, y: specular strength, z: 1 = use vertex colours, w: 1 = deform on the GPU.
+    pub params: [f32; 4],
+    /// x: markers per pane, y: influences per vertex, z: pane index.
+    pub deform: [u32; 4],
+}
+
+/// One marker billboard. Keep in sync with `Instance` in shaders/markers.wgsl.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Pod, Zeroable)]
+pub struct MarkerInstance {
+    pub center: [f32; 3],
+    pub radius: f32,
+    pub color: [f32; 4],
+    /// x: 0 filled sphere, 1 ring.
+    pub style: [f32; 4],
+}
+
+pub(crate) struct Pipelines {
+    pub frame_layout: wgpu::BindGroupLayout,
+    pub material_layout: wgpu::BindGroupLayout,
+    pub face: wgpu::RenderPipeline,
+    pub lines: wgpu::RenderPipeline,
+    pub markers: wgpu::RenderPipeline,
+}
+
+fn vertex_buffers() -> [Option<wgpu::VertexBufferLayout<'static>>; 3] {
+    const POS: [wgpu::VertexAttribute; 1] = wgpu::vertex_attr_array![0 => Float32x3];
+    const NRM: [wgpu::VertexAttribute; 1] = wgpu::vertex_attr_array![1 => Float32x3];
+    const COL: [wgpu::VertexAttribute; 1] = wgpu::vertex_attr_array![2 => Float32x4];
+    [
+        Some(wgpu::VertexBufferLayout { array_stride: 12, step_mode: wgpu::VertexStepMode::Vertex, attributes: &POS }),
+        Some(wgpu::VertexBufferLayout { array_stride: 12, step_mode: wgpu::VertexStepMode::Vertex, attributes: &NRM }),
+        Some(wgpu::VertexBufferLayout { array_stride: 16, step_mode: wgpu::VertexStepMode::Vertex, attributes: &COL }),
+    ]
+}
+
+impl Pipelines {
+    pub fn new(device: &wgpu::Device) -> Self {
+        let face_module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some("talkface face.wgsl"),
+            source: wgpu::ShaderSource::Wgsl(include_str!("../../shaders/face.wgsl").into()),
+        });
+        let marker_module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some("talkface markers.wgsl"),
+            source: wgpu::ShaderSource::Wgsl(include_str!("../../shaders/markers.wgsl").into()),
+        });
+        let uniform = |binding, visibility| wgpu::BindGroupLayoutEntry {
+            binding,
+            visibility,
+            ty: wgpu::BindingType::Buffer { ty: wgpu::BufferBindingType::Uniform, has_dynamic_offset: false, min_binding_size: None },
+            count: None,
+        };
+        let storage = |binding| wgpu::BindGroupLayoutEntry {
+            binding,
+            visibility: wgpu::ShaderStages::VERTEX,
+            ty: wgpu::BindingType::Buffer {
+                ty: wgpu::BufferBindingType::Storage { read_only: true },
+                has_dynamic_offset: false,
+                min_binding_size: None,
+            },
+            count: None,
+        };
+        let frame_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("talkface frame layout"),
+            entries: &[uniform(0, wgpu::ShaderStages::VERTEX_FRAGMENT)],
+        });
+        let material_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("talkface material layout"),
+            entries: &[uniform(0, wgpu::ShaderStages::VERTEX_FRAGMENT), storage(1), storage(2)],
+        });
+        let face_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("talkface face pipeline layout"),
+            bind_group_layouts: &[Some(&frame_layout), Some(&material_layout)],
+            immediate_size: 0,
+        });
+        let marker_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("talkface marker pipeline layout"),
+            bind_group_layouts: &[Some(&frame_layout)],
+            immediate_size: 0,
+        });
+        let depth = |write| wgpu::DepthStencilState {
+            format: DEPTH_FORMAT,
+            depth_write_enabled: Some(write),
+            depth_compare: Some(wgpu::CompareFunction::LessEqual),
+            stencil: Default::default(),
+            bias: Default::default(),
+        };
+        let multisample = wgpu::MultisampleState { count: SAMPLES, mask: !0, alpha_to_coverage_enabled: false };
+        let color = [Some(wgpu::ColorTargetState {
+            format: COLOR_FORMAT,
+            blend: None,
+            write_mask: wgpu::ColorWrites::ALL,
+        })];
+        let buffers = vertex_buffers();
+        let mesh_pipeline = |label: &str, vs: &str, fs: &str, topology| {
+            device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+                label: Some(label),
+                layout: Some(&face_layout),
+                vertex: wgpu::VertexState {
+                    module: &face_module,
+                    entry_point: Some(vs),
+                    compilation_options: Default::default(),
+                    buffers: &buffers,
+                },
+                primitive: wgpu::PrimitiveState { topology, cull_mode: None, ..Default::default() },
+                depth_stencil: Some(depth(true)),
+                multisample,
+                fragment: Some(wgpu::FragmentState {
+                    module: &face_module,
+                    entry_point: Some(fs),
+                    compilation_options: Default::default(),
+                    targets: &color,
+                }),
+                multiview_mask: None,
+                cache: None,
+            })
+        };
+        let face = mesh_pipeline("talkface face pipeline", "vs_main", "fs_main", wgpu::PrimitiveTopology::TriangleList);
+        let lines = mesh_pipeline("talkface wireframe pipeline", "vs_lines", "fs_lines", wgpu::PrimitiveTopology::LineList);
+        const INST: [wgpu::VertexAttribute; 4] =
+            wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32, 2 => Float32x4, 3 => Float32x4];
+        let markers = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+            label: Some("talkface marker pipeline"),
+            layout: Some(&marker_layout),
+            vertex: wgpu::VertexState {
+                module: &marker_module,
+                entry_point: Some("vs_main"),
+                compilation_options: Default::default(),
+                buffers: &[Some(wgpu::VertexBufferLayout {
+                    array_stride: std::mem::size_of::<MarkerInstance>() as u64,
+                    step_mode: wgpu::VertexStepMode::Instance,
+                    attributes: &INST,
+                })],
+            },
+            primitive: wgpu::PrimitiveState { topology: wgpu::PrimitiveTopology::TriangleList, cull_mode: None, ..Default::default() },
+            depth_stencil: Some(depth(true)),
+            multisample,
+            fragment: Some(wgpu::FragmentState {
+                module: &marker_module,
+                entry_point: Some("fs_main"),
+                compilation_options: Default::default(),
+                targets: &color,
+            }),
+            multiview_mask: None,
+            cache: None,
+        });
+        Self { frame_layout, material_layout, face, lines, markers }
+    }
+}
