@@ -114,5 +114,5 @@ fn vs_lines(v: VertexIn) -> VertexOut {
 
 @fragment
 fn fs_lines(in: VertexOut) -> @location(0) vec4<f32> {
-    return vec4<f32>(0.05, 0.05, 0.08, 1.0);
+    return vec4<f32>(0.30, 0.25, 0.24, 1.0);
 }

@@ -36,6 +36,10 @@ pub enum RenderError {
     Readback(String),
     #[error("mesh cannot be drawn: {0}")]
     Mesh(String),
+    #[error("{0} samples per pixel: use 1 or 4")]
+    Samples(u32),
+    #[error("a {target}-sample target for a renderer made for {renderer} samples")]
+    SampleMismatch { target: u32, renderer: u32 },
     #[error("PNG: {0}")]
     Png(String),
     #[error("{path}: {source}")]
@@ -130,6 +134,26 @@ impl Camera {
         Camera { target_m: center, distance_m: distance, yaw: 0.0, pitch: 0.0, fov_y }
     }
 
+    /// A frontal view of the face: from just below the lowest marker to the
+    /// top of the mesh, centred on the markers left to right.
+    pub fn framing_face(mesh: &CpuMesh, markers_m: &[[f32; 3]]) -> Camera {
+        let finite: Vec<&[f32; 3]> = markers_m.iter().filter(|p| p.iter().all(|v| v.is_finite())).collect();
+        let Some(b) = mesh.bounds() else { return Camera::framing(mesh) };
+        if finite.is_empty() {
+            return Camera::framing(mesh);
+        }
+        let n = finite.len() as f32;
+        let cx = finite.iter().map(|p| p[0]).sum::<f32>() / n;
+        let cz = finite.iter().map(|p| p[2]).sum::<f32>() / n;
+        let bottom = finite.iter().map(|p| p[1]).fold(f32::INFINITY, f32::min) - 0.025;
+        let top = b.max[1];
+        let fov_y: f32 = 30f32.to_radians();
+        let half = 0.5 * (top - bottom) / 0.92;
+        let target = [cx, 0.5 * (top + bottom), cz - 0.08];
+        let distance = half / (0.5 * fov_y).tan() + 0.08;
+        Camera { target_m: target, distance_m: distance, yaw: 0.0, pitch: 0.0, fov_y }
+    }
+
     pub fn eye(&self) -> Vec3 {
         let (sy, cy) = self.yaw.sin_cos();
         let (sp, cp) = self.pitch.sin_cos();
@@ -168,8 +192,12 @@ pub struct Renderer {
 }
 
 impl Renderer {
-    pub fn new(ctx: GpuContext) -> Self {
-        let pipelines = pipelines::Pipelines::new(&ctx.device);
+    /// Pipelines for targets of `samples` (1 or 4) samples per pixel.
+    pub fn new(ctx: GpuContext, samples: u32) -> Result<Self, RenderError> {
+        if samples != 1 && samples != 4 {
+            return Err(RenderError::Samples(samples));
+        }
+        let pipelines = pipelines::Pipelines::new(&ctx.device, samples);
         let frame_buf = ctx.device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("talkface frame uniforms"),
             size: std::mem::size_of::<FrameUniforms>() as u64,
@@ -181,12 +209,21 @@ impl Renderer {
             layout: &pipelines.frame_layout,
             entries: &[wgpu::BindGroupEntry { binding: 0, resource: frame_buf.as_entire_binding() }],
         });
-        Self { ctx, pipelines, frame_buf, frame_group }
+        Ok(Self { ctx, pipelines, frame_buf, frame_group })
     }
 
-    /// A headless renderer on the first adapter.
-    pub fn headless() -> Result<Self, RenderError> {
-        Ok(Self::new(GpuContext::new_headless()?))
+    /// A headless renderer on the first adapter, for `samples` per pixel.
+    pub fn headless(samples: u32) -> Result<Self, RenderError> {
+        Self::new(GpuContext::new_headless()?, samples)
+    }
+
+    pub fn samples(&self) -> u32 {
+        self.pipelines.samples
+    }
+
+    /// A target matching this renderer's sample count.
+    pub fn target(&self, width: u32, height: u32) -> Result<OffscreenTarget, RenderError> {
+        OffscreenTarget::new(&self.ctx, width, height, self.pipelines.samples)
     }
 
     /// Uploads a mesh with `panes` pose slots (and GPU deformation tables).
@@ -241,6 +278,9 @@ impl Renderer {
 
     /// Draws `scene` into `target`; `mesh` needs at least as many pose slots as panes.
     pub fn render(&self, mesh: Option<&GpuMesh>, scene: &Scene, target: &OffscreenTarget) -> Result<(), RenderError> {
+        if target.samples != self.pipelines.samples {
+            return Err(RenderError::SampleMismatch { target: target.samples, renderer: self.pipelines.samples });
+        }
         let panes = scene.panes.len().max(1);
         if let Some(m) = mesh {
             if m.panes < scene.panes.len() {

@@ -3,7 +3,7 @@
 
 use bytemuck::{Pod, Zeroable};
 
-use super::target::{COLOR_FORMAT, DEPTH_FORMAT, SAMPLES};
+use super::target::{COLOR_FORMAT, DEPTH_FORMAT};
 
 /// Per-frame constants. Keep in sync with `Frame` in shaders/face.wgsl and
 /// shaders/markers.wgsl.
@@ -44,6 +44,7 @@ pub struct MarkerInstance {
 }
 
 pub(crate) struct Pipelines {
+    pub samples: u32,
     pub frame_layout: wgpu::BindGroupLayout,
     pub material_layout: wgpu::BindGroupLayout,
     pub face: wgpu::RenderPipeline,
@@ -63,7 +64,7 @@ fn vertex_buffers() -> [Option<wgpu::VertexBufferLayout<'static>>; 3] {
 }
 
 impl Pipelines {
-    pub fn new(device: &wgpu::Device) -> Self {
+    pub fn new(device: &wgpu::Device, samples: u32) -> Self {
         let face_module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some("talkface face.wgsl"),
             source: wgpu::ShaderSource::Wgsl(include_str!("../../shaders/face.wgsl").into()),
@@ -113,7 +114,7 @@ impl Pipelines {
             stencil: Default::default(),
             bias: Default::default(),
         };
-        let multisample = wgpu::MultisampleState { count: SAMPLES, mask: !0, alpha_to_coverage_enabled: false };
+        let multisample = wgpu::MultisampleState { count: samples, mask: !0, alpha_to_coverage_enabled: false };
         let color = [Some(wgpu::ColorTargetState {
             format: COLOR_FORMAT,
             blend: None,
@@ -172,6 +173,6 @@ impl Pipelines {
             multiview_mask: None,
             cache: None,
         });
-        Self { frame_layout, material_layout, face, lines, markers }
+        Self { samples, frame_layout, material_layout, face, lines, markers }
     }
 }

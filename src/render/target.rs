@@ -6,7 +6,7 @@ use super::{GpuContext, RenderError};
 pub const COLOR_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8UnormSrgb;
 /// The depth format.
 pub const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
-/// Multisampling of the colour and depth attachments.
+/// Multisampling used for offline images (PNG output, snapshots).
 pub const SAMPLES: u32 = 4;
 
 /// Largest target side accepted (pixels).
@@ -17,6 +17,8 @@ pub const MAX_SIDE: u32 = 8192;
 pub struct OffscreenTarget {
     pub width: u32,
     pub height: u32,
+    /// 1 (no multisampling) or 4.
+    pub samples: u32,
     msaa: wgpu::TextureView,
     depth: wgpu::TextureView,
     pub resolved: wgpu::Texture,
@@ -24,7 +26,11 @@ pub struct OffscreenTarget {
 }
 
 impl OffscreenTarget {
-    pub fn new(ctx: &GpuContext, width: u32, height: u32) -> Result<Self, RenderError> {
+    /// A target of `width` × `height` pixels with `samples` (1 or 4) samples per pixel.
+    pub fn new(ctx: &GpuContext, width: u32, height: u32, samples: u32) -> Result<Self, RenderError> {
+        if samples != 1 && samples != 4 {
+            return Err(RenderError::Samples(samples));
+        }
         if width == 0 || height == 0 || width > MAX_SIDE || height > MAX_SIDE {
             return Err(RenderError::Size { width, height });
         }
@@ -41,8 +47,8 @@ impl OffscreenTarget {
                 view_formats: &[],
             })
         };
-        let msaa = make("talkface msaa colour", COLOR_FORMAT, SAMPLES, wgpu::TextureUsages::RENDER_ATTACHMENT);
-        let depth = make("talkface depth", DEPTH_FORMAT, SAMPLES, wgpu::TextureUsages::RENDER_ATTACHMENT);
+        let msaa = make("talkface msaa colour", COLOR_FORMAT, samples, wgpu::TextureUsages::RENDER_ATTACHMENT);
+        let depth = make("talkface depth", DEPTH_FORMAT, samples, wgpu::TextureUsages::RENDER_ATTACHMENT);
         let resolved = make(
             "talkface resolved colour",
             COLOR_FORMAT,
@@ -52,6 +58,7 @@ impl OffscreenTarget {
         Ok(Self {
             width,
             height,
+            samples,
             msaa: msaa.create_view(&Default::default()),
             depth: depth.create_view(&Default::default()),
             resolved_view: resolved.create_view(&Default::default()),
@@ -61,10 +68,10 @@ impl OffscreenTarget {
 
     pub(crate) fn color_attachment(&self, clear: wgpu::Color) -> wgpu::RenderPassColorAttachment<'_> {
         wgpu::RenderPassColorAttachment {
-            view: &self.msaa,
+            view: if self.samples > 1 { &self.msaa } else { &self.resolved_view },
             depth_slice: None,
-            resolve_target: Some(&self.resolved_view),
-            ops: wgpu::Operations { load: wgpu::LoadOp::Clear(clear), store: wgpu::StoreOp::Discard },
+            resolve_target: if self.samples > 1 { Some(&self.resolved_view) } else { None },
+            ops: wgpu::Operations { load: wgpu::LoadOp::Clear(clear), store: if self.samples > 1 { wgpu::StoreOp::Discard } else { wgpu::StoreOp::Store } },
         }
     }
 

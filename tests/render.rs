@@ -1,0 +1,146 @@
+//! Snapshot tests of the GPU renderer (headless; lavapipe in CI): neutral
+//! face, a jaw-open frame, measured | neural | linear side by side, markers
+//! alone, wireframe — on the project's default face and on the ICT face.
+#![cfg(feature = "viewer")]
+
+mod common;
+#[path = "common/snapshot.rs"]
+mod snapshot;
+
+use std::path::Path;
+
+use talkface::mesh::{gltf, landmarks::Landmarks, CpuMesh};
+use talkface::render::{Camera, MarkerCloud, MeshPose, Palette, Pane, Renderer, Scene};
+
+/// A renderer on a software adapter, or None (skipped) when there is none.
+/// `TALKFACE_REQUIRE_RENDER=1` (set by .ci/run) turns a missing adapter into a failure.
+fn renderer(test: &str) -> Option<Renderer> {
+    let required = std::env::var("TALKFACE_REQUIRE_RENDER").is_ok_and(|v| v == "1");
+    match Renderer::headless(4) {
+        Ok(r) if r.ctx.is_software() => Some(r),
+        Ok(r) => {
+            assert!(!required, "{test}: snapshots are made on lavapipe, but the adapter is {}", r.ctx.adapter_name());
+            eprintln!("{test}: SKIPPED: goldens are lavapipe renders; this adapter is {}", r.ctx.adapter_name());
+            None
+        }
+        Err(e) => {
+            assert!(!required, "{test}: {e}");
+            eprintln!("{test}: SKIPPED: {e}");
+            None
+        }
+    }
+}
+
+/// Marker sites of the landmarks file, on a (possibly morphed) mesh.
+fn sites(mesh: &CpuMesh, lm: &Landmarks) -> Vec<[f32; 3]> {
+    lm.markers.iter().map(|m| mesh.primitives[m.primitive].positions_m[m.vertex as usize]).collect()
+}
+
+fn pose(mesh: &CpuMesh) -> MeshPose {
+    MeshPose::Cpu {
+        positions: mesh.primitives.iter().map(|p| p.positions_m.clone()).collect(),
+        normals: mesh.primitives.iter().map(|p| p.normals.clone()).collect(),
+    }
+}
+
+fn morphed(mesh: &CpuMesh, pairs: &[(&str, f32)]) -> CpuMesh {
+    let pairs: Vec<(String, f32)> = pairs.iter().map(|(n, w)| (n.to_string(), *w)).collect();
+    mesh.apply_morph_weights(&mesh.weights_from_pairs(&pairs).unwrap()).unwrap()
+}
+
+fn suite(r: &Renderer, tag: &str, mesh: &CpuMesh, lm: &Landmarks) {
+    let neutral_sites = sites(mesh, lm);
+    let camera = Camera::framing_face(mesh, &neutral_sites);
+    let gpu = r.upload(mesh, 3, None).unwrap();
+    let base = Scene {
+        panes: vec![Pane { pose: MeshPose::Neutral, markers: vec![] }],
+        camera,
+        show_mesh: true,
+        show_wireframe: false,
+        show_markers: true,
+        background: [0.92, 0.92, 0.92],
+    };
+    let square = r.target(360, 400).unwrap();
+    snapshot::check(&format!("{tag}_neutral"), &r.render_image(Some(&gpu), &base, &square).unwrap());
+
+    let open = morphed(mesh, &[("jawOpen", 0.8)]);
+    let jaw = Scene { panes: vec![Pane { pose: pose(&open), markers: vec![] }], ..base.clone() };
+    snapshot::check(&format!("{tag}_jaw_open"), &r.render_image(Some(&gpu), &jaw, &square).unwrap());
+
+    // Measured | neural | linear: three different mouths with their markers.
+    let neural = morphed(mesh, &[("jawOpen", 0.5), ("mouthFunnel", 0.3)]);
+    let linear = morphed(mesh, &[("jawOpen", 0.3), ("mouthSmile_L", 0.4), ("mouthSmile_R", 0.4)]);
+    let cloud = |m: &CpuMesh, style| MarkerCloud { positions_m: sites(m, lm), style };
+    let side = Scene {
+        panes: vec![
+            Pane { pose: pose(&open), markers: vec![cloud(&open, Palette::MEASURED)] },
+            Pane { pose: pose(&neural), markers: vec![cloud(&neural, Palette::NEURAL)] },
+            Pane { pose: pose(&linear), markers: vec![cloud(&linear, Palette::LINEAR)] },
+        ],
+        ..base.clone()
+    };
+    let wide = r.target(900, 400).unwrap();
+    snapshot::check(&format!("{tag}_side_by_side"), &r.render_image(Some(&gpu), &side, &wide).unwrap());
+
+    // Markers alone, the three clouds overlaid.
+    let alone = Scene {
+        panes: vec![Pane {
+            pose: MeshPose::Hidden,
+            markers: vec![cloud(&open, Palette::MEASURED), cloud(&neural, Palette::NEURAL), cloud(&linear, Palette::LINEAR)],
+        }],
+        ..base.clone()
+    };
+    let img = r.render_image(Some(&gpu), &alone, &square).unwrap();
+    // Only markers: most pixels are background.
+    let bg = img.rgba.chunks_exact(4).filter(|p| p[0] > 220 && p[1] > 220).count();
+    assert!(bg > img.rgba.len() / 4 * 9 / 10, "markers-alone image is mostly not background");
+    snapshot::check(&format!("{tag}_markers_alone"), &img);
+
+    let wire = Scene { show_wireframe: true, panes: vec![Pane { pose: MeshPose::Neutral, markers: vec![cloud(mesh, Palette::MEASURED)] }], ..base };
+    snapshot::check(&format!("{tag}_wireframe"), &r.render_image(Some(&gpu), &wire, &square).unwrap());
+}
+
+#[test]
+fn default_face_snapshots() {
+    let Some(r) = renderer("default_face_snapshots") else { return };
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let mesh = gltf::load(&root.join("assets/face.glb")).unwrap();
+    let lm = Landmarks::load(&root.join("assets/face.landmarks.toml")).unwrap();
+    suite(&r, "default", &mesh, &lm);
+}
+
+#[test]
+fn ict_face_snapshots() {
+    let Some(shared) = common::shared_dir("ict_face_snapshots") else { return };
+    let Some(r) = renderer("ict_face_snapshots") else { return };
+    let dir = shared.join("meshes/ict-face");
+    let mesh = gltf::load(&dir.join("face.glb")).unwrap();
+    let lm = Landmarks::load(&dir.join("landmarks.toml")).unwrap();
+    suite(&r, "ict", &mesh, &lm);
+}
+
+#[test]
+fn snapshot_comparison_catches_changes() {
+    // The tolerance accepts the same image and rejects a visible change.
+    let Some(r) = renderer("snapshot_comparison_catches_changes") else { return };
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let mesh = gltf::load(&root.join("assets/face.glb")).unwrap();
+    let lm = Landmarks::load(&root.join("assets/face.landmarks.toml")).unwrap();
+    let gpu = r.upload(&mesh, 1, None).unwrap();
+    let scene = Scene {
+        panes: vec![Pane { pose: MeshPose::Neutral, markers: vec![] }],
+        camera: Camera::framing_face(&mesh, &sites(&mesh, &lm)),
+        show_mesh: true,
+        show_wireframe: false,
+        show_markers: true,
+        background: [0.92, 0.92, 0.92],
+    };
+    let t = r.target(200, 220).unwrap();
+    let a = r.render_image(Some(&gpu), &scene, &t).unwrap();
+    let b = r.render_image(Some(&gpu), &scene, &t).unwrap();
+    assert_eq!(a, b, "the same frame rendered twice differs");
+    let open = morphed(&mesh, &[("jawOpen", 0.6)]);
+    let c = r.render_image(Some(&gpu), &Scene { panes: vec![Pane { pose: pose(&open), markers: vec![] }], ..scene }, &t).unwrap();
+    let (mean, p995, _) = snapshot::compare(&a, &c).unwrap();
+    assert!(mean > snapshot::MEAN_TOL || p995 > snapshot::P995_TOL, "an open jaw passes as the neutral face: mean {mean}, p99.5 {p995}");
+}
