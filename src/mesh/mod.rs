@@ -10,12 +10,14 @@
 //! mesh with weights `w` has positions `p + sum_t w[t] * dp[t]`.
 
 pub mod base64;
+pub mod deform;
 pub mod gltf;
 pub mod gltf_check;
 pub mod landmarks;
 pub mod obj;
 pub mod preview;
 pub mod procedural;
+pub mod rig;
 
 use std::collections::HashMap;
 use std::path::PathBuf;

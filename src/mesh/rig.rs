@@ -1,0 +1,913 @@
+//! The marker rig: ties each marker of a corpus or model (its face-vector
+//! columns `NAME_x, NAME_y, NAME_z`, in corpus units and axes) to a site on
+//! the skin of a face mesh, and maps marker space to mesh space.
+//!
+//! # Frames and the transform
+//!
+//! Marker space is the corpus's: its units (usually mm) and axes. Mesh space
+//! is metres, +Y up, the face looking along +Z (see [`crate::mesh`]). The rig
+//! stores one similarity, [`Rig::mesh_from_markers`] (rotation, uniform
+//! scale, translation), fitted when the rig is built. Each marker keeps its
+//! **neutral position** in marker space (the mean over given frames, or a
+//! given neutral frame: see [`MarkerLayout::mean_frame`] and
+//! [`MarkerLayout::frame`]); a frame's displacement of marker `j` in mesh
+//! space is `s R (x_j - neutral_j)`, and its drawn position is the mesh site
+//! plus that displacement, which is exactly where the deformed mesh
+//! ([`crate::mesh::deform`]) puts the site.
+//!
+//! # How markers find their sites ([`RigMode`])
+//!
+//! * **Landmarks**: each marker is matched by name to a `[[marker]]` (then a
+//!   `[[landmark]]`) of a landmarks file; the transform is the
+//!   Umeyama/Procrustes similarity of the neutral markers onto those sites.
+//!   A marker the file lacks is an error; sites the tracks lack are unused.
+//! * **Partial names**: when at least 3 (non-collinear) markers match, the
+//!   similarity is fitted on them; they keep their named sites and the
+//!   others are moved by the transform and snapped to the nearest skin vertex.
+//! * **Cloud** (no names at all): the marker axes are taken as the mesh's
+//!   (x to the subject's left, y up, z forward) unless
+//!   [`RigOptions::mesh_from_marker_axes`] says otherwise; the scale comes
+//!   from the units (mm, cm, m) or, without units, from the cloud's size
+//!   (the unit that makes its RMS radius nearest 30 mm). The translation is
+//!   found by translation-only ICP against the skin vertices visible from the
+//!   front (a 2 mm z-buffer), started from the corpus origin as it is and
+//!   from the cloud placed on the facial midline at 10 mm steps of height
+//!   with its front-most marker on the surface; the start with the smallest
+//!   RMS closest-point distance wins (the corpus origin when it is within
+//!   0.5 mm of the best). Then every marker is snapped to the nearest skin
+//!   vertex. Names are always the better way; this is a last resort.
+//!
+//! # Missing values
+//!
+//! A marker with any non-finite coordinate in a frame takes its **last good
+//! position** (kept in a [`RigState`]; before any good frame, its neutral
+//! position, i.e. no displacement). Every such fill is counted in the state
+//! so that the caller can report it.
+
+pub(crate) mod nearest;
+
+use std::collections::HashMap;
+use std::path::PathBuf;
+
+use nalgebra::{Matrix3, Vector3};
+use serde::{Deserialize, Serialize};
+
+use super::CpuMesh;
+use super::landmarks::{Landmarks, unit_scale};
+use crate::corpus::Track;
+use crate::corpus::tracks::group_sources;
+use crate::model::FaceModel;
+use nearest::KdTree;
+
+/// Errors of the rig; each names the marker, the file or the argument.
+#[derive(Debug, thiserror::Error)]
+pub enum RigError {
+    /// A problem with one marker (unknown name, no site, bad neutral position).
+    #[error("marker `{name}`: {msg}")]
+    Marker { name: String, msg: String },
+    /// A landmarks file that does not fit the mesh or the markers.
+    #[error("{path}: {msg}")]
+    Landmarks { path: PathBuf, msg: String },
+    /// A mesh the rig cannot use (empty, no skin primitive, invalid arrays).
+    #[error("mesh: {0}")]
+    Mesh(String),
+    /// Bad arguments: lengths that do not match, a transform that is not a rotation.
+    #[error("{0}")]
+    Usage(String),
+}
+
+/// A similarity transform `p -> scale * R p + t` (serde-serialisable).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Similarity {
+    /// Rotation matrix, row-major (det +1).
+    pub rotation: [[f64; 3]; 3],
+    /// Uniform scale (e.g. metres per marker unit).
+    pub scale: f64,
+    /// Translation, in the output frame (metres for `mesh_from_markers`).
+    pub translation: [f64; 3],
+}
+
+impl Similarity {
+    /// The identity.
+    pub fn identity() -> Similarity {
+        Similarity { rotation: IDENTITY, scale: 1.0, translation: [0.0; 3] }
+    }
+
+    /// `scale * R p + t`.
+    pub fn apply_point(&self, p: [f64; 3]) -> [f64; 3] {
+        let v = self.apply_vector(p);
+        [v[0] + self.translation[0], v[1] + self.translation[1], v[2] + self.translation[2]]
+    }
+
+    /// `scale * R v` (a displacement: no translation).
+    pub fn apply_vector(&self, v: [f64; 3]) -> [f64; 3] {
+        let r = &self.rotation;
+        [0, 1, 2].map(|i| self.scale * (r[i][0] * v[0] + r[i][1] * v[1] + r[i][2] * v[2]))
+    }
+
+    /// The inverse transform (`None` when the scale is 0 or not finite).
+    pub fn inverse(&self) -> Option<Similarity> {
+        if !(self.scale.is_finite() && self.scale != 0.0) {
+            return None;
+        }
+        let r = &self.rotation;
+        let rt = [0, 1, 2].map(|i| [r[0][i], r[1][i], r[2][i]]);
+        let inv = Similarity { rotation: rt, scale: 1.0 / self.scale, translation: [0.0; 3] };
+        let t = inv.apply_vector(self.translation);
+        Some(Similarity { translation: [-t[0], -t[1], -t[2]], ..inv })
+    }
+
+    /// The rotation's angle in degrees (0 for the identity).
+    pub fn rotation_angle_deg(&self) -> f64 {
+        let r = &self.rotation;
+        let c = ((r[0][0] + r[1][1] + r[2][2] - 1.0) / 2.0).clamp(-1.0, 1.0);
+        c.acos().to_degrees()
+    }
+}
+
+const IDENTITY: [[f64; 3]; 3] = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+
+/// Where the markers are in a face vector: names and `x, y, z` column
+/// indices, the row width, and the marker units.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MarkerLayout {
+    /// Marker names (`upper_lip_center`, `UL`, ...).
+    pub names: Vec<String>,
+    /// Column indices of `NAME_x, NAME_y, NAME_z` in a row.
+    pub columns: Vec<[usize; 3]>,
+    /// Values per row (markers and any scalar channels).
+    pub width: usize,
+    /// Metres per marker unit, when the units are known (mm: 0.001).
+    pub metres_per_unit: Option<f64>,
+}
+
+impl MarkerLayout {
+    /// A layout from its parts; checks lengths and column ranges. `units` is
+    /// `m`, `cm` or `mm` (anything else: unknown, see [`RigMode::Cloud`]).
+    pub fn new(names: Vec<String>, columns: Vec<[usize; 3]>, width: usize, units: Option<&str>) -> Result<MarkerLayout, RigError> {
+        if names.len() != columns.len() {
+            return Err(RigError::Usage(format!("{} marker names for {} column triples", names.len(), columns.len())));
+        }
+        if names.is_empty() {
+            return Err(RigError::Usage("no markers (a rig needs at least one `NAME_x, NAME_y, NAME_z` triple)".into()));
+        }
+        for (n, c) in names.iter().zip(&columns) {
+            if let Some(&bad) = c.iter().find(|&&c| c >= width) {
+                return Err(RigError::Marker { name: n.clone(), msg: format!("column {bad} is out of range (rows have {width} values)") });
+            }
+        }
+        let mut seen = std::collections::BTreeSet::new();
+        if let Some(d) = names.iter().find(|n| !seen.insert(n.as_str())) {
+            return Err(RigError::Marker { name: d.clone(), msg: "appears twice in the layout".into() });
+        }
+        Ok(MarkerLayout { names, columns, width, metres_per_unit: units.and_then(unit_scale) })
+    }
+
+    /// The markers of face-vector column names (`NAME_x, NAME_y, NAME_z`
+    /// triples, as the tracks CSV groups them); scalar channels are skipped.
+    pub fn from_columns(columns: &[String], units: Option<&str>) -> Result<MarkerLayout, RigError> {
+        let (names, cols) = group_sources(columns)
+            .into_iter()
+            .filter(|s| s.is_marker())
+            .map(|s| (s.name, [s.columns[0], s.columns[1], s.columns[2]]))
+            .unzip();
+        Self::new(names, cols, columns.len(), units)
+    }
+
+    /// The markers of a track (its rows are frames; `units` from the corpus manifest).
+    pub fn from_track(track: &Track, units: Option<&str>) -> Result<MarkerLayout, RigError> {
+        let (names, cols) =
+            track.sources.iter().filter(|s| s.is_marker()).map(|s| (s.name.clone(), [s.columns[0], s.columns[1], s.columns[2]])).unzip();
+        Self::new(names, cols, track.width(), units)
+    }
+
+    /// The markers of a model's face vector (rows of its estimates), in the model's units.
+    pub fn from_model(model: &FaceModel) -> Result<MarkerLayout, RigError> {
+        let (names, cols) = model
+            .sources
+            .iter()
+            .filter(|s| s.columns.len() == 3)
+            .map(|s| (s.name.clone(), [s.columns[0], s.columns[1], s.columns[2]]))
+            .unzip();
+        Self::new(names, cols, model.columns.len(), Some(&model.units))
+    }
+
+    /// Number of markers.
+    pub fn len(&self) -> usize {
+        self.names.len()
+    }
+
+    /// True when there are no markers.
+    pub fn is_empty(&self) -> bool {
+        self.names.is_empty()
+    }
+
+    /// The marker positions of one row (marker units; NaN kept).
+    pub fn frame(&self, row: &[f64]) -> Result<Vec<[f64; 3]>, RigError> {
+        self.check_row(row)?;
+        Ok(self.columns.iter().map(|c| c.map(|i| row[i])).collect())
+    }
+
+    /// The mean position of each marker over `rows` (frames × width,
+    /// row-major), counting only frames where the marker is finite. A marker
+    /// that is never finite is an error naming it.
+    pub fn mean_frame(&self, rows: &[f64]) -> Result<Vec<[f64; 3]>, RigError> {
+        if self.width == 0 || rows.len() % self.width != 0 || rows.is_empty() {
+            return Err(RigError::Usage(format!("{} values are not a whole number of frames of {} values", rows.len(), self.width)));
+        }
+        let mut out = Vec::with_capacity(self.len());
+        for (name, c) in self.names.iter().zip(&self.columns) {
+            let mut sum = [0.0f64; 3];
+            let mut n = 0usize;
+            for row in rows.chunks_exact(self.width) {
+                let p = c.map(|i| row[i]);
+                if p.iter().all(|v| v.is_finite()) {
+                    for k in 0..3 {
+                        sum[k] += p[k];
+                    }
+                    n += 1;
+                }
+            }
+            if n == 0 {
+                return Err(RigError::Marker { name: name.clone(), msg: "has no finite position in any frame".into() });
+            }
+            out.push(sum.map(|s| s / n as f64));
+        }
+        Ok(out)
+    }
+
+    /// The model's mean face vector (its PCA mean) as a neutral frame.
+    pub fn model_mean(&self, model: &FaceModel) -> Result<Vec<[f64; 3]>, RigError> {
+        self.frame(&model.pca.mean)
+    }
+
+    fn check_row(&self, row: &[f64]) -> Result<(), RigError> {
+        if row.len() != self.width {
+            return Err(RigError::Usage(format!("a frame has {} values, the markers' rows have {}", row.len(), self.width)));
+        }
+        Ok(())
+    }
+}
+
+/// How markers are placed on the mesh (see the module documentation).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum RigMode {
+    /// Landmarks when every marker has a named site in a file that fits the
+    /// mesh, else partial names when 3 or more match, else the cloud alignment.
+    #[default]
+    Auto,
+    /// Every marker must have a named site in the landmarks file.
+    Landmarks,
+    /// Fit the similarity on the markers whose names match, then snap every
+    /// marker (named or not) to the nearest skin vertex.
+    Align,
+    /// Ignore names: align the marker cloud to the face and snap.
+    Cloud,
+}
+
+/// Options of [`Rig::new`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct RigOptions {
+    pub mode: RigMode,
+    /// Rig only these markers (default: every marker of the layout).
+    pub markers: Option<Vec<String>>,
+    /// The skin primitive (default: the landmarks file's `meta.primitive`,
+    /// else the primitive named `skin`, else the one with most vertices).
+    pub skin_primitive: Option<usize>,
+    /// Rotation from marker axes to mesh axes assumed by the cloud alignment
+    /// (row-major; default identity: marker x to the subject's left, y up, z forward).
+    pub mesh_from_marker_axes: [[f64; 3]; 3],
+    /// A named site whose vertex lies farther than this from the file's
+    /// `position` means the file is for another mesh (default 1 mm).
+    pub site_tolerance_m: f32,
+}
+
+impl Default for RigOptions {
+    fn default() -> Self {
+        RigOptions { mode: RigMode::Auto, markers: None, skin_primitive: None, mesh_from_marker_axes: IDENTITY, site_tolerance_m: 0.001 }
+    }
+}
+
+/// How a rig was made.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "method", rename_all = "lowercase")]
+pub enum RigMethod {
+    /// Every marker on its named site of this landmarks file.
+    Landmarks { path: PathBuf },
+    /// The similarity fitted on `matched` named markers; the others snapped.
+    Procrustes { path: PathBuf, matched: Vec<String> },
+    /// The marker cloud aligned to the face without names; all snapped.
+    Cloud,
+}
+
+/// One rigged marker.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RigMarker {
+    pub name: String,
+    /// Its `x, y, z` columns in a frame row.
+    pub columns: [usize; 3],
+    /// Its site: a vertex of the skin primitive ([`Rig::skin_primitive`]).
+    pub vertex: usize,
+    /// The site's neutral position in mesh space (metres).
+    pub site_m: [f32; 3],
+    /// The neutral position in marker space (corpus units and axes).
+    pub neutral: [f64; 3],
+    /// Distance from `mesh_from_markers(neutral)` to the site (metres): the fit's residual.
+    pub residual_m: f64,
+    /// True when the site came from a landmarks file by name, false when snapped.
+    pub named_site: bool,
+}
+
+/// Markers tied to mesh sites, with the marker-to-mesh transform.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Rig {
+    pub method: RigMethod,
+    /// Marker space (corpus units and axes) to mesh space (metres, +Y up, +Z forward).
+    pub mesh_from_markers: Similarity,
+    /// The primitive every site lies on.
+    pub skin_primitive: usize,
+    /// Values per frame row.
+    pub width: usize,
+    pub markers: Vec<RigMarker>,
+    /// What the builder decided on the way (a landmarks file ignored, ...).
+    pub notes: Vec<String>,
+}
+
+/// Per-stream state of [`Rig`] queries: the last good position of each
+/// marker (the NaN fallback) and how often it was used.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RigState {
+    last_good: Vec<[f64; 3]>,
+    filled: Vec<u64>,
+    frames: u64,
+}
+
+impl RigState {
+    /// A fresh state: the fallback of every marker is its neutral position.
+    pub fn new(rig: &Rig) -> RigState {
+        RigState { last_good: rig.markers.iter().map(|m| m.neutral).collect(), filled: vec![0; rig.len()], frames: 0 }
+    }
+    /// Marker-frames filled with a last good (or neutral) position so far.
+    pub fn filled_total(&self) -> u64 {
+        self.filled.iter().sum()
+    }
+    /// Per rig marker: frames filled so far.
+    pub fn filled_per_marker(&self) -> &[u64] {
+        &self.filled
+    }
+    /// Frames resolved so far.
+    pub fn frames(&self) -> u64 {
+        self.frames
+    }
+}
+
+impl Rig {
+    /// Ties `layout`'s markers, whose neutral positions are `neutral` (one per
+    /// layout marker, marker units), to `mesh`, using `landmarks` when given
+    /// (see [`RigMode`] for how).
+    pub fn new(
+        layout: &MarkerLayout,
+        neutral: &[[f64; 3]],
+        mesh: &CpuMesh,
+        landmarks: Option<&Landmarks>,
+        opts: &RigOptions,
+    ) -> Result<Rig, RigError> {
+        if neutral.len() != layout.len() {
+            return Err(RigError::Usage(format!("{} neutral positions for {} markers", neutral.len(), layout.len())));
+        }
+        check_rotation(&opts.mesh_from_marker_axes)?;
+        if mesh.primitives.iter().all(|p| p.positions_m.is_empty()) {
+            return Err(RigError::Mesh("the mesh has no vertices".into()));
+        }
+        mesh.validate().map_err(|e| RigError::Mesh(e.to_string()))?;
+
+        // The markers to rig.
+        let picked: Vec<usize> = match &opts.markers {
+            None => (0..layout.len()).collect(),
+            Some(list) => {
+                let mut seen = std::collections::BTreeSet::new();
+                let mut out = Vec::with_capacity(list.len());
+                for name in list {
+                    let i = layout.names.iter().position(|n| n == name).ok_or_else(|| RigError::Marker {
+                        name: name.clone(),
+                        msg: format!("the tracks have no such marker (they have: {})", layout.names.join(", ")),
+                    })?;
+                    if !seen.insert(i) {
+                        return Err(RigError::Marker { name: name.clone(), msg: "asked for twice".into() });
+                    }
+                    out.push(i);
+                }
+                if out.is_empty() {
+                    return Err(RigError::Usage("no markers to rig".into()));
+                }
+                out
+            }
+        };
+        for &i in &picked {
+            if neutral[i].iter().any(|v| !v.is_finite()) {
+                return Err(RigError::Marker { name: layout.names[i].clone(), msg: "its neutral position is not finite".into() });
+            }
+        }
+
+        let mut notes = Vec::new();
+        let skin = pick_skin(mesh, landmarks, opts)?;
+        let skin_pos = &mesh.primitives[skin].positions_m;
+
+        // Named sites from the landmarks file (when it fits this mesh).
+        let mut named: Vec<Option<usize>> = vec![None; picked.len()];
+        let mut file_fits = false;
+        if let Some(lm) = landmarks.filter(|_| opts.mode != RigMode::Cloud) {
+            match named_sites(lm, mesh, skin, &picked, layout, opts.site_tolerance_m) {
+                Ok(n) => {
+                    named = n;
+                    file_fits = true;
+                }
+                Err(e) if opts.mode == RigMode::Auto => notes.push(format!("landmarks file ignored: {e}")),
+                Err(e) => return Err(e),
+            }
+        }
+        let n_named = named.iter().filter(|n| n.is_some()).count();
+
+        if opts.mode == RigMode::Landmarks {
+            let lm = landmarks.ok_or_else(|| RigError::Usage("rig mode `landmarks` needs a landmarks file".into()))?;
+            if let Some(k) = named.iter().position(Option::is_none) {
+                let mut have: Vec<&str> = lm.markers.iter().map(|m| m.name.as_str()).collect();
+                have.extend(lm.landmarks.iter().map(|m| m.name.as_str()));
+                return Err(RigError::Landmarks {
+                    path: lm.path.clone(),
+                    msg: format!("no site named `{}` for that marker (the file has: {})", layout.names[picked[k]], have.join(", ")),
+                });
+            }
+        }
+
+        let src: Vec<[f64; 3]> = picked.iter().map(|&i| neutral[i]).collect();
+        let site_of = |v: usize| skin_pos[v].map(f64::from);
+
+        let all_named = file_fits && n_named == picked.len();
+        let use_names = matches!(opts.mode, RigMode::Auto | RigMode::Landmarks | RigMode::Align) && file_fits;
+        let matched: Vec<usize> = (0..picked.len()).filter(|&k| named[k].is_some()).collect();
+        let procrustes = if use_names && matched.len() >= 3 {
+            let s: Vec<[f64; 3]> = matched.iter().map(|&k| src[k]).collect();
+            let d: Vec<[f64; 3]> = matched.iter().map(|&k| site_of(named[k].unwrap_or(0))).collect();
+            umeyama(&s, &d)
+        } else {
+            None
+        };
+        if opts.mode == RigMode::Align && procrustes.is_none() {
+            return Err(RigError::Usage(format!(
+                "rig mode `align` needs 3 or more non-collinear markers named in the landmarks file ({} match)",
+                matched.len()
+            )));
+        }
+
+        let (method, transform, snap_all) = if opts.mode == RigMode::Landmarks || (opts.mode == RigMode::Auto && all_named) {
+            let path = landmarks.map(|l| l.path.clone()).unwrap_or_default();
+            let t = match procrustes {
+                Some(t) => t,
+                None => {
+                    notes.push(format!(
+                        "{} named markers are too few (or collinear) for a similarity fit: scale from the units, axes as given, centroids matched",
+                        matched.len()
+                    ));
+                    let d: Vec<[f64; 3]> = named.iter().map(|v| site_of(v.unwrap_or(0))).collect();
+                    centroid_transform(&src, &d, layout.metres_per_unit, &opts.mesh_from_marker_axes)
+                }
+            };
+            (RigMethod::Landmarks { path }, t, false)
+        } else if let Some(t) = procrustes {
+            let path = landmarks.map(|l| l.path.clone()).unwrap_or_default();
+            let names = matched.iter().map(|&k| layout.names[picked[k]].clone()).collect();
+            (RigMethod::Procrustes { path, matched: names }, t, opts.mode == RigMode::Align)
+        } else {
+            if opts.mode == RigMode::Auto && landmarks.is_some() && file_fits {
+                notes.push(format!("only {n_named} marker names match the landmarks file: aligned without names"));
+            }
+            let t = cloud_transform(&src, mesh, skin, layout.metres_per_unit, &opts.mesh_from_marker_axes, &mut notes)?;
+            (RigMethod::Cloud, t, true)
+        };
+
+        // Sites: named ones kept (unless snapping all), the others snapped.
+        let reps = weld_representatives(skin_pos);
+        let tree = KdTree::new(skin_pos, (0..skin_pos.len() as u32).filter(|&v| reps[v as usize] == v as usize));
+        let mut markers = Vec::with_capacity(picked.len());
+        for (k, &i) in picked.iter().enumerate() {
+            let moved = transform.apply_point(src[k]);
+            let (vertex, named_site) = match named[k] {
+                Some(v) if !snap_all => (v, true),
+                _ => {
+                    let q = moved.map(|x| x as f32);
+                    let (v, _) = tree.nearest(q).ok_or_else(|| RigError::Mesh("the skin primitive has no vertices".into()))?;
+                    (v as usize, false)
+                }
+            };
+            let site = site_of(vertex);
+            let residual_m = ((moved[0] - site[0]).powi(2) + (moved[1] - site[1]).powi(2) + (moved[2] - site[2]).powi(2)).sqrt();
+            markers.push(RigMarker {
+                name: layout.names[i].clone(),
+                columns: layout.columns[i],
+                vertex,
+                site_m: skin_pos[vertex],
+                neutral: src[k],
+                residual_m,
+                named_site,
+            });
+        }
+        // Two markers on one (welded) vertex would make the interpolation singular.
+        let mut owner: HashMap<usize, usize> = HashMap::new();
+        for (k, m) in markers.iter().enumerate() {
+            if let Some(&o) = owner.get(&reps[m.vertex]) {
+                return Err(RigError::Marker {
+                    name: m.name.clone(),
+                    msg: format!("its site is vertex {} of primitive {skin}, which marker `{}` already has", m.vertex, markers[o].name),
+                });
+            }
+            owner.insert(reps[m.vertex], k);
+        }
+        Ok(Rig { method, mesh_from_markers: transform, skin_primitive: skin, width: layout.width, markers, notes })
+    }
+
+    /// [`Rig::new`] in mode [`RigMode::Landmarks`]: every marker on its named site.
+    pub fn from_landmarks(layout: &MarkerLayout, neutral: &[[f64; 3]], mesh: &CpuMesh, landmarks: &Landmarks) -> Result<Rig, RigError> {
+        Self::new(layout, neutral, mesh, Some(landmarks), &RigOptions { mode: RigMode::Landmarks, ..Default::default() })
+    }
+
+    /// Number of rigged markers.
+    pub fn len(&self) -> usize {
+        self.markers.len()
+    }
+
+    /// True when no marker is rigged (never for a rig from [`Rig::new`]).
+    pub fn is_empty(&self) -> bool {
+        self.markers.is_empty()
+    }
+
+    /// A rigged marker's index by name.
+    pub fn marker_index(&self, name: &str) -> Option<usize> {
+        self.markers.iter().position(|m| m.name == name)
+    }
+
+    /// The sites' neutral positions (metres), one per rig marker.
+    pub fn sites_m(&self) -> Vec<[f32; 3]> {
+        self.markers.iter().map(|m| m.site_m).collect()
+    }
+
+    /// Mesh-space displacement of each rig marker from its neutral position
+    /// in one frame row (see the module documentation for missing values).
+    pub fn displacements_m(&self, frame: &[f64], state: &mut RigState) -> Result<Vec<[f32; 3]>, RigError> {
+        let mut out = vec![[0.0; 3]; self.len()];
+        self.displacements_m_into(frame, state, &mut out)?;
+        Ok(out)
+    }
+
+    /// [`Rig::displacements_m`] into a caller buffer (one entry per rig marker).
+    pub fn displacements_m_into(&self, frame: &[f64], state: &mut RigState, out: &mut [[f32; 3]]) -> Result<(), RigError> {
+        self.pose_m_into(frame, state, Some(out), None)
+    }
+
+    /// Mesh-space positions of the rig markers in one frame (for drawing):
+    /// each site plus its displacement, i.e. on the deformed mesh.
+    pub fn markers_m(&self, frame: &[f64], state: &mut RigState) -> Result<Vec<[f32; 3]>, RigError> {
+        let mut out = vec![[0.0; 3]; self.len()];
+        self.markers_m_into(frame, state, &mut out)?;
+        Ok(out)
+    }
+
+    /// [`Rig::markers_m`] into a caller buffer.
+    pub fn markers_m_into(&self, frame: &[f64], state: &mut RigState, out: &mut [[f32; 3]]) -> Result<(), RigError> {
+        self.pose_m_into(frame, state, None, Some(out))
+    }
+
+    /// Displacements and drawn positions of one frame at once (the NaN
+    /// fallback is counted once); either output may be `None`.
+    pub fn pose_m_into(
+        &self,
+        frame: &[f64],
+        state: &mut RigState,
+        displacements_m: Option<&mut [[f32; 3]]>,
+        markers_m: Option<&mut [[f32; 3]]>,
+    ) -> Result<(), RigError> {
+        if frame.len() != self.width {
+            return Err(RigError::Usage(format!("a frame has {} values, the rig's rows have {}", frame.len(), self.width)));
+        }
+        let n = self.len();
+        if state.last_good.len() != n {
+            return Err(RigError::Usage(format!("the rig state is for {} markers, the rig has {n}", state.last_good.len())));
+        }
+        for (what, len) in [("displacement", displacements_m.as_ref().map(|o| o.len())), ("marker", markers_m.as_ref().map(|o| o.len()))] {
+            if let Some(len) = len.filter(|&l| l != n) {
+                return Err(RigError::Usage(format!("{what} buffer has {len} entries for {n} rig markers")));
+            }
+        }
+        let mut disp = displacements_m;
+        let mut pos = markers_m;
+        for (j, m) in self.markers.iter().enumerate() {
+            let x = m.columns.map(|c| frame[c]);
+            let x = if x.iter().all(|v| v.is_finite()) {
+                state.last_good[j] = x;
+                x
+            } else {
+                state.filled[j] += 1;
+                state.last_good[j]
+            };
+            let d = self.mesh_from_markers.apply_vector([x[0] - m.neutral[0], x[1] - m.neutral[1], x[2] - m.neutral[2]]);
+            let d = d.map(|v| v as f32);
+            if let Some(o) = disp.as_deref_mut() {
+                o[j] = d;
+            }
+            if let Some(o) = pos.as_deref_mut() {
+                o[j] = [m.site_m[0] + d[0], m.site_m[1] + d[1], m.site_m[2] + d[2]];
+            }
+        }
+        state.frames += 1;
+        Ok(())
+    }
+}
+
+fn check_rotation(r: &[[f64; 3]; 3]) -> Result<(), RigError> {
+    let m = Matrix3::from_fn(|i, j| r[i][j]);
+    let err = (m * m.transpose() - Matrix3::identity()).abs().max();
+    if !(err < 1e-6 && (m.determinant() - 1.0).abs() < 1e-6) {
+        return Err(RigError::Usage("mesh_from_marker_axes is not a rotation (orthonormal, det +1)".into()));
+    }
+    Ok(())
+}
+
+/// The skin primitive: the option, else the landmarks file's primitive,
+/// else the one named `skin`, else the largest.
+fn pick_skin(mesh: &CpuMesh, landmarks: Option<&Landmarks>, opts: &RigOptions) -> Result<usize, RigError> {
+    let n = mesh.primitives.len();
+    let skin = if let Some(s) = opts.skin_primitive {
+        s
+    } else if let Some(lm) = landmarks.filter(|l| l.primitive < n && opts.mode != RigMode::Cloud) {
+        lm.primitive
+    } else if let Some(i) = mesh.primitives.iter().position(|p| p.name.eq_ignore_ascii_case("skin")) {
+        i
+    } else {
+        (0..n).max_by_key(|&i| mesh.primitives[i].vertex_count()).unwrap_or(0)
+    };
+    match mesh.primitives.get(skin) {
+        None => Err(RigError::Mesh(format!("skin primitive {skin} does not exist ({n} primitives)"))),
+        Some(p) if p.triangle_count() == 0 => Err(RigError::Mesh(format!("skin primitive {skin} ({}) has no triangles", p.name))),
+        Some(_) => Ok(skin),
+    }
+}
+
+/// Per picked marker, the skin vertex of its named site in `lm` (markers
+/// first, then landmarks); errors when a named site does not fit the mesh.
+fn named_sites(
+    lm: &Landmarks,
+    mesh: &CpuMesh,
+    skin: usize,
+    picked: &[usize],
+    layout: &MarkerLayout,
+    tolerance_m: f32,
+) -> Result<Vec<Option<usize>>, RigError> {
+    let err = |msg: String| RigError::Landmarks { path: lm.path.clone(), msg };
+    let mut out = Vec::with_capacity(picked.len());
+    for &i in picked {
+        let name = &layout.names[i];
+        let site = lm
+            .markers
+            .iter()
+            .find(|m| &m.name == name)
+            .map(|m| (m.primitive, m.vertex, m.position_m))
+            .or_else(|| lm.landmarks.iter().find(|m| &m.name == name).map(|m| (m.primitive, m.vertex, m.position_m)));
+        let Some((prim, vertex, pos)) = site else {
+            out.push(None);
+            continue;
+        };
+        if prim != skin {
+            return Err(err(format!("site `{name}` is on primitive {prim}, the rig's skin is primitive {skin}")));
+        }
+        let p = mesh.primitives[skin].positions_m.get(vertex).ok_or_else(|| {
+            err(format!("site `{name}`: vertex {vertex} is out of range (primitive {skin} has {})", mesh.primitives[skin].vertex_count()))
+        })?;
+        let d = ((p[0] - pos[0]).powi(2) + (p[1] - pos[1]).powi(2) + (p[2] - pos[2]).powi(2)).sqrt();
+        if d.is_nan() || d > tolerance_m {
+            return Err(err(format!(
+                "site `{name}`: vertex {vertex} is {:.2} mm from the file's position: the file is for another mesh",
+                d * 1000.0
+            )));
+        }
+        out.push(Some(vertex));
+    }
+    Ok(out)
+}
+
+/// For each vertex, the first vertex at the bit-identical position (the
+/// welding of UV-seam duplicates).
+pub(crate) fn weld_representatives(positions: &[[f32; 3]]) -> Vec<usize> {
+    let mut first: HashMap<[u32; 3], usize> = HashMap::with_capacity(positions.len());
+    positions.iter().enumerate().map(|(i, p)| *first.entry(p.map(|x| if x == 0.0 { 0 } else { x.to_bits() })).or_insert(i)).collect()
+}
+
+/// Umeyama (1991): the similarity minimising `sum |dst - (c R src + t)|^2`;
+/// `None` for fewer than 3 points or a (near-)collinear source.
+pub(crate) fn umeyama(src: &[[f64; 3]], dst: &[[f64; 3]]) -> Option<Similarity> {
+    let n = src.len();
+    if n < 3 || dst.len() != n {
+        return None;
+    }
+    let mean = |pts: &[[f64; 3]]| pts.iter().fold(Vector3::zeros(), |a, p| a + Vector3::from(*p)) / n as f64;
+    let (ms, md) = (mean(src), mean(dst));
+    let mut cov = Matrix3::zeros();
+    let mut src_cov = Matrix3::zeros();
+    let mut var_s = 0.0;
+    for (s, d) in src.iter().zip(dst) {
+        let (a, b) = (Vector3::from(*s) - ms, Vector3::from(*d) - md);
+        cov += b * a.transpose();
+        src_cov += a * a.transpose();
+        var_s += a.norm_squared();
+    }
+    cov /= n as f64;
+    var_s /= n as f64;
+    // Non-collinear: the source spread needs two clear directions.
+    let sv = src_cov.symmetric_eigenvalues();
+    let mut ev: Vec<f64> = sv.iter().copied().collect();
+    ev.sort_by(|a, b| b.total_cmp(a));
+    if !(var_s > 0.0 && ev[1] > 1e-9 * ev[0]) {
+        return None;
+    }
+    let svd = cov.svd(true, true);
+    let (u, vt) = (svd.u?, svd.v_t?);
+    let mut s = Matrix3::identity();
+    if u.determinant() * vt.determinant() < 0.0 {
+        s[(2, 2)] = -1.0;
+    }
+    let r = u * s * vt;
+    let d = svd.singular_values;
+    let scale = (d[0] * s[(0, 0)] + d[1] * s[(1, 1)] + d[2] * s[(2, 2)]) / var_s;
+    let t = md - scale * r * ms;
+    let out = Similarity { rotation: [0, 1, 2].map(|i| [r[(i, 0)], r[(i, 1)], r[(i, 2)]]), scale, translation: [t[0], t[1], t[2]] };
+    (scale.is_finite() && scale > 0.0).then_some(out)
+}
+
+/// Scale from the units (or the cloud size), the given rotation, centroid onto centroid.
+fn centroid_transform(src: &[[f64; 3]], dst: &[[f64; 3]], metres_per_unit: Option<f64>, axes: &[[f64; 3]; 3]) -> Similarity {
+    let scale = metres_per_unit.unwrap_or_else(|| guess_scale(src));
+    let base = Similarity { rotation: *axes, scale, translation: [0.0; 3] };
+    let n = src.len().max(1) as f64;
+    let mut t = [0.0; 3];
+    for (s, d) in src.iter().zip(dst) {
+        let q = base.apply_point(*s);
+        for k in 0..3 {
+            t[k] += (d[k] - q[k]) / n;
+        }
+    }
+    Similarity { translation: t, ..base }
+}
+
+/// Metres per unit for a cloud of unknown units: the unit (m, cm, mm) that
+/// makes its RMS radius nearest 30 mm.
+fn guess_scale(src: &[[f64; 3]]) -> f64 {
+    let n = src.len().max(1) as f64;
+    let c = [0, 1, 2].map(|k| src.iter().map(|p| p[k]).sum::<f64>() / n);
+    let r = (src.iter().map(|p| (0..3).map(|k| (p[k] - c[k]).powi(2)).sum::<f64>()).sum::<f64>() / n).sqrt();
+    if !(r > 0.0 && r.is_finite()) {
+        return 0.001;
+    }
+    [1.0, 0.01, 0.001].into_iter().min_by(|a, b| (a * r / 0.03).ln().abs().total_cmp(&(b * r / 0.03).ln().abs())).unwrap_or(0.001)
+}
+
+/// The cloud alignment of the module documentation.
+fn cloud_transform(
+    src: &[[f64; 3]],
+    mesh: &CpuMesh,
+    skin: usize,
+    metres_per_unit: Option<f64>,
+    axes: &[[f64; 3]; 3],
+    notes: &mut Vec<String>,
+) -> Result<Similarity, RigError> {
+    let scale = match metres_per_unit {
+        Some(s) => s,
+        None => {
+            let s = guess_scale(src);
+            notes.push(format!("marker units unknown: guessed {s} m per unit from the cloud's size"));
+            s
+        }
+    };
+    let base = Similarity { rotation: *axes, scale, translation: [0.0; 3] };
+    let q: Vec<[f64; 3]> = src.iter().map(|p| base.apply_point(*p)).collect();
+    let pos = &mesh.primitives[skin].positions_m;
+    let front = front_vertices(pos);
+    if front.is_empty() {
+        return Err(RigError::Mesh("the skin primitive has no vertices".into()));
+    }
+    let tree = KdTree::new(pos, front.iter().map(|&v| v as u32));
+
+    let n = q.len() as f64;
+    let mean = [0, 1, 2].map(|k| q.iter().map(|p| p[k]).sum::<f64>() / n);
+    let max_z = q.iter().map(|p| p[2]).fold(f64::NEG_INFINITY, f64::max);
+    let fb = super::Bounds::of_points(front.iter().map(|&v| &pos[v])).ok_or_else(|| RigError::Mesh("no front skin".into()))?;
+    let cx = f64::from(fb.center()[0]);
+    let mut starts = vec![[0.0; 3]];
+    let mut y = f64::from(fb.min[1]);
+    while y <= f64::from(fb.max[1]) {
+        // The surface depth on the midline at this height.
+        let (_, zs) = front
+            .iter()
+            .map(|&v| pos[v])
+            .filter(|p| (f64::from(p[0]) - cx).abs() < 0.004 && (f64::from(p[1]) - y).abs() < 0.004)
+            .fold((0, f64::NEG_INFINITY), |(c, z), p| (c + 1, z.max(f64::from(p[2]))));
+        if zs.is_finite() {
+            starts.push([cx - mean[0], y - mean[1], zs - max_z]);
+        }
+        y += 0.01;
+    }
+    let mut best: Option<([f64; 3], f64)> = None;
+    let mut origin_rms = f64::INFINITY;
+    for (si, t0) in starts.iter().enumerate() {
+        let (t, rms) = icp_translation(&q, &tree, pos, *t0);
+        if si == 0 {
+            origin_rms = rms;
+        }
+        if best.is_none_or(|(_, b)| rms < b) {
+            best = Some((t, rms));
+        }
+    }
+    let (mut t, best_rms) = best.unwrap_or(([0.0; 3], f64::INFINITY));
+    if origin_rms <= best_rms + 0.0005 {
+        t = icp_translation(&q, &tree, pos, [0.0; 3]).0;
+    }
+    notes.push(format!("cloud alignment: RMS distance to the skin {:.2} mm", best_rms.min(origin_rms) * 1000.0));
+    Ok(Similarity { translation: t, ..base })
+}
+
+/// Translation-only ICP from `t0`: (translation, RMS closest-point distance).
+fn icp_translation(q: &[[f64; 3]], tree: &KdTree, pos: &[[f32; 3]], t0: [f64; 3]) -> ([f64; 3], f64) {
+    let n = q.len() as f64;
+    let mut t = t0;
+    let mut rms = f64::INFINITY;
+    for _ in 0..60 {
+        let mut step = [0.0; 3];
+        let mut sq = 0.0;
+        for p in q {
+            let moved = [p[0] + t[0], p[1] + t[1], p[2] + t[2]];
+            let Some((v, d2)) = tree.nearest(moved.map(|x| x as f32)) else { return (t, f64::INFINITY) };
+            let s = pos[v as usize];
+            for k in 0..3 {
+                step[k] += (f64::from(s[k]) - moved[k]) / n;
+            }
+            sq += f64::from(d2);
+        }
+        rms = (sq / n).sqrt();
+        for k in 0..3 {
+            t[k] += step[k];
+        }
+        if step.iter().map(|s| s * s).sum::<f64>().sqrt() < 1e-7 {
+            break;
+        }
+    }
+    (t, rms)
+}
+
+/// Vertices seen from the front (+Z): within 1.5 mm of the front-most
+/// vertex of their 2 mm x-y cell.
+fn front_vertices(pos: &[[f32; 3]]) -> Vec<usize> {
+    const CELL: f32 = 0.002;
+    let key = |p: &[f32; 3]| ((p[0] / CELL).floor() as i64, (p[1] / CELL).floor() as i64);
+    let mut zmax: HashMap<(i64, i64), f32> = HashMap::new();
+    for p in pos {
+        let e = zmax.entry(key(p)).or_insert(f32::NEG_INFINITY);
+        *e = e.max(p[2]);
+    }
+    (0..pos.len()).filter(|&i| pos[i][2] >= zmax[&key(&pos[i])] - 0.0015).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn umeyama_recovers_a_similarity() {
+        let a = 0.3f64;
+        let truth = Similarity {
+            rotation: [[a.cos(), 0.0, a.sin()], [0.0, 1.0, 0.0], [-a.sin(), 0.0, a.cos()]],
+            scale: 0.001,
+            translation: [0.01, -0.02, 0.03],
+        };
+        let src = [[0.0, 0.0, 0.0], [10.0, 0.0, 1.0], [0.0, 20.0, 2.0], [5.0, 5.0, -7.0]];
+        let dst: Vec<[f64; 3]> = src.iter().map(|p| truth.apply_point(*p)).collect();
+        let t = umeyama(&src, &dst).unwrap();
+        assert!((t.scale - 0.001).abs() < 1e-12);
+        assert!((t.rotation_angle_deg() - a.to_degrees()).abs() < 1e-9);
+        for (s, d) in src.iter().zip(&dst) {
+            let p = t.apply_point(*s);
+            assert!((0..3).all(|k| (p[k] - d[k]).abs() < 1e-12));
+        }
+        let inv = t.inverse().unwrap();
+        let back = inv.apply_point(dst[3]);
+        assert!((0..3).all(|k| (back[k] - src[3][k]).abs() < 1e-9));
+        // Collinear: no fit.
+        assert!(umeyama(&[[0.0; 3], [1.0, 0.0, 0.0], [2.0, 0.0, 0.0]], &dst[..3]).is_none());
+    }
+
+    #[test]
+    fn scale_guess() {
+        let mm = [[0.0, 0.0, 0.0], [50.0, 0.0, 0.0], [0.0, 40.0, 0.0]];
+        assert_eq!(guess_scale(&mm), 0.001);
+        let m = mm.map(|p| p.map(|v| v * 0.001));
+        assert_eq!(guess_scale(&m), 1.0);
+    }
+}
