@@ -324,6 +324,10 @@ fn gpu_influences_reproduce_the_cpu_path() {
     let worst = (0..mesh.primitives[skin].vertex_count()).map(|v| dist(shade(&four, skin, v), cpu[skin][v])).fold(0.0f32, f32::max);
     eprintln!("4 influences per vertex: worst skin error {:.3} mm for ~2-3 mm marker motions", worst * 1e3);
     assert!(worst < 0.001);
+    let eight = def.gpu_influences(8);
+    let worst8 = (0..mesh.primitives[skin].vertex_count()).map(|v| dist(shade(&eight, skin, v), cpu[skin][v])).fold(0.0f32, f32::max);
+    eprintln!("8 influences per vertex: worst skin error {:.4} mm", worst8 * 1e3);
+    assert!(worst8 <= worst);
 }
 
 #[test]
@@ -600,4 +604,52 @@ fn procedural_landmarks_do_not_fit_the_ict_face() {
     assert!(Rig::from_landmarks(&layout, &neutral(), &ict_mesh, &lm).is_err());
     let rig = Rig::new(&layout, &neutral(), &ict_mesh, Some(&lm), &RigOptions::default()).unwrap();
     assert_eq!(rig.method, RigMethod::Cloud);
+}
+
+#[test]
+fn layouts_from_tracks_and_a_subset_rig() {
+    use talkface::corpus::Track;
+    // Columns in a scrambled order with a scalar channel between them.
+    let mut columns = vec!["rms_db".to_string()];
+    for axis in ["z", "x", "y"] {
+        for name in ["lower_lip_center", "upper_lip_center", "chin_lower"] {
+            columns.push(format!("{name}_{axis}"));
+        }
+    }
+    let pick = |name: &str| NEUTRAL_MM[MARKERS.iter().position(|m| *m == name).unwrap()];
+    let mut row = vec![0.0; columns.len()];
+    for (c, col) in columns.iter().enumerate().skip(1) {
+        let (name, axis) = col.rsplit_once('_').unwrap();
+        row[c] = pick(name)["xyz".find(axis).unwrap()];
+    }
+    let mut data = row.clone();
+    data.extend(&row);
+    let track = Track::from_columns(PathBuf::from("t.csv"), vec![0.0, 1.0 / 60.0], columns.clone(), data.clone());
+    let layout = MarkerLayout::from_track(&track, Some("mm")).unwrap();
+    assert_eq!(layout.names, ["lower_lip_center", "upper_lip_center", "chin_lower"]);
+    assert_eq!(layout.width, 10);
+    assert_eq!(layout.metres_per_unit, Some(0.001));
+    assert_eq!(MarkerLayout::from_columns(&columns, Some("mm")).unwrap(), layout);
+    let neutral = layout.mean_frame(&data).unwrap();
+    assert_eq!(neutral[2], pick("chin_lower"));
+
+    let (mesh, lm) = face();
+    let opts = RigOptions { markers: Some(vec!["chin_lower".into(), "lower_lip_center".into()]), ..Default::default() };
+    let rig = Rig::new(&layout, &neutral, &mesh, Some(&lm), &opts).unwrap();
+    assert_eq!(rig.len(), 2);
+    assert_eq!(rig.markers[0].name, "chin_lower");
+    assert_eq!(rig.markers[0].vertex, lm.marker("chin_lower").unwrap().vertex);
+    // Two named markers are too few for a similarity fit: scale from the units.
+    assert_eq!(rig.mesh_from_markers.scale, 0.001);
+    assert!(!rig.notes.is_empty());
+    // Frames are read at the layout's columns.
+    let mut moved = row.clone();
+    let z = columns.iter().position(|c| c == "chin_lower_z").unwrap();
+    moved[z] += 3.0;
+    let mut state = RigState::new(&rig);
+    let d = rig.displacements_m(&moved, &mut state).unwrap();
+    assert!((d[0][2] - 0.003).abs() < 1e-7 && d[1] == [0.0; 3], "{d:?}");
+    let def = Deformer::new(&mesh, &rig, &DeformOptions::default()).unwrap();
+    assert_eq!(def.markers(), 2);
+    assert_eq!(def.marker_names(), ["chin_lower", "lower_lip_center"]);
 }
