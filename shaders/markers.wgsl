@@ -41,7 +41,7 @@ fn vs_main(@builtin(vertex_index) index: u32, inst: Instance) -> VertexOut {
     let right = normalize(cross(vec3<f32>(0.0, 1.0, 0.0), to_cam));
     let up = cross(to_cam, right);
     // Pulled towards the camera so that a marker on the skin is not hidden by it.
-    let center = inst.center + to_cam * frame.params.y;
+    let center = inst.center + to_cam * (frame.params.y + inst.radius);
     let p = center + (right * c.x + up * c.y) * inst.radius;
     var out: VertexOut;
     out.clip = frame.view_proj * vec4<f32>(p, 1.0);

@@ -13,6 +13,7 @@
 //! The core (everything in this crate except the `viewer` feature's modules)
 //! builds without any GUI or audio-device dependency.
 
+pub mod animate;
 pub mod audio;
 pub mod corpus;
 pub mod eval;

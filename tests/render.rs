@@ -144,3 +144,46 @@ fn snapshot_comparison_catches_changes() {
     let (mean, p995, _) = snapshot::compare(&a, &c).unwrap();
     assert!(mean > snapshot::MEAN_TOL || p995 > snapshot::P995_TOL, "an open jaw passes as the neutral face: mean {mean}, p99.5 {p995}");
 }
+
+#[test]
+fn gpu_deformation_matches_cpu_deformation() {
+    use talkface::mesh::deform::{DeformOptions, Deformer};
+    use talkface::mesh::rig::{MarkerLayout, Rig, RigOptions, RigState};
+    let Some(r) = renderer("gpu_deformation_matches_cpu_deformation") else { return };
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let mesh = gltf::load(&root.join("assets/face.glb")).unwrap();
+    let lm = Landmarks::load(&root.join("assets/face.landmarks.toml")).unwrap();
+    let names: Vec<String> = lm.markers.iter().map(|m| m.name.clone()).collect();
+    let neutral: Vec<[f64; 3]> = lm.markers.iter().map(|m| m.position_m.map(|v| v as f64 * 1000.0)).collect();
+    let layout = MarkerLayout::new(names.clone(), (0..names.len()).map(|i| [3 * i, 3 * i + 1, 3 * i + 2]).collect(), 3 * names.len(), Some("mm")).unwrap();
+    let rig = Rig::new(&layout, &neutral, &mesh, Some(&lm), &RigOptions::default()).unwrap();
+    let deformer = Deformer::new(&mesh, &rig, &DeformOptions::default()).unwrap();
+    // Open the jaw by 8 mm through the chin and lower-lip markers.
+    let row: Vec<f64> = neutral
+        .iter()
+        .zip(&names)
+        .flat_map(|(p, n)| if n.contains("chin") || n.contains("lower_lip") { [p[0], p[1] - 8.0, p[2] - 2.0] } else { *p })
+        .collect();
+    let mut state = RigState::new(&rig);
+    let disp = rig.displacements_m(&row, &mut state).unwrap();
+    let (mut pos, mut nrm) = (vec![Vec::new(); mesh.primitives.len()], vec![Vec::new(); mesh.primitives.len()]);
+    deformer.apply_with_normals(&disp, &mut pos, &mut nrm).unwrap();
+    let gpu = r.upload(&mesh, 1, Some(&deformer.gpu_influences(12))).unwrap();
+    let scene = |pose| Scene {
+        panes: vec![Pane { pose, markers: vec![] }],
+        camera: Camera::framing_face(&mesh, &rig.sites_m()),
+        show_mesh: true,
+        show_wireframe: false,
+        show_markers: true,
+        background: [0.92, 0.92, 0.92],
+    };
+    let t = r.target(240, 260).unwrap();
+    let cpu_img = r.render_image(Some(&gpu), &scene(MeshPose::Cpu { positions: pos, normals: nrm }), &t).unwrap();
+    let gpu_img = r.render_image(Some(&gpu), &scene(MeshPose::Gpu { displacements_m: disp }), &t).unwrap();
+    let neutral_img = r.render_image(Some(&gpu), &scene(MeshPose::Neutral), &t).unwrap();
+    // Same geometry (12 influences = exact); the GPU path keeps the neutral
+    // normals, so the shading differs a little where the skin bends.
+    let (mean, _, _) = snapshot::compare(&cpu_img, &gpu_img).unwrap();
+    let (moved, _, _) = snapshot::compare(&cpu_img, &neutral_img).unwrap();
+    assert!(mean < 0.6 && moved > 3.0 * mean, "cpu vs gpu {mean}, cpu vs neutral {moved}");
+}

@@ -37,6 +37,21 @@ pub enum BenchWhat {
     },
     /// Generating the default synthetic demo corpus, on one core.
     Synth,
+    /// Marker-driven deformation of a mesh on the CPU (precompute and per frame).
+    Deform {
+        /// A .glb/.gltf face with a landmarks file beside it.
+        #[arg(long)]
+        mesh: std::path::PathBuf,
+    },
+    /// Frame time at 1280x720 with 18 markers: CPU against GPU deformation.
+    #[cfg(feature = "viewer")]
+    Render {
+        /// A .glb/.gltf face with a landmarks file beside it (default: the built-in face).
+        #[arg(long)]
+        mesh: Option<std::path::PathBuf>,
+        #[arg(long, default_value_t = 60)]
+        frames: usize,
+    },
     /// Training on a paper-size corpus (3,180 frames, P = 10, K = 7) and
     /// predicting 60 s of audio, against the numpy reference.
     Model {
@@ -63,6 +78,9 @@ pub fn run(args: BenchArgs) -> anyhow::Result<ExitCode> {
             one.install(|| bench_features(secs, repeat, audio.as_deref(), no_reference))
         }
         BenchWhat::Synth => super::synth_cmd::bench(),
+        BenchWhat::Deform { mesh } => super::deform_bench::bench_deform(&mesh).map(|_| ExitCode::SUCCESS),
+        #[cfg(feature = "viewer")]
+        BenchWhat::Render { mesh, frames } => super::render_bench::bench_render(mesh.as_deref(), frames).map(|_| ExitCode::SUCCESS),
         BenchWhat::Model { frames, epochs, repeat, no_reference } => bench_model(frames, epochs, repeat, no_reference),
     }
 }

@@ -4,9 +4,14 @@
 mod bench;
 mod corpus_cmd;
 mod demo;
+mod deform_bench;
 mod features_cmd;
 mod mesh_cmd;
 mod model_cmd;
+#[cfg(feature = "viewer")]
+mod render_bench;
+#[cfg(feature = "viewer")]
+mod render_cmd;
 mod synth_cmd;
 
 use std::process::ExitCode;
@@ -39,6 +44,9 @@ enum Command {
     Eval(model_cmd::EvalCmd),
     /// Estimate face trajectories from speech with a trained model.
     Predict(model_cmd::PredictCmd),
+    /// Render PNG frames of the face driven by measured and estimated markers (no display needed).
+    #[cfg(feature = "viewer")]
+    Render(render_cmd::RenderArgs),
     /// Check a corpus (FORMAT.md layout) and print what it holds and its split.
     Corpus(corpus_cmd::CorpusArgs),
     /// Generate the synthetic talking-face corpus (a stand-in for real recordings).
@@ -77,6 +85,8 @@ pub fn run() -> anyhow::Result<ExitCode> {
         Command::Train(args) => model_cmd::train(args),
         Command::Eval(args) => model_cmd::eval(args),
         Command::Predict(args) => model_cmd::predict(args),
+        #[cfg(feature = "viewer")]
+        Command::Render(args) => render_cmd::run(args),
         Command::Synth(args) => synth_cmd::run(args),
         Command::Mesh(args) => mesh_cmd::run(args),
         Command::Bench(args) => bench::run(args),

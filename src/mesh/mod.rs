@@ -10,6 +10,7 @@
 //! mesh with weights `w` has positions `p + sum_t w[t] * dp[t]`.
 
 pub mod base64;
+pub mod default_face;
 pub mod deform;
 pub mod gltf;
 pub mod gltf_check;

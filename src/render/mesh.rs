@@ -29,15 +29,9 @@ pub(crate) struct GpuPrimitive {
     pub influence: Option<wgpu::Buffer>,
 }
 
-/// Sparse deformation weights for the GPU path: for every vertex of every
-/// primitive, `per_vertex` (marker, weight) pairs (unused pairs weigh 0).
-#[derive(Debug, Clone, PartialEq)]
-pub struct GpuInfluences {
-    pub markers: usize,
-    pub per_vertex: usize,
-    /// Per primitive: vertex_count × per_vertex pairs.
-    pub pairs: Vec<Vec<(u32, f32)>>,
-}
+/// Sparse deformation weights for the GPU path (from
+/// [`crate::mesh::deform::Deformer::gpu_influences`]).
+pub use crate::mesh::deform::Influences as GpuInfluences;
 
 /// A mesh on the GPU, with `panes` independent poses.
 pub struct GpuMesh {

@@ -299,7 +299,7 @@ impl Renderer {
             fill_dir: [0.7, 0.1, 0.5, 0.0],
             fill_color: [0.30, 0.33, 0.38, 0.0],
             ambient: [0.16, 0.16, 0.18, 0.0],
-            params: [2e-5, 0.002, 0.0, 0.0],
+            params: [2e-5, 0.001, 0.0, 0.0],
         };
         self.ctx.queue.write_buffer(&self.frame_buf, 0, bytemuck::bytes_of(&uniforms));
         // Marker instances of every pane, with each pane's range.

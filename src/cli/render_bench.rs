@@ -1,0 +1,132 @@
+//! `talkface bench render`: frame time at 1280×720 of a face with 18
+//! markers, deformed on the CPU (rig + sparse weights + normals, uploaded)
+//! against on the GPU (the vertex shader sums the weighted displacements),
+//! on whatever adapter wgpu opens (lavapipe on the project's CI machine).
+
+use std::path::Path;
+use std::time::Instant;
+
+use anyhow::Context;
+
+use talkface::mesh::deform::{DeformOptions, Deformer};
+use talkface::mesh::landmarks::Landmarks;
+use talkface::mesh::rig::{MarkerLayout, Rig, RigOptions, RigState};
+use talkface::mesh::{default_face, CpuMesh};
+use talkface::render::{Camera, MarkerCloud, MeshPose, Palette, Pane, Renderer, Scene};
+
+const WARMUP: usize = 5;
+
+/// 18 markers: the file's 12 marker sites and 6 more of its landmarks.
+fn eighteen(lm: &Landmarks) -> (MarkerLayout, Vec<[f64; 3]>) {
+    let mut names: Vec<String> = lm.markers.iter().map(|m| m.name.clone()).collect();
+    let mut neutral: Vec<[f64; 3]> = lm.markers.iter().map(|m| m.position_m.map(|v| v as f64 * 1000.0)).collect();
+    for l in lm.landmarks.iter().filter(|l| l.name.contains("nose") || l.name.contains("lip") || l.name.contains("jaw")).take(18usize.saturating_sub(names.len())) {
+        if names.contains(&l.name) {
+            continue;
+        }
+        names.push(l.name.clone());
+        neutral.push(l.position_m.map(|v| v as f64 * 1000.0));
+    }
+    let cols = (0..names.len()).map(|i| [3 * i, 3 * i + 1, 3 * i + 2]).collect();
+    let width = 3 * names.len();
+    (MarkerLayout::new(names, cols, width, Some("mm")).expect("valid layout"), neutral)
+}
+
+fn frame_row(neutral: &[[f64; 3]], k: usize) -> Vec<f64> {
+    let t = k as f64 / 60.0;
+    neutral
+        .iter()
+        .enumerate()
+        .flat_map(|(i, p)| {
+            let a = (2.0 * std::f64::consts::PI * (3.0 + 0.1 * i as f64) * t).sin();
+            [p[0] + 0.5 * a, p[1] - 3.0 * a.abs() * if p[1] < -40.0 { 1.0 } else { 0.2 }, p[2] + 0.7 * a]
+        })
+        .collect()
+}
+
+pub fn bench_render(mesh_path: Option<&Path>, frames: usize) -> anyhow::Result<()> {
+    let (mesh, lm): (CpuMesh, Landmarks) = match mesh_path {
+        Some(p) => {
+            let (m, l) = default_face::load_mesh(p, None)?;
+            (m, l.with_context(|| format!("{}: no landmarks file beside it", p.display()))?)
+        }
+        None => default_face::load()?,
+    };
+    let (layout, neutral) = eighteen(&lm);
+    let rig = Rig::new(&layout, &neutral, &mesh, Some(&lm), &RigOptions::default())?;
+    let deformer = Deformer::new(&mesh, &rig, &DeformOptions::default())?;
+    let influences = deformer.gpu_influences(8);
+    println!(
+        "bench render: {} ({} vertices, {} triangles), {} markers, 1280x720, {} frames each",
+        mesh_path.map(|p| p.display().to_string()).unwrap_or_else(|| default_face::NAME.into()),
+        mesh.vertex_count(),
+        mesh.triangle_count(),
+        rig.len(),
+        frames
+    );
+    let rows: Vec<Vec<f64>> = (0..frames + WARMUP).map(|k| frame_row(&neutral, k)).collect();
+    for samples in [1u32, 4] {
+        let renderer = Renderer::headless(samples)?;
+        if samples == 1 {
+            println!("adapter: {}", renderer.ctx.adapter_name());
+        }
+        let gpu_mesh = renderer.upload(&mesh, 1, Some(&influences))?;
+        let target = renderer.target(1280, 720)?;
+        let camera = Camera::framing_face(&mesh, &rig.sites_m());
+        let scene_of = |pose: MeshPose, markers: Vec<[f32; 3]>| Scene {
+            panes: vec![Pane { pose, markers: vec![MarkerCloud { positions_m: markers, style: Palette::MEASURED }] }],
+            camera,
+            show_mesh: true,
+            show_wireframe: false,
+            show_markers: true,
+            background: [0.92, 0.92, 0.92],
+        };
+        let mut state = RigState::new(&rig);
+        let n = rig.len();
+        let mut disp = vec![[0.0f32; 3]; n];
+        let mut marks = vec![[0.0f32; 3]; n];
+        let mut pos = vec![Vec::new(); mesh.primitives.len()];
+        let mut nrm = vec![Vec::new(); mesh.primitives.len()];
+        let wait = |r: &Renderer| r.ctx.device.poll(wgpu::PollType::wait_indefinitely()).map(|_| ()).map_err(|e| anyhow::anyhow!("{e}"));
+        // CPU deformation.
+        let mut cpu_deform = 0.0;
+        let mut t0 = Instant::now();
+        for (k, row) in rows.iter().enumerate() {
+            if k == WARMUP {
+                wait(&renderer)?;
+                t0 = Instant::now();
+                cpu_deform = 0.0;
+            }
+            let td = Instant::now();
+            rig.pose_m_into(row, &mut state, Some(&mut disp), Some(&mut marks))?;
+            deformer.apply_with_normals(&disp, &mut pos, &mut nrm)?;
+            cpu_deform += td.elapsed().as_secs_f64();
+            renderer.render(Some(&gpu_mesh), &scene_of(MeshPose::Cpu { positions: pos.clone(), normals: nrm.clone() }, marks.clone()), &target)?;
+            wait(&renderer)?;
+        }
+        let cpu = t0.elapsed().as_secs_f64() / frames as f64;
+        // GPU deformation.
+        let mut t0 = Instant::now();
+        for (k, row) in rows.iter().enumerate() {
+            if k == WARMUP {
+                wait(&renderer)?;
+                t0 = Instant::now();
+            }
+            rig.pose_m_into(row, &mut state, Some(&mut disp), Some(&mut marks))?;
+            renderer.render(Some(&gpu_mesh), &scene_of(MeshPose::Gpu { displacements_m: disp.clone() }, marks.clone()), &target)?;
+            wait(&renderer)?;
+        }
+        let gpu = t0.elapsed().as_secs_f64() / frames as f64;
+        println!(
+            "{samples}x MSAA: CPU deformation {:6.2} ms/frame ({:5.1} frames/s; deform+normals {:.2} ms)   GPU deformation {:6.2} ms/frame ({:5.1} frames/s)   faster: {}",
+            cpu * 1e3,
+            1.0 / cpu,
+            cpu_deform / frames as f64 * 1e3,
+            gpu * 1e3,
+            1.0 / gpu,
+            if cpu < gpu { "CPU" } else { "GPU" }
+        );
+    }
+    println!("target: >= 30 frames/s on lavapipe (2 cores), >= 500 on a GPU");
+    Ok(())
+}

@@ -1,0 +1,243 @@
+//! `talkface render`: PNG frames of the face driven by measured and
+//! estimated markers, with no display.
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use anyhow::{bail, Context};
+use clap::Args;
+use nalgebra::DMatrix;
+
+use talkface::animate::{Animator, DeformMode, Pose};
+use talkface::corpus::{tracks, Track};
+use talkface::features::FrameTimes;
+use talkface::mesh::rig::MarkerLayout;
+use talkface::mesh::{default_face, CpuMesh};
+use talkface::model::{Estimator, FaceModel};
+use talkface::render::{Camera, MarkerCloud, MeshPose, Palette, Pane, Renderer, Scene};
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Layout {
+    /// measured | neural | linear side by side (those available).
+    Side,
+    /// One face (measured if given, else neural) with every marker cloud on it.
+    Overlay,
+}
+
+#[derive(Debug, Args)]
+pub struct RenderArgs {
+    /// Face mesh (.glb/.gltf); default: the built-in face.
+    #[arg(long)]
+    pub mesh: Option<PathBuf>,
+    /// Marker sites on the mesh; default: <mesh>.landmarks.toml or landmarks.toml beside it
+    /// (without one, the markers are aligned to the face automatically).
+    #[arg(long)]
+    pub landmarks: Option<PathBuf>,
+    /// Trained model: with --audio, draws its neural and linear estimates.
+    #[arg(long)]
+    pub model: Option<PathBuf>,
+    /// Speech for the model's estimates.
+    #[arg(long)]
+    pub audio: Option<PathBuf>,
+    /// Measured tracks (FORMAT.md CSV or C3D) of the same utterance.
+    #[arg(long)]
+    pub tracks: Option<PathBuf>,
+    /// Render frame N of the timeline (the model's frames, else the tracks').
+    #[arg(long, group = "which")]
+    pub frame: Option<usize>,
+    /// Render the frame at T seconds.
+    #[arg(long, group = "which")]
+    pub time: Option<f64>,
+    /// Render every frame at 60 frames/s as OUT/frame_00000.png, ... (for video tools).
+    #[arg(long, group = "which")]
+    pub all: bool,
+    #[arg(long, value_enum, default_value_t = Layout::Side)]
+    pub layout: Layout,
+    /// Image size WIDTHxHEIGHT.
+    #[arg(long, default_value = "1280x720")]
+    pub size: String,
+    /// How markers move the mesh.
+    #[arg(long, value_enum, default_value_t = DeformMode::Markers)]
+    pub deform: DeformMode,
+    #[arg(long)]
+    pub wireframe: bool,
+    #[arg(long)]
+    pub no_mesh: bool,
+    #[arg(long)]
+    pub no_markers: bool,
+    /// Output PNG (or, with --all, a folder).
+    #[arg(long, short)]
+    pub out: PathBuf,
+}
+
+fn parse_size(s: &str) -> anyhow::Result<(u32, u32)> {
+    let (w, h) = s.split_once(['x', 'X']).with_context(|| format!("--size `{s}`: expected WIDTHxHEIGHT"))?;
+    let w: u32 = w.trim().parse().with_context(|| format!("--size `{s}`: bad width"))?;
+    let h: u32 = h.trim().parse().with_context(|| format!("--size `{s}`: bad height"))?;
+    if w < 16 || h < 16 || w > 8192 || h > 8192 {
+        bail!("--size `{s}`: each side must be 16..=8192 pixels");
+    }
+    Ok((w, h))
+}
+
+/// One source of face vectors on its own timeline.
+struct Source {
+    name: &'static str,
+    track: Track,
+}
+
+fn to_track(path: &Path, times: &[f64], columns: &[String], x: &DMatrix<f64>) -> Track {
+    let data: Vec<f64> = (0..x.nrows()).flat_map(|r| x.row(r).iter().copied().collect::<Vec<_>>()).collect();
+    Track::from_columns(path.to_owned(), times.to_vec(), columns.to_vec(), data)
+}
+
+/// The measured track restricted to (and ordered as) `columns`.
+fn select_columns(track: &Track, columns: &[String]) -> anyhow::Result<Track> {
+    let missing: Vec<&String> = columns.iter().filter(|c| !track.columns.contains(c)).collect();
+    if !missing.is_empty() {
+        bail!(
+            "{}: lacks the rig's columns {} (it has: {})",
+            track.path.display(),
+            missing.iter().map(|s| format!("`{s}`")).collect::<Vec<_>>().join(", "),
+            track.columns.join(", ")
+        );
+    }
+    let idx: Vec<usize> = columns.iter().map(|c| track.columns.iter().position(|d| d == c).unwrap()).collect();
+    let data = (0..track.frames()).flat_map(|f| idx.iter().map(move |&i| track.row(f)[i])).collect();
+    Ok(Track::from_columns(track.path.clone(), track.times_s.clone(), columns.to_vec(), data))
+}
+
+fn load_tracks(path: &Path) -> anyhow::Result<Track> {
+    if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("c3d")) {
+        Ok(talkface::corpus::c3d::read_c3d(path)?.0)
+    } else {
+        Ok(tracks::read_csv(path)?)
+    }
+}
+
+pub fn run(args: RenderArgs) -> anyhow::Result<ExitCode> {
+    let (width, height) = parse_size(&args.size)?;
+    let (mesh, landmarks): (CpuMesh, _) = match &args.mesh {
+        Some(p) => default_face::load_mesh(p, args.landmarks.as_deref())?,
+        None => {
+            let (m, l) = default_face::load()?;
+            let l = match &args.landmarks {
+                Some(p) => talkface::mesh::landmarks::Landmarks::load(p)?,
+                None => l,
+            };
+            (m, Some(l))
+        }
+    };
+    let model = match &args.model {
+        Some(p) => Some(FaceModel::load(p)?),
+        None => None,
+    };
+    if args.audio.is_some() && model.is_none() {
+        bail!("--audio needs --model (the estimates come from a trained model)");
+    }
+    if args.tracks.is_none() && args.audio.is_none() {
+        bail!("nothing to draw: give --tracks (measured) and/or --model with --audio (estimates)");
+    }
+    // The marker layout and its neutral pose: the model's columns and mean
+    // face when there is a model, else the measured track's.
+    let measured = match &args.tracks {
+        Some(p) => Some(load_tracks(p)?),
+        None => None,
+    };
+    let (columns, layout, neutral) = match (&model, &measured) {
+        (Some(m), _) => (m.columns.clone(), MarkerLayout::from_model(m)?, MarkerLayout::from_model(m)?.model_mean(m)?),
+        (None, Some(t)) => {
+            let layout = MarkerLayout::from_track(t, None)?;
+            let neutral = layout.mean_frame(&t.data)?;
+            (t.columns.clone(), layout, neutral)
+        }
+        (None, None) => unreachable!(),
+    };
+    let mut sources: Vec<Source> = Vec::new();
+    if let Some(t) = &measured {
+        sources.push(Source { name: "measured", track: select_columns(t, &columns)? });
+    }
+    let mut timeline: Vec<f64> = measured.as_ref().map(|t| t.times_s.clone()).unwrap_or_default();
+    if let (Some(m), Some(audio)) = (&model, &args.audio) {
+        let f = talkface::features::features_of_wav(audio, 0, &m.features, &FrameTimes::Fixed)?;
+        let inputs = DMatrix::from_row_slice(f.frames(), f.dims(), &f.data);
+        for est in Estimator::ALL {
+            let x = talkface::pipeline::estimate(m, &inputs, est)?;
+            sources.push(Source { name: est.name(), track: to_track(audio, &f.times_s, &columns, &x) });
+        }
+        timeline = f.times_s.clone();
+    }
+    let mut animator = Animator::new(mesh, &layout, &neutral, landmarks.as_ref(), args.deform)?;
+    for note in &animator.rig.notes {
+        eprintln!("talkface: note: {note}");
+    }
+    // Frames to draw.
+    let times: Vec<f64> = if args.all {
+        let end = timeline.last().copied().unwrap_or(0.0);
+        (0..).map(|k| k as f64 / 60.0).take_while(|t| *t <= end + 1e-9).collect()
+    } else if let Some(t) = args.time {
+        vec![t]
+    } else {
+        let n = args.frame.unwrap_or(0);
+        vec![*timeline.get(n).with_context(|| format!("--frame {n}: the timeline has {} frames", timeline.len()))?]
+    };
+    let resampled: Vec<Track> = sources.iter().map(|s| s.track.resample_at(&times)).collect();
+    let renderer = Renderer::headless(4)?;
+    let panes_needed = if args.layout == Layout::Side { sources.len() } else { 1 };
+    let gpu_mesh = renderer.upload(&animator.mesh, panes_needed, None)?;
+    let target = renderer.target(width, height)?;
+    let camera = Camera::framing_face(&animator.mesh, &animator.rig.sites_m());
+    let mut states: Vec<_> = sources.iter().map(|_| animator.state()).collect();
+    if args.all {
+        std::fs::create_dir_all(&args.out).with_context(|| format!("{}: cannot create", args.out.display()))?;
+    }
+    let mut pose = Pose::default();
+    for (k, _) in times.iter().enumerate() {
+        let mut panes = Vec::new();
+        let mut clouds = Vec::new();
+        let mut overlay_pose = None;
+        for (i, s) in sources.iter().enumerate() {
+            animator.pose_into(resampled[i].row(k), &mut states[i], &mut pose)?;
+            let cloud = MarkerCloud { positions_m: pose.markers_m.clone(), style: Palette::for_source(s.name, 0) };
+            let mesh_pose = MeshPose::Cpu { positions: pose.positions.clone(), normals: pose.normals.clone() };
+            match args.layout {
+                Layout::Side => panes.push(Pane { pose: mesh_pose, markers: vec![cloud] }),
+                Layout::Overlay => {
+                    if overlay_pose.is_none() {
+                        overlay_pose = Some(mesh_pose);
+                    }
+                    clouds.push(cloud);
+                }
+            }
+        }
+        if args.layout == Layout::Overlay {
+            panes.push(Pane { pose: overlay_pose.unwrap_or(MeshPose::Neutral), markers: clouds });
+        }
+        let scene = Scene {
+            panes,
+            camera,
+            show_mesh: !args.no_mesh,
+            show_wireframe: args.wireframe,
+            show_markers: !args.no_markers,
+            background: [0.92, 0.92, 0.92],
+        };
+        let image = renderer.render_image(Some(&gpu_mesh), &scene, &target)?;
+        let path = if args.all { args.out.join(format!("frame_{k:05}.png")) } else { args.out.clone() };
+        image.write_png(&path)?;
+    }
+    let filled: u64 = states.iter().map(|s| s.filled_total()).sum();
+    if filled > 0 {
+        eprintln!("talkface: note: {filled} marker positions were missing (NaN) and drawn at their last good position");
+    }
+    let what: Vec<&str> = sources.iter().map(|s| s.name).collect();
+    println!(
+        "{}: {} frame(s) {}x{} of {} on {}",
+        args.out.display(),
+        times.len(),
+        width,
+        height,
+        what.join(" | "),
+        args.mesh.as_ref().map(|p| p.display().to_string()).unwrap_or_else(|| default_face::NAME.into())
+    );
+    Ok(ExitCode::SUCCESS)
+}
