@@ -19,16 +19,31 @@ impl GpuContext {
     }
 
     async fn new_async() -> Result<Self, RenderError> {
-        let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
-        let adapter = instance
-            .request_adapter(&wgpu::RequestAdapterOptions {
-                power_preference: wgpu::PowerPreference::HighPerformance,
-                force_fallback_adapter: false,
-                compatible_surface: None,
-                ..Default::default()
-            })
-            .await
-            .map_err(|e| RenderError::NoAdapter(e.to_string()))?;
+        // Vulkan/Metal/DX12 first (lavapipe is Vulkan); the GL backend only
+        // when none of those has an adapter (its EGL probing of Wayland
+        // prints noise on headless machines). WGPU_BACKEND overrides both.
+        let mut last_err = String::new();
+        for backends in [wgpu::Backends::PRIMARY, wgpu::Backends::all()] {
+            let mut desc = wgpu::InstanceDescriptor::new_without_display_handle();
+            desc.backends = backends;
+            let instance = wgpu::Instance::new(desc.with_env());
+            match instance
+                .request_adapter(&wgpu::RequestAdapterOptions {
+                    power_preference: wgpu::PowerPreference::HighPerformance,
+                    force_fallback_adapter: false,
+                    compatible_surface: None,
+                    ..Default::default()
+                })
+                .await
+            {
+                Ok(adapter) => return Self::with_adapter(instance, adapter).await,
+                Err(e) => last_err = e.to_string(),
+            }
+        }
+        Err(RenderError::NoAdapter(last_err))
+    }
+
+    async fn with_adapter(instance: wgpu::Instance, adapter: wgpu::Adapter) -> Result<Self, RenderError> {
         let (device, queue) = adapter
             .request_device(&wgpu::DeviceDescriptor {
                 label: Some("talkface device"),
