@@ -26,3 +26,5 @@ pub mod pipeline;
 pub mod render;
 pub mod smooth;
 pub mod synth;
+#[cfg(feature = "viewer")]
+pub mod ui;
