@@ -12,6 +12,8 @@ mod model_cmd;
 mod render_bench;
 #[cfg(feature = "viewer")]
 mod render_cmd;
+#[cfg(feature = "viewer")]
+mod view_cmd;
 mod synth_cmd;
 
 use std::process::ExitCode;
@@ -47,6 +49,9 @@ enum Command {
     /// Render PNG frames of the face driven by measured and estimated markers (no display needed).
     #[cfg(feature = "viewer")]
     Render(render_cmd::RenderArgs),
+    /// The interactive viewer: faces, Figure 2 panels, synced audio, scrubbing.
+    #[cfg(feature = "viewer")]
+    View(view_cmd::ViewArgs),
     /// Check a corpus (FORMAT.md layout) and print what it holds and its split.
     Corpus(corpus_cmd::CorpusArgs),
     /// Generate the synthetic talking-face corpus (a stand-in for real recordings).
@@ -87,6 +92,8 @@ pub fn run() -> anyhow::Result<ExitCode> {
         Command::Predict(args) => model_cmd::predict(args),
         #[cfg(feature = "viewer")]
         Command::Render(args) => render_cmd::run(args),
+        #[cfg(feature = "viewer")]
+        Command::View(args) => view_cmd::run(args),
         Command::Synth(args) => synth_cmd::run(args),
         Command::Mesh(args) => mesh_cmd::run(args),
         Command::Bench(args) => bench::run(args),

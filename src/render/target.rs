@@ -23,6 +23,9 @@ pub struct OffscreenTarget {
     depth: wgpu::TextureView,
     pub resolved: wgpu::Texture,
     pub resolved_view: wgpu::TextureView,
+    /// The resolved image seen as plain `Rgba8Unorm` (the sRGB-encoded bytes,
+    /// not decoded): what egui expects of a texture it samples.
+    pub display_view: wgpu::TextureView,
 }
 
 impl OffscreenTarget {
@@ -36,6 +39,7 @@ impl OffscreenTarget {
         }
         let size = wgpu::Extent3d { width, height, depth_or_array_layers: 1 };
         let make = |label: &str, format, samples, usage| {
+            let plain = [wgpu::TextureFormat::Rgba8Unorm];
             ctx.device.create_texture(&wgpu::TextureDescriptor {
                 label: Some(label),
                 size,
@@ -44,7 +48,7 @@ impl OffscreenTarget {
                 dimension: wgpu::TextureDimension::D2,
                 format,
                 usage,
-                view_formats: &[],
+                view_formats: if samples == 1 && format == COLOR_FORMAT { &plain } else { &[] },
             })
         };
         let msaa = make("talkface msaa colour", COLOR_FORMAT, samples, wgpu::TextureUsages::RENDER_ATTACHMENT);
@@ -62,6 +66,11 @@ impl OffscreenTarget {
             msaa: msaa.create_view(&Default::default()),
             depth: depth.create_view(&Default::default()),
             resolved_view: resolved.create_view(&Default::default()),
+            display_view: resolved.create_view(&wgpu::TextureViewDescriptor {
+                label: Some("talkface resolved colour (plain view)"),
+                format: Some(wgpu::TextureFormat::Rgba8Unorm),
+                ..Default::default()
+            }),
             resolved,
         })
     }

@@ -4,7 +4,35 @@
 //! Each panel is a small type with `fn ui(&mut self, ui, ...)`; the app's
 //! `update` only lays them out. Persisted settings live in [`state::State`].
 
+pub mod clock;
+pub mod face_view;
 pub mod figure;
 pub mod offscreen;
+pub mod playback;
 pub mod session;
+pub mod state;
 pub mod waveform;
+pub mod app;
+
+pub use app::{TalkfaceApp, ViewerOptions};
+
+/// Figure 2 of the current utterance as an image (for the viewer's export).
+pub fn figure_export(
+    _render_state: Option<&egui_wgpu::RenderState>,
+    _view: &session::UtteranceView,
+    _figure: &figure::Figure2,
+    _playhead_s: f64,
+) -> Result<crate::render::Image, String> {
+    Err("Figure 2 export is not available yet".into())
+}
+
+/// Opens the viewer window and runs it until it is closed.
+pub fn run_viewer(options: ViewerOptions) -> Result<(), String> {
+    let native = eframe::NativeOptions {
+        renderer: eframe::Renderer::Wgpu,
+        viewport: egui::ViewportBuilder::default().with_title("talkface").with_inner_size([1440.0, 900.0]).with_drag_and_drop(true),
+        ..Default::default()
+    };
+    eframe::run_native("talkface", native, Box::new(move |cc| Ok(Box::new(TalkfaceApp::new(cc, options)))))
+        .map_err(|e| format!("cannot open the viewer window: {e}"))
+}
