@@ -1,8 +1,9 @@
 //! `talkface demo`: the whole pipeline on the project's own data, with no
 //! download: the synthetic talking-face corpus (generated, or reused from
 //! the cache when it is the same), the paper's experiment (train per
-//! speaker, score the held-out takes, Table 3), and the estimates of one
-//! held-out take written as tracks.
+//! speaker, score the held-out takes, Table 3), then the viewer on a
+//! held-out take — or, with `--headless` (or without a display), Table 3,
+//! a Figure 2 PNG and the take's rendered frames in a folder.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -23,6 +24,21 @@ pub struct DemoArgs {
     /// Seed of the synthetic corpus and of the nets.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// Write Table 3, a Figure 2 PNG and rendered frames instead of opening the viewer.
+    #[arg(long)]
+    pub headless: bool,
+    /// Folder for the headless outputs (default: DIR/headless).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Open the viewer muted.
+    #[arg(long)]
+    pub muted: bool,
+}
+
+/// True when a window can be opened here.
+fn has_display() -> bool {
+    std::env::var_os("DISPLAY").is_some_and(|v| !v.is_empty()) || std::env::var_os("WAYLAND_DISPLAY").is_some_and(|v| !v.is_empty())
+        || cfg!(any(target_os = "windows", target_os = "macos"))
 }
 
 /// The default demo folder.
@@ -75,9 +91,37 @@ pub fn run(args: DemoArgs) -> anyhow::Result<ExitCode> {
     for m in &models {
         m.save(&models_dir.join(format!("{}.tfmodel", m.speaker)))?;
     }
-    // Estimates for the first held-out take.
+    // The first held-out take.
     let roles = corpus.split(HoldOut::Largest);
     let (u, _) = corpus.utterances.iter().zip(&roles).find(|(_, r)| **r == Role::Test).context("no held-out take")?;
+    let model_path = models_dir.join(format!("{}.tfmodel", u.speaker));
+    let headless = args.headless || !has_display();
+    if !headless {
+        #[cfg(feature = "viewer")]
+        {
+            println!("\nopening the viewer on held-out take {} (models in {})", u.id, models_dir.display());
+            let options = talkface::ui::ViewerOptions {
+                corpus: Some(corpus.root.clone()),
+                utterance: Some(u.id.clone()),
+                models: models.iter().map(|m| models_dir.join(format!("{}.tfmodel", m.speaker))).collect(),
+                audio: None,
+                mesh: None,
+                muted: args.muted,
+            };
+            talkface::ui::run_viewer(options).map_err(anyhow::Error::msg)?;
+            return Ok(ExitCode::SUCCESS);
+        }
+    }
+    if !args.headless {
+        println!("\nno display: writing the outputs instead of opening the viewer (--headless)");
+    }
+    let out = args.out.clone().unwrap_or_else(|| dir.join("headless"));
+    std::fs::create_dir_all(&out).with_context(|| format!("{}: cannot create", out.display()))?;
+    talkface::io::write_bytes_atomic(&out.join("table3.txt"), report.table().as_bytes())?;
+    let mut json = serde_json::to_string_pretty(&report.json())?;
+    json.push('\n');
+    talkface::io::write_bytes_atomic(&out.join("table3.json"), json.as_bytes())?;
+    // Estimates of the take as tracks.
     let model = models.iter().find(|m| m.speaker == u.speaker).context("no model for the held-out take")?;
     let signal = corpus.load_audio(u, 0)?;
     let f = talkface::pipeline::signal_features(&signal, &model.features)?;
@@ -85,10 +129,40 @@ pub fn run(args: DemoArgs) -> anyhow::Result<ExitCode> {
     for est in Estimator::ALL {
         let x = talkface::pipeline::estimate(model, &inputs, est)?;
         let data: Vec<f64> = (0..x.nrows()).flat_map(|r| x.row(r).iter().copied().collect::<Vec<_>>()).collect();
-        let path = dir.join(format!("{}.{}.csv", u.id, est.name()));
+        let path = out.join(format!("{}.{}.csv", u.id, est.name()));
         let track = talkface::corpus::Track::from_columns(path.clone(), f.times_s.clone(), model.columns.clone(), data);
         talkface::corpus::tracks::write_csv(&path, &track)?;
     }
-    println!("\nmodels in {}; estimates of held-out take {} in {}", models_dir.display(), u.id, dir.display());
+    #[cfg(feature = "viewer")]
+    {
+        let fig = out.join(format!("fig2_{}.png", u.id));
+        let view = talkface::ui::session::UtteranceView::from_corpus(&corpus, &u.id, Some(model), HoldOut::Largest)?;
+        match talkface::ui::figure_png(&view, 1600, 1000) {
+            Ok(img) => {
+                img.write_png(&fig)?;
+                println!("Figure 2: {}", fig.display());
+            }
+            Err(e) => eprintln!("talkface: warning: no Figure 2 PNG: {e}"),
+        }
+        let frames = out.join("frames");
+        super::render_cmd::run(super::render_cmd::RenderArgs {
+            mesh: None,
+            landmarks: None,
+            model: Some(model_path.clone()),
+            audio: Some(u.audio_path.clone()),
+            tracks: Some(u.track_path.clone()),
+            frame: None,
+            time: None,
+            all: true,
+            layout: super::render_cmd::Layout::Side,
+            size: "960x400".into(),
+            deform: talkface::animate::DeformMode::Markers,
+            wireframe: false,
+            no_mesh: false,
+            no_markers: false,
+            out: frames.clone(),
+        })?;
+    }
+    println!("\nmodels in {}; Table 3, estimates, Figure 2 and frames of held-out take {} in {}", models_dir.display(), u.id, out.display());
     Ok(ExitCode::SUCCESS)
 }

@@ -36,3 +36,9 @@ pub fn run_viewer(options: ViewerOptions) -> Result<(), String> {
     eframe::run_native("talkface", native, Box::new(move |cc| Ok(Box::new(TalkfaceApp::new(cc, options)))))
         .map_err(|e| format!("cannot open the viewer window: {e}"))
 }
+
+/// Figure 2 of `view` drawn headless at `width` × `height` pixels.
+pub fn figure_png(view: &session::UtteranceView, width: u32, height: u32) -> Result<crate::render::Image, String> {
+    let _ = (view, width, height);
+    Err("Figure 2 rendering is not available yet".into())
+}
