@@ -39,8 +39,8 @@ impl Browser {
         let mut picked = None;
         ui.heading(&corpus.name);
         ui.horizontal(|ui| {
-            ui.label("filter");
-            ui.text_edit_singleline(&mut self.filter);
+            let label = ui.label("filter");
+            ui.text_edit_singleline(&mut self.filter).labelled_by(label.id);
         });
         let roles = corpus.split(HoldOut::Largest);
         egui::ScrollArea::vertical().auto_shrink([false; 2]).show(ui, |ui| {
@@ -121,8 +121,13 @@ impl Transport {
         });
         // The timeline: drag to scrub.
         let mut t = position;
-        ui.spacing_mut().slider_width = (ui.available_width() - 16.0).max(100.0);
-        let r = ui.add(egui::Slider::new(&mut t, 0.0..=clock.duration_s.max(1e-3)).show_value(false));
+        let r = ui
+            .horizontal(|ui| {
+                let label = ui.label("timeline");
+                ui.spacing_mut().slider_width = (ui.available_width() - 16.0).max(100.0);
+                ui.add(egui::Slider::new(&mut t, 0.0..=clock.duration_s.max(1e-3)).show_value(false)).labelled_by(label.id)
+            })
+            .inner;
         if r.changed() {
             actions.push(TransportAction::Seek(t));
         }
