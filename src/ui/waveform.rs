@@ -138,7 +138,7 @@ impl Waveform {
     /// columns outside the signal.
     pub fn envelope(&self, t0_s: f64, t1_s: f64, pixels: usize) -> Vec<(f32, f32)> {
         let mut out = Vec::with_capacity(pixels);
-        if pixels == 0 || !(t1_s > t0_s) || !t0_s.is_finite() || !t1_s.is_finite() {
+        if pixels == 0 || !t0_s.is_finite() || !t1_s.is_finite() || t1_s <= t0_s {
             out.resize(pixels, (f32::NAN, f32::NAN));
             return out;
         }
