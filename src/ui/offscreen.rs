@@ -1,1 +1,183 @@
-//! (being written)
+//! egui drawn without a window: any UI closure rendered into an [`Image`]
+//! through egui-wgpu's `Renderer` on our own device (the viewer's "export
+//! Figure 2 as PNG", `talkface figure`).
+//!
+//! * A fresh `egui::Context` in light visuals runs the closure for a fixed
+//!   screen of `width / ppp` × `height / ppp` points at `pixels_per_point`
+//!   (ppp), on a white frame. Two passes: the first lays out and fills
+//!   egui's caches (fonts, plot axis widths), the second is drawn; a third
+//!   runs when the second asks for an immediate repaint. Time is fixed at
+//!   0, so the same closure gives the same pixels.
+//! * The texture deltas of every pass (the font atlas) are uploaded, the
+//!   shapes tessellated and drawn by `egui_wgpu::Renderer` into an
+//!   `Rgba8Unorm` texture, and read back.
+//! * sRGB: egui's colours (`Color32`) are sRGB-encoded and egui-wgpu blends
+//!   them in that (gamma) space; it wants a non-sRGB target
+//!   (`Rgba8Unorm`/`Bgra8Unorm`) and writes the encoded values as they are
+//!   (on an `…Srgb` target it would convert to linear and blend in linear
+//!   light, which thins anti-aliased text and lines compared with what egui
+//!   shows on screen). The bytes of that `Rgba8Unorm` target are therefore
+//!   already sRGB-encoded: exactly what [`Image`] holds (the same encoding
+//!   as the renderer's `Rgba8UnormSrgb` targets give after readback), so no
+//!   conversion is needed; `Color32::from_rgb(r, g, b)` comes back as
+//!   `[r, g, b, 255]` (tested). Alpha is set to 255: an exported figure is opaque.
+
+use crate::render::{GpuContext, Image, RenderError};
+
+/// Largest image side accepted (pixels).
+pub const MAX_SIDE: u32 = 8192;
+
+/// The colour format egui is drawn into.
+pub const EGUI_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;
+
+/// Renders `add_contents` into a `width` × `height` image on `ctx`'s device.
+pub fn render_ui(
+    ctx: &GpuContext,
+    width: u32,
+    height: u32,
+    pixels_per_point: f32,
+    add_contents: impl FnMut(&mut egui::Ui),
+) -> Result<Image, RenderError> {
+    render_ui_on(&ctx.device, &ctx.queue, width, height, pixels_per_point, add_contents)
+}
+
+/// [`render_ui`] on any wgpu device and queue (the viewer passes eframe's).
+pub fn render_ui_on(
+    device: &wgpu::Device,
+    queue: &wgpu::Queue,
+    width: u32,
+    height: u32,
+    pixels_per_point: f32,
+    mut add_contents: impl FnMut(&mut egui::Ui),
+) -> Result<Image, RenderError> {
+    let max_side = MAX_SIDE.min(device.limits().max_texture_dimension_2d);
+    if width == 0 || height == 0 || width > max_side || height > max_side {
+        return Err(RenderError::Size { width, height });
+    }
+    if !(pixels_per_point.is_finite() && pixels_per_point > 0.0) {
+        return Err(RenderError::Readback(format!("pixels per point {pixels_per_point} must be positive")));
+    }
+    let egui_ctx = egui::Context::default();
+    egui_ctx.set_theme(egui::Theme::Light);
+    let size_points = egui::vec2(width as f32 / pixels_per_point, height as f32 / pixels_per_point);
+    let mut input = egui::RawInput {
+        screen_rect: Some(egui::Rect::from_min_size(egui::Pos2::ZERO, size_points)),
+        max_texture_side: Some(device.limits().max_texture_dimension_2d as usize),
+        time: Some(0.0),
+        focused: false,
+        ..Default::default()
+    };
+    input.viewports.entry(egui::ViewportId::ROOT).or_default().native_pixels_per_point = Some(pixels_per_point);
+
+    let mut renderer = egui_wgpu::Renderer::new(
+        device,
+        EGUI_FORMAT,
+        egui_wgpu::RendererOptions { msaa_samples: 1, depth_stencil_format: None, dithering: false, predictable_texture_filtering: false },
+    );
+    let mut frees = Vec::new();
+    let mut output = None;
+    for pass in 0..3 {
+        let out = egui_ctx.run_ui(input.clone(), |ui| {
+            egui::Frame::new().fill(egui::Color32::WHITE).show(ui, |ui| {
+                ui.set_min_size(ui.available_size());
+                add_contents(ui);
+            });
+        });
+        for (id, deltas) in &out.textures_delta.set {
+            for delta in deltas {
+                renderer.update_texture(device, queue, *id, delta);
+            }
+        }
+        frees.extend(out.textures_delta.free.iter().copied());
+        let again = out.viewport_output.get(&egui::ViewportId::ROOT).is_some_and(|v| v.repaint_delay.is_zero());
+        output = Some(out);
+        if pass >= 1 && !again {
+            break;
+        }
+    }
+    let output = output.expect("at least one pass");
+    let ppp = output.pixels_per_point;
+    let primitives = egui_ctx.tessellate(output.shapes, ppp);
+    let screen = egui_wgpu::ScreenDescriptor { size_in_pixels: [width, height], pixels_per_point: ppp };
+
+    let texture = device.create_texture(&wgpu::TextureDescriptor {
+        label: Some("talkface egui offscreen"),
+        size: wgpu::Extent3d { width, height, depth_or_array_layers: 1 },
+        mip_level_count: 1,
+        sample_count: 1,
+        dimension: wgpu::TextureDimension::D2,
+        format: EGUI_FORMAT,
+        usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
+        view_formats: &[],
+    });
+    let view = texture.create_view(&wgpu::TextureViewDescriptor::default());
+    let mut encoder = device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("talkface egui offscreen") });
+    let user_buffers = renderer.update_buffers(device, queue, &mut encoder, &primitives, &screen);
+    {
+        let mut pass = encoder
+            .begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some("talkface egui offscreen pass"),
+                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                    view: &view,
+                    depth_slice: None,
+                    resolve_target: None,
+                    ops: wgpu::Operations { load: wgpu::LoadOp::Clear(wgpu::Color::WHITE), store: wgpu::StoreOp::Store },
+                })],
+                depth_stencil_attachment: None,
+                timestamp_writes: None,
+                occlusion_query_set: None,
+                multiview_mask: None,
+            })
+            .forget_lifetime();
+        renderer.render(&mut pass, &primitives, &screen);
+    }
+    queue.submit(user_buffers.into_iter().chain(std::iter::once(encoder.finish())));
+    let mut image = read_texture(device, queue, &texture, width, height)?;
+    for id in frees {
+        renderer.free_texture(&id);
+    }
+    for px in image.rgba.chunks_exact_mut(4) {
+        px[3] = 255;
+    }
+    Ok(image)
+}
+
+/// Copies a single-sample RGBA8 texture back: rows top to bottom.
+fn read_texture(device: &wgpu::Device, queue: &wgpu::Queue, texture: &wgpu::Texture, width: u32, height: u32) -> Result<Image, RenderError> {
+    let row = width as usize * 4;
+    let align = wgpu::COPY_BYTES_PER_ROW_ALIGNMENT as usize;
+    let padded = row.div_ceil(align) * align;
+    let buffer = device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some("talkface egui readback"),
+        size: (padded * height as usize) as u64,
+        usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
+        mapped_at_creation: false,
+    });
+    let mut encoder = device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("talkface egui readback") });
+    encoder.copy_texture_to_buffer(
+        wgpu::TexelCopyTextureInfo { texture, mip_level: 0, origin: wgpu::Origin3d::ZERO, aspect: wgpu::TextureAspect::All },
+        wgpu::TexelCopyBufferInfo {
+            buffer: &buffer,
+            layout: wgpu::TexelCopyBufferLayout { offset: 0, bytes_per_row: Some(padded as u32), rows_per_image: Some(height) },
+        },
+        wgpu::Extent3d { width, height, depth_or_array_layers: 1 },
+    );
+    queue.submit([encoder.finish()]);
+    let slice = buffer.slice(..);
+    let (tx, rx) = std::sync::mpsc::channel();
+    slice.map_async(wgpu::MapMode::Read, move |r| {
+        let _ = tx.send(r);
+    });
+    device.poll(wgpu::PollType::wait_indefinitely()).map_err(|e| RenderError::Readback(e.to_string()))?;
+    rx.recv()
+        .map_err(|e| RenderError::Readback(e.to_string()))?
+        .map_err(|e| RenderError::Readback(e.to_string()))?;
+    let data = slice.get_mapped_range().map_err(|e| RenderError::Readback(format!("{e:?}")))?;
+    let mut rgba = Vec::with_capacity(row * height as usize);
+    for y in 0..height as usize {
+        rgba.extend_from_slice(&data[y * padded..y * padded + row]);
+    }
+    drop(data);
+    buffer.unmap();
+    Ok(Image { width, height, rgba })
+}
