@@ -1,0 +1,207 @@
+//! Table 3 as bars: per-region r of each estimator (Global first), for the
+//! utterance shown and over the whole test set (mean, with ± s.d. whiskers).
+
+use egui::{Color32, RichText, Stroke};
+use egui_plot::{AxisHints, Bar, BarChart, GridMark, Line, Plot, PlotBounds, PlotPoint, Text};
+
+use super::{estimator_styles, paper, r_text, range_of, TraceStyle};
+use crate::eval::{EstimatorResult, Summary};
+use crate::ui::session::UtteranceView;
+
+/// The Table 3 panel.
+#[derive(Debug, Clone)]
+pub struct Table3Bars {
+    /// Print each bar's value above it.
+    pub show_values: bool,
+}
+
+impl Default for Table3Bars {
+    fn default() -> Self {
+        Self { show_values: true }
+    }
+}
+
+/// One group of bars: "Global" or a region, one value per estimator.
+struct Group {
+    name: String,
+    /// Per estimator (the view's order): mean and s.d. (s.d. 0 for one utterance).
+    values: Vec<Option<Summary>>,
+}
+
+/// The utterance's scores: Global then the regions.
+fn utterance_groups(view: &UtteranceView) -> Vec<Group> {
+    let mut groups = vec![Group { name: "Global".into(), values: Vec::new() }];
+    groups.extend(view.regions.iter().map(|r| Group { name: r.name.clone(), values: Vec::new() }));
+    for e in &view.estimates {
+        let one = |v: Option<f64>| v.map(|mean| Summary { mean, sd: 0.0, n: 1 });
+        groups[0].values.push(one(e.score.as_ref().and_then(|s| s.global)));
+        for (g, r) in groups[1..].iter_mut().zip(&view.regions) {
+            let v = e.score.as_ref().and_then(|s| s.regions.iter().find(|(n, _)| *n == r.name).and_then(|(_, v)| *v));
+            g.values.push(one(v));
+        }
+    }
+    groups
+}
+
+/// The test set's scores for the view's speaker (all results when none is
+/// that speaker's), per estimator of the view.
+fn test_set_groups(view: &UtteranceView, results: &[EstimatorResult]) -> (Vec<Group>, usize) {
+    let mine: Vec<&EstimatorResult> = results.iter().filter(|r| Some(&r.speaker) == view.speaker.as_ref()).collect();
+    let pool: Vec<&EstimatorResult> = if mine.is_empty() { results.iter().collect() } else { mine };
+    let mut names: Vec<String> = vec!["Global".into()];
+    names.extend(view.regions.iter().map(|r| r.name.clone()));
+    for r in &pool {
+        for (n, _) in &r.regions {
+            if !names.contains(n) {
+                names.push(n.clone());
+            }
+        }
+    }
+    let mut takes = 0;
+    let mut groups: Vec<Group> = names.into_iter().map(|name| Group { name, values: Vec::new() }).collect();
+    for e in &view.estimates {
+        let res = pool.iter().find(|r| r.estimator == e.estimator);
+        if let Some(r) = res {
+            takes = takes.max(r.utterances.len());
+        }
+        for g in &mut groups {
+            let v = res.and_then(|r| if g.name == "Global" { r.global } else { r.regions.iter().find(|(n, _)| *n == g.name).and_then(|(_, s)| *s) });
+            g.values.push(v);
+        }
+    }
+    (groups, takes)
+}
+
+impl Table3Bars {
+    /// Bars for `view` and, when given, for the test set.
+    pub fn ui(&mut self, ui: &mut egui::Ui, view: &UtteranceView, test_set: Option<&[EstimatorResult]>) {
+        let styles = estimator_styles(view);
+        paper(ui, |ui| {
+            ui.horizontal(|ui| {
+                ui.label(RichText::new("Table 3: Pearson r per region").strong().color(Color32::BLACK));
+                ui.add_space(12.0);
+                for (name, style) in &styles {
+                    let (rect, _) = ui.allocate_exact_size(egui::vec2(14.0, 12.0), egui::Sense::hover());
+                    ui.painter().rect_filled(rect, 0.0, style.color);
+                    ui.label(RichText::new(*name).color(Color32::from_gray(40)));
+                    ui.add_space(6.0);
+                }
+            });
+            if view.estimates.is_empty() {
+                ui.label("no model: nothing is estimated");
+                return;
+            }
+            let utt = utterance_groups(view);
+            let test = test_set.map(|r| test_set_groups(view, r));
+            let panels = 1 + usize::from(test.is_some());
+            let spacing = ui.spacing().item_spacing.x;
+            let width = ((ui.available_width() - spacing * (panels as f32 - 1.0)) / panels as f32).max(120.0);
+            let height = (ui.available_height() - ui.text_style_height(&egui::TextStyle::Body) - 8.0).max(100.0);
+            ui.horizontal_top(|ui| {
+                ui.vertical(|ui| {
+                    ui.set_width(width);
+                    let scored = view.measured.is_some();
+                    let title = if scored { format!("this utterance ({})", view.id) } else { format!("{}: no measured tracks, no scores", view.id) };
+                    ui.label(RichText::new(title).color(Color32::BLACK));
+                    self.chart(ui, "talkface_t3_utt", &utt, &styles, width, height, false);
+                });
+                if let Some((groups, takes)) = &test {
+                    ui.vertical(|ui| {
+                        ui.set_width(width);
+                        ui.label(RichText::new(format!("test set: mean ± s.d. over {takes} held-out takes")).color(Color32::BLACK));
+                        self.chart(ui, "talkface_t3_test", groups, &styles, width, height, true);
+                    });
+                }
+            });
+        });
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn chart(&self, ui: &mut egui::Ui, id: &str, groups: &[Group], styles: &[(&'static str, TraceStyle)], width: f32, height: f32, whiskers: bool) {
+        let m = styles.len().max(1);
+        let bar_w = 0.8 / m as f64;
+        let names: Vec<String> = groups.iter().map(|g| g.name.clone()).collect();
+        let n = names.len();
+        let lo = range_of(groups.iter().flat_map(|g| g.values.iter().flatten().map(|s| s.mean - if whiskers { s.sd } else { 0.0 })))
+            .map(|r| *r.start())
+            .unwrap_or(0.0)
+            .min(0.0);
+        let names_fmt = names.clone();
+        let resp = Plot::new(id)
+            .width(width)
+            .height(height)
+            .allow_zoom(false)
+            .allow_drag(false)
+            .allow_scroll(false)
+            .allow_boxed_zoom(false)
+            .allow_double_click_reset(false)
+            .allow_axis_zoom_drag(false)
+            .show_x(false)
+            .show_y(false)
+            .grid_color(Color32::from_gray(170))
+            .y_axis_min_width(36.0)
+            .y_axis_label("r")
+            .show_grid([false, true])
+            .x_grid_spacer(move |_| (0..n).map(|i| GridMark { value: i as f64, step_size: 1.0 }).collect())
+            .custom_x_axes(vec![AxisHints::new_x()
+                .label_spacing(10.0..=12.0)
+                .tick_label_color(Color32::BLACK)
+                .formatter(move |mark, _| {
+                    let i = mark.value.round();
+                    if (mark.value - i).abs() < 1e-6 && i >= 0.0 { names_fmt.get(i as usize).cloned().unwrap_or_default() } else { String::new() }
+                })])
+            .show(ui, |pu| {
+                pu.set_plot_bounds(PlotBounds::from_min_max([-0.6, lo - 0.05], [n as f64 - 0.4, 1.08]));
+                for (j, (est, style)) in styles.iter().enumerate() {
+                    let offset = (j as f64 - (m as f64 - 1.0) / 2.0) * bar_w;
+                    let bars: Vec<Bar> = groups
+                        .iter()
+                        .enumerate()
+                        .filter_map(|(i, g)| g.values.get(j).copied().flatten().map(|s| (i, s)))
+                        .map(|(i, s)| Bar::new(i as f64 + offset, s.mean).width(bar_w * 0.9).fill(style.color).stroke(Stroke::new(0.5, Color32::BLACK)))
+                        .collect();
+                    pu.bar_chart(BarChart::new(*est, bars).color(style.color).allow_hover(false));
+                    for (i, g) in groups.iter().enumerate() {
+                        let x = i as f64 + offset;
+                        match g.values.get(j).copied().flatten() {
+                            Some(s) => {
+                                if whiskers && s.sd > 0.0 {
+                                    let (a, b) = (s.mean - s.sd, s.mean + s.sd);
+                                    let cap = bar_w * 0.25;
+                                    for (w, c) in [(3.0, Color32::WHITE), (1.2, Color32::BLACK)] {
+                                        let l = |pts: Vec<[f64; 2]>| Line::new(format!("{est} s.d."), pts).color(c).width(w).allow_hover(false);
+                                        pu.line(l(vec![[x, a], [x, b]]));
+                                        pu.line(l(vec![[x - cap, a], [x + cap, a]]));
+                                        pu.line(l(vec![[x - cap, b], [x + cap, b]]));
+                                    }
+                                }
+                                if self.show_values {
+                                    let top = if whiskers { s.mean + s.sd } else { s.mean }.max(s.mean);
+                                    pu.text(
+                                        Text::new(format!("{est} {}", g.name), PlotPoint::new(x, top.max(0.0) + 0.035), RichText::new(format!("{:.2}", s.mean)).size(10.0))
+                                            .color(Color32::from_gray(30))
+                                            .allow_hover(false),
+                                    );
+                                }
+                            }
+                            None => {
+                                pu.text(
+                                    Text::new(format!("{est} {}", g.name), PlotPoint::new(x, 0.04), RichText::new(r_text(None)).size(10.0))
+                                        .color(Color32::from_gray(90))
+                                        .allow_hover(false),
+                                );
+                            }
+                        }
+                    }
+                }
+            });
+        let summary: Vec<String> = groups
+            .iter()
+            .map(|g| {
+                let vals: Vec<String> = styles.iter().zip(&g.values).map(|((e, _), v)| format!("{e} {}", r_text(v.map(|s| s.mean)))).collect();
+                format!("{}: {}", g.name, vals.join(", "))
+            })
+            .collect();
+        resp.response.widget_info(|| egui::WidgetInfo::labeled(egui::Role::Figure, true, summary.join("; ")));
+    }
+}
