@@ -6,6 +6,8 @@ mod corpus_cmd;
 mod demo;
 mod deform_bench;
 mod features_cmd;
+#[cfg(feature = "viewer")]
+mod figure_cmd;
 mod mesh_cmd;
 mod model_cmd;
 #[cfg(feature = "viewer")]
@@ -47,6 +49,9 @@ enum Command {
     /// Render PNG frames of the face driven by measured and estimated markers (no display needed).
     #[cfg(feature = "viewer")]
     Render(render_cmd::RenderArgs),
+    /// Draw the paper's Figure 2 of one utterance (waveform, measured and estimated trajectories, r) as a PNG.
+    #[cfg(feature = "viewer")]
+    Figure(figure_cmd::FigureArgs),
     /// Check a corpus (FORMAT.md layout) and print what it holds and its split.
     Corpus(corpus_cmd::CorpusArgs),
     /// Generate the synthetic talking-face corpus (a stand-in for real recordings).
@@ -87,6 +92,8 @@ pub fn run() -> anyhow::Result<ExitCode> {
         Command::Predict(args) => model_cmd::predict(args),
         #[cfg(feature = "viewer")]
         Command::Render(args) => render_cmd::run(args),
+        #[cfg(feature = "viewer")]
+        Command::Figure(args) => figure_cmd::run(args),
         Command::Synth(args) => synth_cmd::run(args),
         Command::Mesh(args) => mesh_cmd::run(args),
         Command::Bench(args) => bench::run(args),
