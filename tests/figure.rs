@@ -192,6 +192,12 @@ fn offscreen_egui_keeps_srgb_colours() {
     assert!(talkface::ui::offscreen::render_ui(&gpu, 0, 10, 1.0, |_| {}).is_err());
 }
 
+/// kittest's per-pixel threshold, with a few pixels of slack for other
+/// lavapipe builds (a real change moves thousands).
+fn snapshot_options() -> egui_kittest::SnapshotOptions {
+    egui_kittest::SnapshotOptions::new().max_failed_pixels(24)
+}
+
 struct PanelState {
     fig: Figure2,
     view: UtteranceView,
@@ -259,7 +265,7 @@ fn figure2_panel_labels_drag_and_snapshot() {
     h.state_mut().playhead = 0.7 * duration;
     h.remove_cursor();
     h.run();
-    h.snapshot("figure2_panel");
+    h.snapshot_options("figure2_panel", &snapshot_options());
 }
 
 #[test]
@@ -291,6 +297,34 @@ fn clicking_the_middle_of_the_waveform_seeks_to_half_the_duration() {
 }
 
 #[test]
+fn the_column_picker_adds_and_removes_trajectories() {
+    if !gpu_available() {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let (c, m) = setup(dir.path());
+    let (view, _) = load_view(&c, &m);
+    let mut h = panel_harness(view);
+    h.run();
+    h.get_by_label("Trajectories (5)").click();
+    h.run();
+    // The first marker's x (chin_lower_x) joins the five defaults.
+    h.get_all_by_role_and_label(egui::Role::CheckBox, "x").next().unwrap().click();
+    h.run();
+    let cols = h.state().fig.settings.columns.clone();
+    assert_eq!(cols.len(), 6, "{cols:?}");
+    assert_eq!(cols.last().unwrap(), "chin_lower_x");
+    h.get_by_role_and_label(egui::Role::Slider, "trajectory chin_lower_x");
+    // Unticking the chin's y leaves the others.
+    h.get_all_by_role_and_label(egui::Role::CheckBox, "y").next().unwrap().click();
+    h.run();
+    assert!(!h.state().fig.settings.columns.contains(&"chin_lower_y".to_string()));
+    h.get_by_label("Defaults (one per region)").click();
+    h.run();
+    assert!(h.state().fig.settings.columns.is_empty());
+}
+
+#[test]
 fn table3_bars_panel() {
     if !gpu_available() {
         return;
@@ -306,5 +340,93 @@ fn table3_bars_panel() {
     h.run();
     h.get_by_label_contains(&format!("Global: neural {}", r_text(global)));
     h.get_by_label_contains("test set: mean ± s.d. over 2 held-out takes");
-    h.snapshot("table3_bars");
+    h.snapshot_options("table3_bars", &snapshot_options());
+}
+
+/// A 10-minute utterance (16 kHz audio, 60 Hz trajectories of 12 markers)
+/// made up in memory.
+fn long_view() -> UtteranceView {
+    use nalgebra::DMatrix;
+    use talkface::model::{RegionInfo, SourceInfo};
+    use talkface::ui::session::Estimate;
+    let rate = 16_000u32;
+    let secs = 600.0;
+    let n = (secs * rate as f64) as usize;
+    let samples: Vec<f32> = (0..n).map(|i| {
+        let t = i as f32 / rate as f32;
+        0.4 * (t * 2.0).sin().abs() * (t * 900.0).sin() + 0.01 * ((i * 7919) % 101) as f32 / 101.0
+    }).collect();
+    let frames = (secs * 60.0) as usize;
+    let times: Vec<f64> = (0..frames).map(|k| k as f64 / 60.0).collect();
+    let markers = ["chin_lower", "chin_upper", "upper_lip_center", "lower_lip_center", "lip_corner_right", "cheek_right"];
+    let columns: Vec<String> = markers.iter().flat_map(|m| ["x", "y", "z"].map(|a| format!("{m}_{a}"))).collect();
+    let sources: Vec<SourceInfo> = markers.iter().enumerate().map(|(i, m)| SourceInfo { name: m.to_string(), columns: vec![3 * i, 3 * i + 1, 3 * i + 2] }).collect();
+    let regions = vec![
+        RegionInfo { name: "chin".into(), columns: (0..6).collect() },
+        RegionInfo { name: "upper_lip".into(), columns: (6..9).collect() },
+        RegionInfo { name: "lower_lip".into(), columns: (9..12).collect() },
+        RegionInfo { name: "lip_corner".into(), columns: (12..15).collect() },
+        RegionInfo { name: "cheek".into(), columns: (15..18).collect() },
+    ];
+    let wave = |r: usize, c: usize, phase: f64| {
+        let t = r as f64 / 60.0;
+        let amp = if c % 3 == 1 { 5.0 } else { 1.0 };
+        amp * (t * (2.0 + c as f64 * 0.1) + phase).sin() + c as f64
+    };
+    let measured = DMatrix::from_fn(frames, columns.len(), |r, c| if r % 997 < 5 { f64::NAN } else { wave(r, c, 0.0) });
+    let estimates: Vec<Estimate> = [(Estimator::Neural, 0.1), (Estimator::Linear, 0.3)]
+        .into_iter()
+        .map(|(e, p)| {
+            let data = DMatrix::from_fn(frames, columns.len(), |r, c| wave(r, c, p));
+            let score = Some(talkface::eval::score_utterance("long", &measured, &data, &regions));
+            Estimate { estimator: e, data, score }
+        })
+        .collect();
+    UtteranceView {
+        id: "long".into(),
+        speaker: None,
+        role: None,
+        audio_path: "long.wav".into(),
+        audio: talkface::audio::Signal::new(samples, rate),
+        frame_rate_hz: 60.0,
+        times_s: times,
+        columns,
+        sources,
+        regions,
+        measured: Some(measured),
+        estimates,
+    }
+}
+
+/// Frame times of the panel on 10 minutes of audio and trajectories (the
+/// egui side only; printed, not asserted), and the offscreen figure.
+#[test]
+fn ten_minute_utterance_stays_interactive() {
+    let view = long_view();
+    let start = std::time::Instant::now();
+    let mut h = panel_harness(view);
+    let first = start.elapsed();
+    let mut report = format!("harness with its first frames (waveform pyramid built) {:.1} ms", first.as_secs_f64() * 1e3);
+    for (label, range) in [("whole 600 s", None), ("10 s", Some([300.0, 310.0])), ("0.05 s", Some([300.0, 300.05]))] {
+        h.state_mut().fig.settings.view_s = range;
+        h.step();
+        let start = std::time::Instant::now();
+        let steps = 10;
+        for k in 0..steps {
+            h.state_mut().playhead = 300.0 + k as f64 * 0.01;
+            h.step();
+        }
+        report.push_str(&format!(", {label}: {:.1} ms", start.elapsed().as_secs_f64() * 1e3 / steps as f64));
+    }
+    println!("Figure 2 panel, 900x760 points, 10 min utterance: {report} per frame");
+    h.state_mut().fig.settings.view_s = None;
+    if !gpu_available() {
+        return;
+    }
+    let gpu = talkface::render::GpuContext::new_headless().unwrap();
+    let start = std::time::Instant::now();
+    let img = talkface::ui::figure::figure2_image(&gpu, &h.state().view, &Figure2Settings::default(), 1600, 1000, 1.5).unwrap();
+    println!("figure2_image 1600x1000 of the 10 min utterance: {:.0} ms on {}", start.elapsed().as_secs_f64() * 1e3, gpu.adapter_name());
+    let (any, dark) = ink(&img, 0, img.height);
+    assert!(any > 10_000 && dark > 5_000);
 }

@@ -467,7 +467,9 @@ impl Figure2 {
     fn toolbar(&mut self, ui: &mut egui::Ui, view: &UtteranceView) {
         ui.horizontal(|ui| {
             let shown = self.columns_for(view);
-            ui.menu_button(format!("Trajectories ({})", shown.len()), |ui| {
+            // Stays open while ticking several columns.
+            let config = egui::containers::menu::MenuConfig::new().close_behavior(egui::PopupCloseBehavior::CloseOnClickOutside);
+            egui::containers::menu::MenuButton::new(format!("Trajectories ({})", shown.len())).config(config).ui(ui, |ui| {
                 self.column_picker(ui, view, &shown);
             });
             ui.checkbox(&mut self.settings.show_waveform, "waveform");
@@ -484,6 +486,7 @@ impl Figure2 {
                 self.reset_view();
             }
             ui.label(RichText::new(format!("{a:.2}–{b:.2} s of {:.2} s", view.duration_secs())).weak());
+            ui.label(RichText::new("drag: seek · wheel or right-drag: pan · ctrl + wheel: zoom").weak().small());
         });
     }
 
@@ -560,7 +563,7 @@ impl Figure2 {
             });
             let frame = *resp.transform.frame();
             paint_envelope(ui, &resp.transform, wave.as_ref(), t0, t1, ppp);
-            self.finish_plot(ui, &resp.response, &resp.transform, None, "waveform", playhead_s, view, &mut seek, &mut nav);
+            self.finish_plot(ui, &resp.response, &resp.transform, "waveform", playhead_s, view, &mut seek, &mut nav);
             self.last.push(PlotArea { column: None, rect: frame });
         }
 
@@ -611,7 +614,7 @@ impl Figure2 {
                 }
             });
             let frame = *resp.transform.frame();
-            self.finish_plot(ui, &resp.response, &resp.transform, Some(c), &format!("trajectory {name}"), playhead_s, view, &mut seek, &mut nav);
+            self.finish_plot(ui, &resp.response, &resp.transform, &format!("trajectory {name}"), playhead_s, view, &mut seek, &mut nav);
             self.last.push(PlotArea { column: Some(c), rect: frame });
         }
 
@@ -635,14 +638,12 @@ impl Figure2 {
         ui: &mut egui::Ui,
         response: &egui::Response,
         transform: &PlotTransform,
-        column: Option<usize>,
         label: &str,
         playhead_s: Option<f64>,
         view: &UtteranceView,
         seek: &mut Option<f64>,
         nav: &mut Nav,
     ) {
-        let _ = column;
         response.widget_info(|| egui::WidgetInfo::labeled(egui::Role::Slider, true, label));
         let frame = *transform.frame();
         let painter = ui.painter().with_clip_rect(frame);
@@ -841,8 +842,21 @@ pub fn figure2_image(
     height: u32,
     pixels_per_point: f32,
 ) -> Result<crate::render::Image, crate::render::RenderError> {
+    figure2_image_on(&gpu.device, &gpu.queue, view, settings, width, height, pixels_per_point)
+}
+
+/// [`figure2_image`] on any wgpu device and queue (the viewer passes eframe's).
+pub fn figure2_image_on(
+    device: &wgpu::Device,
+    queue: &wgpu::Queue,
+    view: &UtteranceView,
+    settings: &Figure2Settings,
+    width: u32,
+    height: u32,
+    pixels_per_point: f32,
+) -> Result<crate::render::Image, crate::render::RenderError> {
     let mut fig = Figure2::new(settings.clone());
-    super::offscreen::render_ui(gpu, width, height, pixels_per_point, |ui| {
+    super::offscreen::render_ui_on(device, queue, width, height, pixels_per_point, |ui| {
         fig.figure_ui(ui, view, None);
     })
 }
