@@ -328,6 +328,8 @@ const Y_AXIS_WIDTH: f32 = 56.0;
 const RIGHT_PAD: f32 = 12.0;
 /// Smallest height of one plot.
 const MIN_PLOT_HEIGHT: f32 = 40.0;
+/// Width of the plots where the width available is unbounded.
+const DEFAULT_PLOT_WIDTH: f32 = 800.0;
 /// Height of one plot where the height available is unbounded.
 const DEFAULT_PLOT_HEIGHT: f32 = 110.0;
 /// Height of the time axis under the last plot (tick labels and title).
@@ -534,7 +536,8 @@ impl Figure2 {
         let x_axis = X_AXIS_HEIGHT;
         let avail = ui.available_size();
         // Room on the right for the last time label.
-        let plot_w = (avail.x - RIGHT_PAD).max(Y_AXIS_WIDTH + 32.0);
+        let avail_w = if avail.x.is_finite() { avail.x } else { DEFAULT_PLOT_WIDTH };
+        let plot_w = (avail_w - RIGHT_PAD).max(Y_AXIS_WIDTH + 32.0);
         let ppp = ui.ctx().pixels_per_point();
         let plot_px = ((plot_w - Y_AXIS_WIDTH) * ppp).max(1.0) as usize;
         let styles = estimator_styles(view);
