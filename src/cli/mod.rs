@@ -6,6 +6,8 @@ mod corpus_cmd;
 mod demo;
 mod deform_bench;
 mod features_cmd;
+#[cfg(feature = "viewer")]
+mod figure_cmd;
 mod mesh_cmd;
 mod model_cmd;
 #[cfg(feature = "viewer")]
@@ -52,6 +54,9 @@ enum Command {
     /// The interactive viewer: faces, Figure 2 panels, synced audio, scrubbing.
     #[cfg(feature = "viewer")]
     View(view_cmd::ViewArgs),
+    /// Draw the paper's Figure 2 of one utterance (waveform, measured and estimated trajectories, r) as a PNG.
+    #[cfg(feature = "viewer")]
+    Figure(figure_cmd::FigureArgs),
     /// Check a corpus (FORMAT.md layout) and print what it holds and its split.
     Corpus(corpus_cmd::CorpusArgs),
     /// Generate the synthetic talking-face corpus (a stand-in for real recordings).
@@ -94,6 +99,7 @@ pub fn run() -> anyhow::Result<ExitCode> {
         Command::Render(args) => render_cmd::run(args),
         #[cfg(feature = "viewer")]
         Command::View(args) => view_cmd::run(args),
+        Command::Figure(args) => figure_cmd::run(args),
         Command::Synth(args) => synth_cmd::run(args),
         Command::Mesh(args) => mesh_cmd::run(args),
         Command::Bench(args) => bench::run(args),

@@ -162,7 +162,7 @@ impl TalkfaceApp {
         let face = FaceView::new(render_state.clone(), mesh, Some(landmarks), default_face::NAME);
         let playback = if options.muted { Playback::muted("muted (--muted)") } else { Playback::open() };
         let mut app = Self {
-            figure: Figure2 { settings: state.figure.clone(), ..Default::default() },
+            figure: Figure2::new(state.figure.clone()),
             state,
             corpus: None,
             models: Vec::new(),

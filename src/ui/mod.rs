@@ -16,14 +16,16 @@ pub mod app;
 
 pub use app::{TalkfaceApp, ViewerOptions};
 
-/// Figure 2 of the current utterance as an image (for the viewer's export).
+/// Figure 2 of the current utterance as an image (for the viewer's export),
+/// drawn on eframe's device.
 pub fn figure_export(
-    _render_state: Option<&egui_wgpu::RenderState>,
-    _view: &session::UtteranceView,
-    _figure: &figure::Figure2,
+    render_state: Option<&egui_wgpu::RenderState>,
+    view: &session::UtteranceView,
+    figure: &figure::Figure2,
     _playhead_s: f64,
 ) -> Result<crate::render::Image, String> {
-    Err("Figure 2 export is not available yet".into())
+    let rs = render_state.ok_or("no GPU")?;
+    figure::figure2_image_on(&rs.device, &rs.queue, view, &figure.settings, 1600, 1000, 1.5).map_err(|e| e.to_string())
 }
 
 /// Opens the viewer window and runs it until it is closed.
@@ -39,6 +41,6 @@ pub fn run_viewer(options: ViewerOptions) -> Result<(), String> {
 
 /// Figure 2 of `view` drawn headless at `width` × `height` pixels.
 pub fn figure_png(view: &session::UtteranceView, width: u32, height: u32) -> Result<crate::render::Image, String> {
-    let _ = (view, width, height);
-    Err("Figure 2 rendering is not available yet".into())
+    let gpu = crate::render::GpuContext::new_headless().map_err(|e| e.to_string())?;
+    figure::figure2_image(&gpu, view, &figure::Figure2Settings::default(), width, height, 1.5).map_err(|e| e.to_string())
 }
