@@ -618,14 +618,15 @@ impl eframe::App for TalkfaceApp {
         if self.state.show_table {
             if let Some(view) = &self.view {
                 let test = self.test_set.as_ref().map(|(_, r)| r.as_slice());
-                egui::Panel::right("table3").resizable(true).default_size(300.0).show(ui, |ui| {
-                    self.table.ui(ui, view, test);
+                egui::Panel::right("table3").resizable(true).default_size(460.0).show(ui, |ui| {
+                    let h = ui.available_height().min(380.0);
+                    ui.allocate_ui(egui::vec2(ui.available_width(), h), |ui| self.table.ui(ui, view, test));
                 });
             }
         }
         let mut seek = None;
         egui::CentralPanel::default().show(ui, |ui| {
-            ui.horizontal(|ui| {
+            ui.horizontal_wrapped(|ui| {
                 ui.label("faces:");
                 ui.radio_value(&mut self.state.layout, FaceLayout::SideBySide, "side by side");
                 ui.radio_value(&mut self.state.layout, FaceLayout::Overlay, "overlay");

@@ -467,7 +467,7 @@ impl Figure2 {
     }
 
     fn toolbar(&mut self, ui: &mut egui::Ui, view: &UtteranceView) {
-        ui.horizontal(|ui| {
+        ui.horizontal_wrapped(|ui| {
             let shown = self.columns_for(view);
             // Stays open while ticking several columns.
             let config = egui::containers::menu::MenuConfig::new().close_behavior(egui::PopupCloseBehavior::CloseOnClickOutside);
