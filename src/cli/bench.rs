@@ -52,6 +52,13 @@ pub enum BenchWhat {
         #[arg(long, default_value_t = 60)]
         frames: usize,
     },
+    /// Audio/picture sync: plays SECS of audio and compares the frame shown
+    /// (the viewer's clock) with the audio device's position throughout.
+    #[cfg(feature = "viewer")]
+    Playback {
+        #[arg(long, default_value_t = 60.0)]
+        secs: f64,
+    },
     /// Training on a paper-size corpus (3,180 frames, P = 10, K = 7) and
     /// predicting 60 s of audio, against the numpy reference.
     Model {
@@ -82,6 +89,8 @@ pub fn run(args: BenchArgs) -> anyhow::Result<ExitCode> {
         #[cfg(feature = "viewer")]
         BenchWhat::Render { mesh, frames } => super::render_bench::bench_render(mesh.as_deref(), frames).map(|_| ExitCode::SUCCESS),
         BenchWhat::Model { frames, epochs, repeat, no_reference } => bench_model(frames, epochs, repeat, no_reference),
+        #[cfg(feature = "viewer")]
+        BenchWhat::Playback { secs } => bench_playback(secs),
     }
 }
 
@@ -312,5 +321,52 @@ fn bench_model(frames: usize, epochs: usize, repeat: usize, no_reference: bool) 
     let v = run(&["predict".as_ref(), wav.as_os_str(), "--repeat".as_ref(), "3".as_ref()])?;
     let ref_pred = v["predict_secs"].as_f64().context("no time from the reference")?;
     println!("numpy ref, predict 60 s: {:7.1} ms  -> talkface is {:.1}x faster", ref_pred * 1e3, ref_pred / best);
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Plays `secs` of the speech-like signal through the default output and
+/// samples, every 20 ms, the viewer clock's position (what frame is shown)
+/// against the audio device's own position and against the wall clock.
+#[cfg(feature = "viewer")]
+fn bench_playback(secs: f64) -> anyhow::Result<ExitCode> {
+    use talkface::ui::clock::{Clock, TimeSource};
+    use talkface::ui::playback::Playback;
+    let mut playback = Playback::open();
+    if let Some(reason) = &playback.muted_reason {
+        println!("bench playback: {reason}; nothing to measure (no audio device)");
+        return Ok(ExitCode::SUCCESS);
+    }
+    let signal = audio::speechlike(secs, 16_000);
+    playback.load(&signal);
+    let mut clock = Clock::new(signal.duration_secs());
+    clock.play();
+    playback.play_from(0.0, 1.0);
+    let t0 = Instant::now();
+    let (mut worst_shown_vs_device, mut last_device, mut samples) = (0.0f64, 0.0f64, 0usize);
+    let frame = 1.0 / 60.0;
+    while t0.elapsed().as_secs_f64() < secs - 0.1 {
+        std::thread::sleep(std::time::Duration::from_millis(20));
+        let shown = clock.position(Some(&playback as &dyn TimeSource));
+        let device = playback.played_secs().unwrap_or(0.0);
+        // `shown` extrapolates the device position by at most 50 ms between its updates.
+        worst_shown_vs_device = worst_shown_vs_device.max((shown - device).abs());
+        last_device = device;
+        samples += 1;
+    }
+    let wall = t0.elapsed().as_secs_f64();
+    let shown = clock.position(Some(&playback as &dyn TimeSource));
+    playback.stop();
+    println!("bench playback: {secs:.0} s of 16 kHz audio on the default output device, {samples} samples of the clock");
+    println!(
+        "shown frame vs audio device position: worst {:.1} ms ({:.2} frames at 60 Hz) over the whole run; at the end shown {:.3} s, device {:.3} s",
+        worst_shown_vs_device * 1e3,
+        worst_shown_vs_device / frame,
+        shown,
+        last_device
+    );
+    println!(
+        "audio device vs wall clock after {wall:.3} s: {:+.1} ms (the device's own pacing; the picture follows the device)",
+        (last_device - wall) * 1e3
+    );
     Ok(ExitCode::SUCCESS)
 }

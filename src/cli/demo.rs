@@ -107,6 +107,7 @@ pub fn run(args: DemoArgs) -> anyhow::Result<ExitCode> {
                 audio: None,
                 mesh: None,
                 muted: args.muted,
+                bench_frames: None,
             };
             talkface::ui::run_viewer(options).map_err(anyhow::Error::msg)?;
             return Ok(ExitCode::SUCCESS);

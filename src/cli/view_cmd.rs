@@ -25,6 +25,9 @@ pub struct ViewArgs {
     /// Do not open an audio device.
     #[arg(long)]
     pub muted: bool,
+    /// Measure the frame time: play (looping), time N frames, print and quit.
+    #[arg(long, value_name = "N")]
+    pub bench_frames: Option<usize>,
 }
 
 /// Expands folders into the model files they hold.
@@ -58,7 +61,8 @@ pub fn run(args: ViewArgs) -> anyhow::Result<ExitCode> {
         models: model_files(&args.model)?,
         audio: args.audio,
         mesh: args.mesh,
-        muted: args.muted,
+        muted: args.muted || args.bench_frames.is_some(),
+        bench_frames: args.bench_frames,
     };
     talkface::ui::run_viewer(options).map_err(anyhow::Error::msg)?;
     Ok(ExitCode::SUCCESS)

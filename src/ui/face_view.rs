@@ -39,6 +39,10 @@ pub struct FaceView {
     pub error: Option<String>,
     /// Render time of the last frame (ms), for the status line.
     pub last_render_ms: f64,
+    /// Texture pixels per screen pixel (1: full resolution).
+    pub render_scale: f32,
+    /// What the texture shows now (to skip redrawing an unchanged frame).
+    drawn: Option<String>,
 }
 
 fn context_of(rs: &egui_wgpu::RenderState) -> GpuContext {
@@ -67,9 +71,10 @@ fn source_data<'a>(view: &'a UtteranceView, name: &str) -> Option<&'a DMatrix<f6
 impl FaceView {
     /// A face view on eframe's wgpu device (None: no GPU, the view says so).
     pub fn new(render_state: Option<egui_wgpu::RenderState>, mesh: CpuMesh, landmarks: Option<Landmarks>, mesh_name: &str) -> Self {
+        let software = render_state.as_ref().is_some_and(|rs| rs.adapter.get_info().device_type == wgpu::DeviceType::Cpu);
         let renderer = render_state.as_ref().and_then(|rs| {
             let ctx = context_of(rs);
-            let samples = if ctx.is_software() { 1 } else { 4 };
+            let samples = if software { 1 } else { 4 };
             Renderer::new(ctx, samples).ok()
         });
         Self {
@@ -86,6 +91,8 @@ impl FaceView {
             pose: Pose::default(),
             error: None,
             last_render_ms: 0.0,
+            render_scale: 1.0,
+            drawn: None,
         }
     }
 
@@ -96,6 +103,7 @@ impl FaceView {
         self.mesh_generation += 1;
         self.mesh_name = name.to_string();
         self.rigged = None;
+        self.drawn = None;
     }
 
     /// Rigs the mesh to the utterance's columns (neutral: the model's mean
@@ -174,7 +182,8 @@ impl FaceView {
     /// Draws the view; returns true when the user changed the camera.
     pub fn ui(&mut self, ui: &mut egui::Ui, state: &mut State, view: Option<&UtteranceView>, model: Option<&FaceModel>, frame: usize) -> bool {
         let size = ui.available_size();
-        let (w, h) = ((size.x * ui.pixels_per_point()).round() as u32, (size.y * ui.pixels_per_point()).round() as u32);
+        let scale = ui.pixels_per_point() * self.render_scale;
+        let (w, h) = ((size.x * scale).round() as u32, (size.y * scale).round() as u32);
         let (rect, response) = ui.allocate_exact_size(size, egui::Sense::click_and_drag());
         let mut changed = false;
         if response.dragged() {
@@ -219,6 +228,24 @@ impl FaceView {
     }
 
     fn draw(&mut self, view: &UtteranceView, state: &State, frame: usize, w: u32, h: u32) -> Result<egui::TextureId, String> {
+        // An unchanged frame (paused, same settings and size) is not drawn again.
+        let what = format!(
+            "{}|{}|{frame}|{w}x{h}|{:?}|{}{}{}|{:?}|{}|{}|{}|{}",
+            self.mesh_generation,
+            view.id,
+            state.layout,
+            state.show_mesh,
+            state.show_markers,
+            state.show_wireframe,
+            state.panes,
+            state.camera_yaw,
+            state.camera_pitch,
+            state.camera_zoom,
+            view.estimates.len()
+        );
+        if let (Some(id), true) = (self.texture, self.drawn.as_deref() == Some(what.as_str())) {
+            return Ok(id);
+        }
         let t0 = std::time::Instant::now();
         let scene = self.scene(view, state, frame)?;
         let renderer = self.renderer.as_ref().ok_or("no GPU")?;
@@ -245,6 +272,7 @@ impl FaceView {
             }
         };
         self.last_render_ms = t0.elapsed().as_secs_f64() * 1e3;
+        self.drawn = Some(what);
         Ok(id)
     }
 

@@ -31,6 +31,8 @@ pub struct State {
     pub panes: Vec<String>,
     /// Playback speed, 0.25–2.
     pub speed: f32,
+    /// Looping is per session (its range is not kept).
+    #[serde(skip)]
     pub loop_selection: bool,
     pub show_browser: bool,
     pub show_table: bool,
