@@ -70,7 +70,11 @@ fn app_snapshot_mid_utterance() {
     let mid = h.state().view().unwrap().duration_secs() / 2.0;
     h.state_mut().seek(mid);
     h.run();
-    h.snapshot("viewer_mid_utterance");
+    // The default per-pixel threshold, and up to 0.1% of the 1280×800 pixels
+    // allowed to differ: lavapipe builds of other Mesa versions round the
+    // faces' and plot lines' antialiased edges differently; a real change
+    // (a panel missing, another frame, another layout) moves far more.
+    h.snapshot_options("viewer_mid_utterance", &egui_kittest::SnapshotOptions::new().max_failed_pixels(1000));
 }
 
 #[test]

@@ -615,17 +615,21 @@ impl eframe::App for TalkfaceApp {
                 let actions = self.transport.ui(ui, &self.clock, t, self.state.loop_selection, self.loop_range);
                 ui.horizontal(|ui| {
                     if let Some(v) = &self.view {
-                        let model = self.model_index_for(v.speaker.as_deref()).map(|i| self.models[i].0.display().to_string());
+                        let model = self.model_index_for(v.speaker.as_deref()).map(|i| {
+                            let p = &self.models[i].0;
+                            p.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| p.display().to_string())
+                        });
+                        let mesh = Path::new(&self.face.mesh_name).file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| self.face.mesh_name.clone());
                         ui.label(format!(
-                            "{} · frame {} of {} at {} Hz · model {} · mesh {} · face {:.1} ms",
+                            "{} · frame {} of {} at {} Hz · model {} · mesh {}",
                             v.id,
                             v.frame_at(t),
                             v.frames(),
                             v.frame_rate_hz,
                             model.unwrap_or_else(|| "none".into()),
-                            self.face.mesh_name,
-                            self.face.last_render_ms
-                        ));
+                            mesh
+                        ))
+                        .on_hover_text(format!("face view: {:.1} ms to draw the last frame", self.face.last_render_ms));
                     }
                     if !self.status.is_empty() {
                         ui.label(egui::RichText::new(&self.status).weak());
