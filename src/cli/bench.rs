@@ -325,8 +325,11 @@ fn bench_model(frames: usize, epochs: usize, repeat: usize, no_reference: bool) 
 }
 
 /// Plays `secs` of the speech-like signal through the default output and
-/// samples, every 20 ms, the viewer clock's position (what frame is shown)
-/// against the audio device's own position and against the wall clock.
+/// samples, every 20 ms, the viewer clock's position (the frame shown)
+/// against the audio device's position and against the wall clock. Reports
+/// the drift of the device against the wall clock (after its start-up buffer
+/// fill) and the worst gap, in frames, between the frame shown and the frame
+/// the device is playing.
 #[cfg(feature = "viewer")]
 fn bench_playback(secs: f64) -> anyhow::Result<ExitCode> {
     use talkface::ui::clock::{Clock, TimeSource};
@@ -342,31 +345,33 @@ fn bench_playback(secs: f64) -> anyhow::Result<ExitCode> {
     clock.play();
     playback.play_from(0.0, 1.0);
     let t0 = Instant::now();
-    let (mut worst_shown_vs_device, mut last_device, mut samples) = (0.0f64, 0.0f64, 0usize);
-    let frame = 1.0 / 60.0;
-    while t0.elapsed().as_secs_f64() < secs - 0.1 {
+    let rate = 60.0;
+    let mut worst_frames = 0i64;
+    let mut samples: Vec<(f64, f64)> = Vec::new();
+    while t0.elapsed().as_secs_f64() < secs - 0.2 {
         std::thread::sleep(std::time::Duration::from_millis(20));
+        let wall = t0.elapsed().as_secs_f64();
         let shown = clock.position(Some(&playback as &dyn TimeSource));
         let device = playback.played_secs().unwrap_or(0.0);
-        // `shown` extrapolates the device position by at most 50 ms between its updates.
-        worst_shown_vs_device = worst_shown_vs_device.max((shown - device).abs());
-        last_device = device;
-        samples += 1;
+        let gap = ((shown * rate).round() as i64 - (device * rate).round() as i64).abs();
+        worst_frames = worst_frames.max(gap);
+        samples.push((wall, device));
     }
-    let wall = t0.elapsed().as_secs_f64();
-    let shown = clock.position(Some(&playback as &dyn TimeSource));
     playback.stop();
-    println!("bench playback: {secs:.0} s of 16 kHz audio on the default output device, {samples} samples of the clock");
+    let offset = |from: f64, to: f64| {
+        let pick: Vec<f64> = samples.iter().filter(|(w, _)| *w >= from && *w < to).map(|(w, d)| d - w).collect();
+        pick.iter().sum::<f64>() / pick.len().max(1) as f64
+    };
+    let end = samples.last().map(|s| s.0).unwrap_or(0.0);
+    let (early, late) = (offset(1.0, 2.0), offset(end - 1.0, end + 1.0));
+    println!("bench playback: {secs:.0} s of 16 kHz audio on the default output device, {} clock samples", samples.len());
+    println!("frame shown vs frame the device plays: worst {worst_frames} frame(s) at 60 Hz");
     println!(
-        "shown frame vs audio device position: worst {:.1} ms ({:.2} frames at 60 Hz) over the whole run; at the end shown {:.3} s, device {:.3} s",
-        worst_shown_vs_device * 1e3,
-        worst_shown_vs_device / frame,
-        shown,
-        last_device
-    );
-    println!(
-        "audio device vs wall clock after {wall:.3} s: {:+.1} ms (the device's own pacing; the picture follows the device)",
-        (last_device - wall) * 1e3
+        "device ahead of the wall clock: {:+.1} ms at 1-2 s (its start-up buffer fill), {:+.1} ms in the last second: drift {:+.1} ms over {:.0} s",
+        early * 1e3,
+        late * 1e3,
+        (late - early) * 1e3,
+        end - 1.5
     );
     Ok(ExitCode::SUCCESS)
 }
