@@ -65,87 +65,162 @@ pub fn read_wav(path: &Path, channel: usize) -> Result<Signal, AudioError> {
 
 /// [`read_wav`] on any reader; `path` is only used in messages.
 pub fn read_wav_from<R: Read>(reader: R, path: &Path, channel: usize) -> Result<Signal, AudioError> {
-    let fmt_err = |e: hound::Error| AudioError::Format { path: path.to_owned(), reason: e.to_string() };
-    let wav = hound::WavReader::new(reader).map_err(fmt_err)?;
-    let spec = wav.spec();
-    if spec.sample_rate == 0 {
-        return Err(AudioError::ZeroRate { path: path.to_owned() });
-    }
-    if spec.channels == 0 {
-        return Err(AudioError::Format { path: path.to_owned(), reason: "0 channels".into() });
-    }
-    if channel >= spec.channels as usize {
-        return Err(AudioError::Channel { path: path.to_owned(), channel, channels: spec.channels });
-    }
-    let channels = spec.channels as usize;
-    let declared_frames = wav.duration() as u64;
+    let mut blocks = WavBlocks::new(reader, path, channel)?;
     // The declared length comes from the file: never trust it for allocation
     // beyond a sane cap (the vector still grows if the data is really there).
-    let mut samples = Vec::with_capacity((declared_frames as usize).min(1 << 24));
-    let mut index: u64 = 0;
-    let mut push = |i: u64, v: f32| -> Result<(), AudioError> {
-        let ch = (i % channels as u64) as usize;
-        if ch == channel {
-            if !v.is_finite() {
-                return Err(AudioError::NonFinite {
-                    path: path.to_owned(),
-                    index: i / channels as u64,
-                    channel: ch as u16,
-                    value: v,
-                });
-            }
-            samples.push(v);
-        }
-        Ok(())
-    };
-    // hound reports a data chunk that ends early as "Failed to read enough
-    // bytes" (or an EOF I/O error); stop there and report the truncation.
-    let truncated = |e: &hound::Error| match e {
-        hound::Error::IoError(io) => {
-            io.kind() == std::io::ErrorKind::UnexpectedEof || io.to_string().contains("enough bytes")
-        }
-        hound::Error::FormatError(m) => m.contains("enough bytes"),
-        _ => false,
-    };
-    match (spec.sample_format, spec.bits_per_sample) {
-        (hound::SampleFormat::Float, 32) => {
-            let mut wav = wav;
-            for s in wav.samples::<f32>() {
-                match s {
-                    Ok(v) => push(index, v)?,
-                    Err(e) if truncated(&e) => break,
-                    Err(e) => return Err(fmt_err(e)),
-                }
-                index += 1;
-            }
-        }
-        (hound::SampleFormat::Int, bits @ (8 | 16 | 24 | 32)) => {
-            let scale = 1.0f64 / (1u64 << (bits - 1)) as f64;
-            let mut wav = wav;
-            for s in wav.samples::<i32>() {
-                match s {
-                    Ok(v) => push(index, (v as f64 * scale) as f32)?,
-                    Err(e) if truncated(&e) => break,
-                    Err(e) => return Err(fmt_err(e)),
-                }
-                index += 1;
-            }
-        }
-        (hound::SampleFormat::Float, bits) => {
-            return Err(AudioError::Unsupported { path: path.to_owned(), bits, kind: "float" });
-        }
-        (hound::SampleFormat::Int, bits) => {
-            return Err(AudioError::Unsupported { path: path.to_owned(), bits, kind: "integer" });
-        }
-    }
-    let frames_read = index / channels as u64;
-    if frames_read < declared_frames {
-        return Err(AudioError::Truncated { path: path.to_owned(), declared: declared_frames, read: frames_read });
-    }
+    let mut samples = Vec::with_capacity((blocks.declared_frames() as usize).min(1 << 24));
+    while blocks.next_block(&mut samples, 1 << 16)? > 0 {}
     if samples.is_empty() {
         return Err(AudioError::Empty { path: path.to_owned() });
     }
-    Ok(Signal { samples, sample_rate_hz: spec.sample_rate })
+    Ok(Signal { samples, sample_rate_hz: blocks.sample_rate_hz() })
+}
+
+/// One channel of a WAV file, read block by block (for inputs too long to
+/// hold in memory), with [`read_wav`]'s checks.
+pub struct WavBlocks<R: Read> {
+    reader: hound::WavReader<R>,
+    path: std::path::PathBuf,
+    channel: usize,
+    channels: usize,
+    format: hound::SampleFormat,
+    scale: f64,
+    declared_frames: u64,
+    /// Interleaved samples consumed so far.
+    index: u64,
+    finished: bool,
+}
+
+impl WavBlocks<std::io::BufReader<std::fs::File>> {
+    pub fn open(path: &Path, channel: usize) -> Result<Self, AudioError> {
+        let file = std::fs::File::open(path).map_err(|source| AudioError::Open { path: path.to_owned(), source })?;
+        Self::new(std::io::BufReader::new(file), path, channel)
+    }
+}
+
+impl<R: Read> WavBlocks<R> {
+    pub fn new(reader: R, path: &Path, channel: usize) -> Result<Self, AudioError> {
+        let fmt_err = |e: hound::Error| AudioError::Format { path: path.to_owned(), reason: e.to_string() };
+        let reader = hound::WavReader::new(reader).map_err(fmt_err)?;
+        let spec = reader.spec();
+        if spec.sample_rate == 0 {
+            return Err(AudioError::ZeroRate { path: path.to_owned() });
+        }
+        if spec.channels == 0 {
+            return Err(AudioError::Format { path: path.to_owned(), reason: "0 channels".into() });
+        }
+        if channel >= spec.channels as usize {
+            return Err(AudioError::Channel { path: path.to_owned(), channel, channels: spec.channels });
+        }
+        let scale = match (spec.sample_format, spec.bits_per_sample) {
+            (hound::SampleFormat::Float, 32) => 1.0,
+            (hound::SampleFormat::Int, bits @ (8 | 16 | 24 | 32)) => 1.0 / (1u64 << (bits - 1)) as f64,
+            (hound::SampleFormat::Float, bits) => {
+                return Err(AudioError::Unsupported { path: path.to_owned(), bits, kind: "float" });
+            }
+            (hound::SampleFormat::Int, bits) => {
+                return Err(AudioError::Unsupported { path: path.to_owned(), bits, kind: "integer" });
+            }
+        };
+        let declared_frames = reader.duration() as u64;
+        Ok(Self {
+            reader,
+            path: path.to_owned(),
+            channel,
+            channels: spec.channels as usize,
+            format: spec.sample_format,
+            scale,
+            declared_frames,
+            index: 0,
+            finished: false,
+        })
+    }
+
+    pub fn sample_rate_hz(&self) -> u32 {
+        self.reader.spec().sample_rate
+    }
+
+    /// Sample frames the header declares.
+    pub fn declared_frames(&self) -> u64 {
+        self.declared_frames
+    }
+
+    /// Duration the header declares (s).
+    pub fn declared_secs(&self) -> f64 {
+        self.declared_frames as f64 / self.sample_rate_hz() as f64
+    }
+
+    /// Appends up to `frames` samples of the channel to `out`; returns how
+    /// many (0 at the end). A data chunk shorter than declared is an error.
+    pub fn next_block(&mut self, out: &mut Vec<f32>, frames: usize) -> Result<usize, AudioError> {
+        if self.finished {
+            return Ok(0);
+        }
+        let path = &self.path;
+        let fmt_err = |e: hound::Error| AudioError::Format { path: path.clone(), reason: e.to_string() };
+        // hound reports a data chunk that ends early as "Failed to read
+        // enough bytes" (or an EOF I/O error); that is a truncation.
+        let truncated = |e: &hound::Error| match e {
+            hound::Error::IoError(io) => {
+                io.kind() == std::io::ErrorKind::UnexpectedEof || io.to_string().contains("enough bytes")
+            }
+            hound::Error::FormatError(m) => m.contains("enough bytes"),
+            _ => false,
+        };
+        let channels = self.channels as u64;
+        let want = frames as u64 * channels;
+        let start = out.len();
+        let mut taken = 0u64;
+        let mut ended = false;
+        macro_rules! pump {
+            ($ty:ty, $conv:expr) => {{
+                let mut it = self.reader.samples::<$ty>();
+                while taken < want {
+                    match it.next() {
+                        None => {
+                            ended = true;
+                            break;
+                        }
+                        Some(Err(e)) if truncated(&e) => {
+                            ended = true;
+                            break;
+                        }
+                        Some(Err(e)) => return Err(fmt_err(e)),
+                        Some(Ok(raw)) => {
+                            let i = self.index;
+                            self.index += 1;
+                            taken += 1;
+                            if (i % channels) as usize == self.channel {
+                                let v: f32 = $conv(raw);
+                                if !v.is_finite() {
+                                    return Err(AudioError::NonFinite {
+                                        path: path.clone(),
+                                        index: i / channels,
+                                        channel: self.channel as u16,
+                                        value: v,
+                                    });
+                                }
+                                out.push(v);
+                            }
+                        }
+                    }
+                }
+            }};
+        }
+        let scale = self.scale;
+        match self.format {
+            hound::SampleFormat::Float => pump!(f32, |v: f32| v),
+            hound::SampleFormat::Int => pump!(i32, |v: i32| (v as f64 * scale) as f32),
+        }
+        if ended {
+            self.finished = true;
+            let read = self.index / channels;
+            if read < self.declared_frames {
+                return Err(AudioError::Truncated { path: path.clone(), declared: self.declared_frames, read });
+            }
+        }
+        Ok(out.len() - start)
+    }
 }
 
 /// Writes a mono signal as a 32-bit float WAV (used by tests and tools).
@@ -236,6 +311,104 @@ impl SignalResampler {
         let exact = (input.len() as u128 * to_hz as u128).div_ceil(from_hz as u128) as usize;
         self.out.truncate(produced.min(exact));
         Ok(&self.out)
+    }
+}
+
+/// [`SignalResampler`] over a stream: input pushed in blocks of any size
+/// gives, concatenated, exactly (bit for bit) what [`SignalResampler::process`]
+/// gives on the whole input at once. It replays rubato's `process_all`
+/// schedule: full chunks while more than one chunk is pending, then the rest
+/// as a partial chunk at [`finish`](Self::finish), then zeros until the
+/// output is long enough; the start-up delay is dropped and the output cut
+/// to ceil(len · to_hz / from_hz). Memory: one chunk of input and output.
+pub struct StreamResampler {
+    from_hz: u32,
+    to_hz: u32,
+    inner: Option<Fft<f32>>,
+    pending: Vec<f32>,
+    scratch: Vec<f32>,
+    to_skip: usize,
+    input_frames: u64,
+    emitted: u64,
+}
+
+impl StreamResampler {
+    pub fn new(from_hz: u32, to_hz: u32) -> Result<Self, AudioError> {
+        let inner = SignalResampler::new(from_hz, to_hz)?.inner;
+        let to_skip = inner.as_ref().map_or(0, |r| r.output_delay());
+        Ok(Self { from_hz, to_hz, inner, pending: Vec::new(), scratch: Vec::new(), to_skip, input_frames: 0, emitted: 0 })
+    }
+
+    /// Input frames pushed so far.
+    pub fn input_frames(&self) -> u64 {
+        self.input_frames
+    }
+
+    /// Resamples `input` (the next samples of the stream), appending what is
+    /// ready to `out`.
+    pub fn push(&mut self, input: &[f32], out: &mut Vec<f32>) -> Result<(), AudioError> {
+        self.input_frames += input.len() as u64;
+        if self.inner.is_none() {
+            out.extend_from_slice(input);
+            self.emitted += input.len() as u64;
+            return Ok(());
+        }
+        self.pending.extend_from_slice(input);
+        let chunk = SignalResampler::CHUNK;
+        let mut start = 0;
+        // As in process_all: a full chunk only while more than one is left.
+        while self.pending.len() - start > chunk {
+            let block = std::mem::take(&mut self.pending);
+            let r = self.run(&block[start..start + chunk], None, out);
+            self.pending = block;
+            r?;
+            start += chunk;
+        }
+        self.pending.drain(..start);
+        Ok(())
+    }
+
+    /// Ends the stream: appends the rest of the output to `out`.
+    pub fn finish(&mut self, out: &mut Vec<f32>) -> Result<(), AudioError> {
+        let Some(inner) = self.inner.as_ref() else { return Ok(()) };
+        let expected = (inner.resample_ratio() * self.input_frames as f64).ceil() as u64;
+        let exact = (self.input_frames as u128 * self.to_hz as u128).div_ceil(self.from_hz as u128) as u64;
+        let before = out.len();
+        let emitted_before = self.emitted;
+        if !self.pending.is_empty() {
+            let block = std::mem::take(&mut self.pending);
+            self.run(&block, Some(block.len()), out)?;
+        }
+        while self.emitted < expected {
+            let before_pump = self.emitted;
+            self.run(&[], Some(0), out)?;
+            if self.emitted == before_pump && self.to_skip == 0 {
+                break;
+            }
+        }
+        // Cut to the exact length (only this call's output can be past it:
+        // full chunks never reach the end of the input).
+        let keep = expected.min(exact).saturating_sub(emitted_before) as usize;
+        out.truncate(before + keep.min(out.len() - before));
+        self.emitted = emitted_before + (out.len() - before) as u64;
+        Ok(())
+    }
+
+    fn run(&mut self, input: &[f32], partial_len: Option<usize>, out: &mut Vec<f32>) -> Result<(), AudioError> {
+        let (from_hz, to_hz) = (self.from_hz, self.to_hz);
+        let err = |e: &dyn std::fmt::Display| AudioError::Resample { from_hz, to_hz, reason: e.to_string() };
+        let inner = self.inner.as_mut().expect("only called when resampling");
+        let max = inner.output_frames_max();
+        self.scratch.resize(max, 0.0);
+        let adapter_in = InterleavedSlice::new(input, 1, input.len()).map_err(|e| err(&e))?;
+        let mut adapter_out = InterleavedSlice::new_mut(&mut self.scratch, 1, max).map_err(|e| err(&e))?;
+        let indexing = rubato::Indexing { input_offset: 0, output_offset: 0, active_channels_mask: None, partial_len };
+        let (_, produced) = inner.process_into_buffer(&adapter_in, &mut adapter_out, Some(&indexing)).map_err(|e| err(&e))?;
+        let skip = self.to_skip.min(produced);
+        self.to_skip -= skip;
+        out.extend_from_slice(&self.scratch[skip..produced]);
+        self.emitted += (produced - skip) as u64;
+        Ok(())
     }
 }
 
@@ -331,6 +504,30 @@ mod tests {
 
     fn rms(x: &[f32]) -> f64 {
         (x.iter().map(|&v| (v as f64).powi(2)).sum::<f64>() / x.len() as f64).sqrt()
+    }
+
+    /// Pushed in blocks of any size, the stream gives exactly the batch
+    /// output, at every length around the chunk size.
+    #[test]
+    fn stream_resampler_matches_batch_bit_for_bit() {
+        let src = speechlike(1.4, 16_000);
+        let chunk = SignalResampler::CHUNK;
+        for (from, to) in [(16_000u32, 8040u32), (44_100, 8040), (8040, 8040), (8000, 8040)] {
+            for len in [1, 100, chunk - 1, chunk, chunk + 1, 2 * chunk, 2 * chunk + 7, src.samples.len()] {
+                let input = &src.samples[..len.min(src.samples.len())];
+                let batch = SignalResampler::new(from, to).unwrap().process(input).unwrap().to_vec();
+                for block in [1usize, 333, chunk, chunk + 5, 100_000] {
+                    let mut s = StreamResampler::new(from, to).unwrap();
+                    let mut out = Vec::new();
+                    for b in input.chunks(block) {
+                        s.push(b, &mut out).unwrap();
+                    }
+                    s.finish(&mut out).unwrap();
+                    assert_eq!(out.len(), batch.len(), "{from}->{to} len {len} block {block}");
+                    assert!(out.iter().zip(&batch).all(|(a, b)| a.to_bits() == b.to_bits()), "{from}->{to} len {len} block {block}");
+                }
+            }
+        }
     }
 
     #[test]

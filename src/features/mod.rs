@@ -21,11 +21,13 @@
 
 pub mod lpc;
 pub mod lsp;
+pub mod stream;
 
 use serde::{Deserialize, Serialize};
 
 use crate::audio::{self, AudioError, Signal};
 use lsp::{LspOutcome, LspSolver};
+pub use stream::{StreamSummary, stream_wav_features};
 
 /// The front end's settings; the defaults are the paper's.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, clap::Args)]
@@ -231,9 +233,21 @@ impl FeatureExtractor {
     /// rate, already pre-emphasised) into `out[0..dims]`. Returns false when
     /// the frame needed a fallback.
     pub fn frame_at(&mut self, signal: &[f32], time_s: f64, out: &mut [f64]) -> bool {
-        let fs = self.config.analysis_rate_hz as f64;
+        self.frame_at_offset(signal, 0, time_s, out)
+    }
+
+    /// First sample (at the analysis rate) of the frame centred at `time_s`.
+    pub fn frame_start(&self, time_s: f64) -> i64 {
+        (time_s * self.config.analysis_rate_hz as f64).round() as i64 - (self.frame.len() / 2) as i64
+    }
+
+    /// [`frame_at`](Self::frame_at) on a window of the signal: `signal[0]`
+    /// is sample `offset` of the whole signal; samples outside the window are
+    /// taken as zero, so the window must hold every sample of the frame that
+    /// exists.
+    pub fn frame_at_offset(&mut self, signal: &[f32], offset: i64, time_s: f64, out: &mut [f64]) -> bool {
         let len = self.frame.len();
-        let start = (time_s * fs).round() as i64 - (len / 2) as i64;
+        let start = self.frame_start(time_s) - offset;
         let mut sum_sq = 0.0;
         for (n, (f, w)) in self.frame.iter_mut().zip(&self.window).enumerate() {
             let idx = start + n as i64;

@@ -1,0 +1,222 @@
+//! The front end over a WAV file read block by block, for inputs too long to
+//! hold in memory (an hour of speech is 230 MB as f32 at 16 kHz; the
+//! streaming front end holds a block of it).
+//!
+//! The result is exactly (bit for bit) that of [`super::features_of_wav`]:
+//! the resampler replays the batch resampler's chunk schedule
+//! ([`StreamResampler`]), pre-emphasis carries its one sample of state across
+//! blocks, and each frame is analysed once every sample it covers has
+//! arrived (or the signal has ended, past which it is zero-padded as in the
+//! batch path). Memory is bounded by the block size and one frame, whatever
+//! the length of the input.
+
+use std::path::Path;
+
+use super::{FeatureConfig, FeatureError, FeatureExtractor, FrameTimes, check_times};
+use crate::audio::{AudioError, StreamResampler, WavBlocks};
+
+/// Source sample frames read per block.
+const BLOCK_FRAMES: usize = 1 << 16;
+
+/// What [`stream_wav_features`] read and wrote.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StreamSummary {
+    /// Feature column names.
+    pub names: Vec<String>,
+    /// Frames given to the sink.
+    pub frames: usize,
+    /// Of those, frames that needed a fallback (silence, near-singular).
+    pub degenerate_frames: usize,
+    /// The file's sample rate.
+    pub source_rate_hz: u32,
+    /// Sample frames read from the file.
+    pub source_samples: u64,
+}
+
+/// Reads `path` (channel `channel`) in blocks and hands each frame's
+/// features, in time order, to `sink(time_s, features)`: the front end of
+/// [`super::features_of_wav`] in bounded memory. Fixed-rate frame times come
+/// from the duration the header declares (a file whose data ends early is an
+/// error, as in [`crate::audio::read_wav`]). An error from the sink stops
+/// the stream and is returned.
+pub fn stream_wav_features<E, F>(
+    path: &Path,
+    channel: usize,
+    config: &FeatureConfig,
+    times: &FrameTimes,
+    mut sink: F,
+) -> Result<StreamSummary, E>
+where
+    E: From<FeatureError>,
+    F: FnMut(f64, &[f64]) -> Result<(), E>,
+{
+    config.validate()?;
+    if let FrameTimes::Given(t) = times {
+        check_times(t)?;
+    }
+    let mut blocks = WavBlocks::open(path, channel).map_err(FeatureError::from)?;
+    let source_rate_hz = blocks.sample_rate_hz();
+    let duration_secs = blocks.declared_secs();
+    let mut resampler = StreamResampler::new(source_rate_hz, config.analysis_rate_hz).map_err(FeatureError::from)?;
+    let mut extractor = FeatureExtractor::new(config)?;
+    let frame_len = config.frame_len() as i64;
+    let time_at = |k: usize| -> Option<f64> {
+        match times {
+            FrameTimes::Fixed => {
+                let t = k as f64 / config.frame_rate_hz;
+                (t < duration_secs).then_some(t)
+            }
+            FrameTimes::Given(t) => t.get(k).copied(),
+        }
+    };
+    let alpha = config.pre_emphasis;
+    let mut prev = 0.0f64;
+    let mut raw = Vec::with_capacity(BLOCK_FRAMES);
+    let mut resampled = Vec::new();
+    // The part of the (pre-emphasised) analysis-rate signal later frames
+    // still need: window[0] is sample `window_start`.
+    let mut window: Vec<f32> = Vec::new();
+    let mut window_start: i64 = 0;
+    let mut row = vec![0.0; config.dims()];
+    let mut next = 0usize;
+    let mut degenerate = 0usize;
+    loop {
+        raw.clear();
+        let n = blocks.next_block(&mut raw, BLOCK_FRAMES).map_err(FeatureError::from)?;
+        resampled.clear();
+        let ended = n == 0;
+        if ended {
+            let samples = resampler.input_frames();
+            if samples == 0 {
+                return Err(FeatureError::from(AudioError::Empty { path: path.to_owned() }).into());
+            }
+            let needed = (config.frame_secs * source_rate_hz as f64).round() as usize;
+            if samples < needed as u64 {
+                return Err(FeatureError::from(AudioError::TooShort {
+                    path: path.to_owned(),
+                    samples: samples as usize,
+                    needed,
+                    frame_ms: config.frame_secs * 1e3,
+                })
+                .into());
+            }
+            resampler.finish(&mut resampled).map_err(FeatureError::from)?;
+        } else {
+            resampler.push(&raw, &mut resampled).map_err(FeatureError::from)?;
+        }
+        if alpha > 0.0 {
+            for v in &mut resampled {
+                let x = *v as f64;
+                *v = (x - alpha * prev) as f32;
+                prev = x;
+            }
+        }
+        window.extend_from_slice(&resampled);
+        let window_end = window_start + window.len() as i64;
+        while let Some(t) = time_at(next) {
+            if !ended && extractor.frame_start(t) + frame_len > window_end {
+                break;
+            }
+            if !extractor.frame_at_offset(&window, window_start, t, &mut row) {
+                degenerate += 1;
+            }
+            sink(t, &row)?;
+            next += 1;
+        }
+        if ended {
+            break;
+        }
+        // Frame starts never decrease: what lies before the next one is done.
+        if let Some(t) = time_at(next) {
+            let drop = (extractor.frame_start(t) - window_start).clamp(0, window.len() as i64);
+            window.drain(..drop as usize);
+            window_start += drop;
+        }
+    }
+    Ok(StreamSummary {
+        names: config.names(),
+        frames: next,
+        degenerate_frames: degenerate,
+        source_rate_hz,
+        source_samples: resampler.input_frames(),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::audio::{Signal, speechlike, write_wav_f32, write_wav_i16};
+    use crate::features::features_of_wav;
+
+    fn collect(path: &Path, config: &FeatureConfig, times: &FrameTimes) -> Result<(Vec<f64>, Vec<f64>, usize), FeatureError> {
+        let mut ts = Vec::new();
+        let mut data = Vec::new();
+        let summary = stream_wav_features::<FeatureError, _>(path, 0, config, times, |t, row| {
+            ts.push(t);
+            data.extend_from_slice(row);
+            Ok(())
+        })?;
+        assert_eq!(summary.frames, ts.len());
+        Ok((ts, data, summary.degenerate_frames))
+    }
+
+    /// The streamed features are the batch features, bit for bit, over
+    /// rates, lengths across block boundaries, pre-emphasis, RMS and given
+    /// times (including frames past the end).
+    #[test]
+    fn streaming_matches_batch_exactly() {
+        let dir = tempfile::tempdir().unwrap();
+        let rms = FeatureConfig { rms: true, pre_emphasis: 0.97, ..FeatureConfig::default() };
+        let cases: Vec<(u32, f64, FeatureConfig)> = vec![
+            (16_000, 5.3, FeatureConfig::default()),
+            (44_100, 1.7, rms.clone()),
+            (8040, 4.2, FeatureConfig::default()),
+            (22_050, 0.06, rms),
+        ];
+        for (i, (rate, secs, config)) in cases.into_iter().enumerate() {
+            let sig = speechlike(secs, rate);
+            let path = dir.path().join(format!("s{i}.wav"));
+            if i % 2 == 0 { write_wav_f32(&path, &sig).unwrap() } else { write_wav_i16(&path, &sig).unwrap() }
+            let dur = sig.duration_secs();
+            let given = FrameTimes::Given(vec![0.0, 0.013, dur * 0.5, dur - 0.001, dur + 0.01, dur + 0.2]);
+            for times in [FrameTimes::Fixed, given] {
+                let batch = features_of_wav(&path, 0, &config, &times).unwrap();
+                let (ts, data, degenerate) = collect(&path, &config, &times).unwrap();
+                assert_eq!(ts, batch.times_s, "case {i}");
+                assert_eq!(data.len(), batch.data.len());
+                assert!(data.iter().zip(&batch.data).all(|(a, b)| a.to_bits() == b.to_bits()), "case {i}: values differ");
+                assert_eq!(degenerate, batch.degenerate_frames);
+            }
+        }
+    }
+
+    #[test]
+    fn streaming_reports_bad_files_like_batch() {
+        let dir = tempfile::tempdir().unwrap();
+        let short = dir.path().join("short.wav");
+        write_wav_f32(&short, &Signal::new(vec![0.1; 100], 16_000)).unwrap();
+        let e = collect(&short, &FeatureConfig::default(), &FrameTimes::Fixed).unwrap_err();
+        assert!(matches!(e, FeatureError::Audio(AudioError::TooShort { .. })), "{e}");
+        assert!(e.to_string().contains("short.wav"));
+        let missing = dir.path().join("missing.wav");
+        let e = collect(&missing, &FeatureConfig::default(), &FrameTimes::Fixed).unwrap_err();
+        assert!(matches!(e, FeatureError::Audio(AudioError::Open { .. })), "{e}");
+        let bad_times = FrameTimes::Given(vec![0.2, 0.1]);
+        let e = collect(&short, &FeatureConfig::default(), &bad_times).unwrap_err();
+        assert!(matches!(e, FeatureError::Times { index: 1, .. }), "{e}");
+    }
+
+    #[test]
+    fn sink_errors_stop_the_stream() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("a.wav");
+        write_wav_f32(&path, &speechlike(2.0, 16_000)).unwrap();
+        let mut seen = 0;
+        let r = stream_wav_features::<FeatureError, _>(&path, 0, &FeatureConfig::default(), &FrameTimes::Fixed, |_, _| {
+            seen += 1;
+            if seen == 5 { Err(FeatureError::Config("stop".into())) } else { Ok(()) }
+        });
+        assert!(matches!(r, Err(FeatureError::Config(m)) if m == "stop"));
+        assert_eq!(seen, 5);
+    }
+}
