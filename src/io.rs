@@ -12,6 +12,17 @@ pub fn write_atomic<F>(path: &Path, fill: F) -> std::io::Result<()>
 where
     F: FnOnce(&mut BufWriter<&mut std::fs::File>) -> std::io::Result<()>,
 {
+    write_atomic_with(path, fill)
+}
+
+/// [`write_atomic`] with the filler's own error type (an I/O error of the
+/// temporary file converts into it), for content produced by a computation
+/// that can fail half-way, such as a stream of features.
+pub fn write_atomic_with<E, F>(path: &Path, fill: F) -> Result<(), E>
+where
+    E: From<std::io::Error>,
+    F: FnOnce(&mut BufWriter<&mut std::fs::File>) -> Result<(), E>,
+{
     let dir = match path.parent() {
         Some(p) if !p.as_os_str().is_empty() => p,
         _ => Path::new("."),
@@ -23,6 +34,7 @@ where
         fill(&mut w)?;
         w.flush()?;
     }
+    stall_for_tests(path, tmp.path());
     // tempfile creates files readable by their owner only; an output is an
     // ordinary file (rw-r--r-- before the umask).
     #[cfg(unix)]
@@ -34,6 +46,18 @@ where
     tmp.as_file().sync_all()?;
     tmp.persist(path).map_err(|e| e.error)?;
     Ok(())
+}
+
+/// Fault injection for the crash tests: with `TALKFACE_TEST_STALL_WRITE`
+/// set to a file name, a write of that name stops for a minute once its
+/// content is in the temporary file and before the rename, after saying so
+/// on stderr, so that a test can kill the process in the middle of the write.
+fn stall_for_tests(path: &Path, tmp: &Path) {
+    let Some(name) = std::env::var_os("TALKFACE_TEST_STALL_WRITE") else { return };
+    if path.file_name() == Some(name.as_os_str()) {
+        eprintln!("talkface: test stall: {} written to {}, not yet renamed", path.display(), tmp.display());
+        std::thread::sleep(std::time::Duration::from_secs(60));
+    }
 }
 
 /// The process umask (read by setting it and restoring it).

@@ -14,7 +14,8 @@ use talkface::audio::{self, Signal};
 fn compare(dir: &Path, wav: &Path, extra_ours: &[&str], extra_ref: &[&str], tol: f64) -> usize {
     let ours = dir.join("ours.csv");
     let theirs = dir.join("ref.csv");
-    let mut args: Vec<&OsStr> = vec![OsStr::new("features"), wav.as_os_str(), OsStr::new("--out"), ours.as_os_str()];
+    // The same output file is reused for every case.
+    let mut args: Vec<&OsStr> = vec![OsStr::new("features"), wav.as_os_str(), OsStr::new("--force"), OsStr::new("--out"), ours.as_os_str()];
     args.extend(extra_ours.iter().map(OsStr::new));
     let (code, _, err) = common::run_talkface(&args);
     assert_eq!(code, 0, "{err}");

@@ -534,6 +534,7 @@ fn preview_renders_a_face_and_the_cli_writes_png() {
         glb.as_os_str(),
         "--out".as_ref(),
         out.as_os_str(),
+        "--force".as_ref(),
         "--morph".as_ref(),
         "smirk=1".as_ref(),
     ]);

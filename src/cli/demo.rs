@@ -162,6 +162,8 @@ pub fn run(args: DemoArgs) -> anyhow::Result<ExitCode> {
             no_mesh: false,
             no_markers: false,
             out: frames.clone(),
+            // The demo owns its folder: it replaces its own earlier frames.
+            force: true,
         })?;
     }
     println!("\nmodels in {}; Table 3, estimates, Figure 2 and frames of held-out take {} in {}", models_dir.display(), u.id, out.display());

@@ -29,42 +29,51 @@ pub struct FeaturesArgs {
     /// Channel of the WAV file to analyse (from 0).
     #[arg(long, default_value_t = 0, value_name = "N")]
     pub channel: usize,
-    /// Output CSV (written atomically).
+    /// Output CSV (written atomically, row by row as the audio streams in).
     #[arg(long, short, value_name = "FILE.csv")]
     pub out: PathBuf,
+    /// Replace the output if it exists.
+    #[arg(long)]
+    pub force: bool,
     #[command(flatten)]
     pub config: FeatureConfig,
 }
 
 pub fn run(args: FeaturesArgs) -> anyhow::Result<ExitCode> {
+    super::refuse_overwrite(&args.out, args.force)?;
     let times = match &args.times {
         Some(path) => FrameTimes::Given(tracks::read_csv(path)?.times_s),
         None => FrameTimes::Fixed,
     };
-    let f = features::features_of_wav(&args.audio, args.channel, &args.config, &times)?;
-    talkface::io::write_atomic(&args.out, |w| {
+    // The audio is read in blocks and each row written as its frame is
+    // analysed: memory does not grow with the length of the recording.
+    let mut summary = None;
+    talkface::io::write_atomic_with::<anyhow::Error, _>(&args.out, |w| {
         write!(w, "time_s")?;
-        for n in &f.names {
+        for n in args.config.names() {
             write!(w, ",{n}")?;
         }
         writeln!(w)?;
-        for i in 0..f.frames() {
-            write!(w, "{}", f.times_s[i])?;
-            for v in f.row(i) {
+        let s = features::stream_wav_features::<anyhow::Error, _>(&args.audio, args.channel, &args.config, &times, |t, row| {
+            write!(w, "{t}")?;
+            for v in row {
                 write!(w, ",{v}")?;
             }
             writeln!(w)?;
-        }
+            Ok(())
+        })?;
+        summary = Some(s);
         Ok(())
     })
-    .with_context(|| format!("{}: cannot write", args.out.display()))?;
+    .with_context(|| format!("{}: not written", args.out.display()))?;
+    let s = summary.expect("set by the writer");
     eprintln!(
         "{}: {} frames x {} features{}",
         args.out.display(),
-        f.frames(),
-        f.dims(),
-        if f.degenerate_frames > 0 {
-            format!(" ({} frames needed a fallback: silence or near-singular)", f.degenerate_frames)
+        s.frames,
+        s.names.len(),
+        if s.degenerate_frames > 0 {
+            format!(" ({} frames needed a fallback: silence or near-singular)", s.degenerate_frames)
         } else {
             String::new()
         }

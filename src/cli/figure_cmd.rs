@@ -42,6 +42,9 @@ pub struct FigureArgs {
     /// Output PNG (written atomically).
     #[arg(long, short)]
     pub out: PathBuf,
+    /// Replace outputs that exist.
+    #[arg(long)]
+    pub force: bool,
 }
 
 fn parse_size(s: &str) -> anyhow::Result<(u32, u32)> {
@@ -78,6 +81,7 @@ fn model_path(path: &Path, speaker: &str) -> anyhow::Result<PathBuf> {
 }
 
 pub fn run(args: FigureArgs) -> anyhow::Result<ExitCode> {
+    super::refuse_overwrite(&args.out, args.force)?;
     let (width, height) = parse_size(&args.size)?;
     if !(args.scale.is_finite() && (0.25..=8.0).contains(&args.scale)) {
         bail!("--scale {}: must be in 0.25..=8", args.scale);

@@ -33,6 +33,9 @@ pub struct ProceduralArgs {
     /// Output landmarks TOML (default: beside --out, FILE.landmarks.toml).
     #[arg(long, value_name = "FILE.toml")]
     pub landmarks: Option<PathBuf>,
+    /// Replace outputs that exist.
+    #[arg(long)]
+    pub force: bool,
 }
 
 #[derive(Debug, Args)]
@@ -52,6 +55,9 @@ pub struct ImportArgs {
     /// Output GLB (written atomically).
     #[arg(long, short, value_name = "FILE.glb")]
     pub out: PathBuf,
+    /// Replace outputs that exist.
+    #[arg(long)]
+    pub force: bool,
 }
 
 #[derive(Debug, Args)]
@@ -61,6 +67,9 @@ pub struct PreviewArgs {
     /// Output PNG (written atomically).
     #[arg(long, short, value_name = "FILE.png")]
     pub out: PathBuf,
+    /// Replace outputs that exist.
+    #[arg(long)]
+    pub force: bool,
     /// Morph weight as NAME=WEIGHT (repeatable), e.g. jawOpen=1.0.
     #[arg(long = "morph", value_name = "NAME=WEIGHT", value_parser = parse_name_weight)]
     pub morphs: Vec<(String, f32)>,
@@ -136,6 +145,8 @@ fn summary(mesh: &CpuMesh) -> String {
 fn procedural(a: ProceduralArgs) -> anyhow::Result<ExitCode> {
     let t = std::time::Instant::now();
     let landmarks = a.landmarks.clone().unwrap_or_else(|| landmarks_path_for(&a.out));
+    super::refuse_overwrite(&a.out, a.force)?;
+    super::refuse_overwrite(&landmarks, a.force)?;
     let head = mesh::procedural::write(&a.out, &landmarks)?;
     let size = std::fs::metadata(&a.out).map(|m| m.len()).unwrap_or(0);
     eprintln!("{}: {}, {} bytes ({:.1} s)", a.out.display(), summary(&head.mesh), size, t.elapsed().as_secs_f64());
@@ -149,6 +160,7 @@ fn procedural(a: ProceduralArgs) -> anyhow::Result<ExitCode> {
 }
 
 fn import(a: ImportArgs) -> anyhow::Result<ExitCode> {
+    super::refuse_overwrite(&a.out, a.force)?;
     let mesh = match (&a.obj, &a.gltf) {
         (Some(o), _) => obj::import_obj(o, &a.morphs, a.units)?,
         (None, Some(g)) => gltf::load(g)?,
@@ -164,6 +176,7 @@ fn import(a: ImportArgs) -> anyhow::Result<ExitCode> {
 }
 
 fn preview_cmd(a: PreviewArgs) -> anyhow::Result<ExitCode> {
+    super::refuse_overwrite(&a.out, a.force)?;
     let mesh = gltf::load(&a.mesh)?;
     let weights = mesh.weights_from_pairs(&a.morphs).with_context(|| a.mesh.display().to_string())?;
     let posed = mesh.apply_morph_weights(&weights)?;

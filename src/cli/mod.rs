@@ -6,6 +6,7 @@ mod corpus_cmd;
 mod demo;
 mod deform_bench;
 mod features_cmd;
+mod long_bench;
 #[cfg(feature = "viewer")]
 mod figure_cmd;
 mod mesh_cmd;
@@ -65,6 +66,15 @@ enum Command {
     Mesh(mesh_cmd::MeshArgs),
     /// Benchmarks that print ratios against a baseline run in the same process.
     Bench(bench::BenchArgs),
+}
+
+/// Refuses to replace an existing output unless `--force` was given (checked
+/// before any work, so that a long run does not end in a refusal).
+pub(crate) fn refuse_overwrite(path: &std::path::Path, force: bool) -> anyhow::Result<()> {
+    if !force && std::fs::symlink_metadata(path).is_ok() {
+        anyhow::bail!("{}: already exists; use --force to overwrite it", path.display());
+    }
+    Ok(())
 }
 
 pub fn run() -> anyhow::Result<ExitCode> {

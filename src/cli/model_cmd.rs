@@ -9,7 +9,7 @@ use anyhow::Context;
 use clap::Args;
 use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 
-use talkface::corpus::{tracks::Track, Corpus, HoldOut};
+use talkface::corpus::{Corpus, HoldOut};
 use talkface::features::{FeatureConfig, FrameTimes};
 use talkface::model::neural::TrainReport;
 use talkface::model::{Estimator, FaceModel, LinearParams, NeuralParams, PcaParams, Progress, Smoothing, TrainParams};
@@ -174,6 +174,9 @@ pub struct TrainCmd {
     /// receives <speaker>.tfmodel for each.
     #[arg(long, short)]
     pub out: PathBuf,
+    /// Replace model files that exist.
+    #[arg(long)]
+    pub force: bool,
     #[command(flatten)]
     pub train: TrainArgs,
 }
@@ -187,6 +190,10 @@ pub fn train(args: TrainCmd) -> anyhow::Result<ExitCode> {
         None => corpus.speakers(),
     };
     let to_folder = speakers.len() > 1;
+    let path_of = |speaker: &str| if to_folder { args.out.join(format!("{speaker}.tfmodel")) } else { args.out.clone() };
+    for speaker in &speakers {
+        super::refuse_overwrite(&path_of(speaker), args.force)?;
+    }
     if to_folder {
         std::fs::create_dir_all(&args.out).with_context(|| format!("{}: cannot create the model folder", args.out.display()))?;
     }
@@ -196,7 +203,7 @@ pub fn train(args: TrainCmd) -> anyhow::Result<ExitCode> {
         let set = data.train_set()?;
         let bars = Bars::new(&speaker, params.neural.epochs);
         let model = params.fit(&set, &bars).map_err(|e| anyhow::anyhow!("speaker {speaker}: {e}"))?;
-        let path = if to_folder { args.out.join(format!("{speaker}.tfmodel")) } else { args.out.clone() };
+        let path = path_of(&speaker);
         model.save(&path)?;
         println!(
             "{}: speaker {speaker}, {} training frames from {} takes, K = {} ({:.1}% of the variance), {} columns",
@@ -223,11 +230,17 @@ pub struct EvalCmd {
     /// Also write the results as JSON (per-utterance detail).
     #[arg(long, value_name = "FILE")]
     pub json: Option<PathBuf>,
+    /// Replace the JSON file if it exists.
+    #[arg(long)]
+    pub force: bool,
     #[command(flatten)]
     pub train: TrainArgs,
 }
 
 pub fn eval(args: EvalCmd) -> anyhow::Result<ExitCode> {
+    if let Some(path) = &args.json {
+        super::refuse_overwrite(path, args.force)?;
+    }
     let corpus = Corpus::open(&args.corpus)?;
     let (report, warnings) = match &args.model {
         Some(path) => {
@@ -275,6 +288,9 @@ pub struct PredictCmd {
     /// Tracks CSV in FORMAT.md's layout; with `both`, X.neural.csv and X.linear.csv.
     #[arg(long, short)]
     pub out: PathBuf,
+    /// Replace outputs that exist.
+    #[arg(long)]
+    pub force: bool,
 }
 
 fn suffixed(path: &Path, tag: &str) -> PathBuf {
@@ -285,20 +301,59 @@ fn suffixed(path: &Path, tag: &str) -> PathBuf {
 
 pub fn predict(args: PredictCmd) -> anyhow::Result<ExitCode> {
     let model = FaceModel::load(&args.model)?;
-    let f = talkface::features::features_of_wav(&args.audio, args.channel, &model.features, &FrameTimes::Fixed)?;
-    let inputs = nalgebra::DMatrix::from_row_slice(f.frames(), f.dims(), &f.data);
     let which: Vec<Estimator> = match args.estimator {
         Which::Neural => vec![Estimator::Neural],
         Which::Linear => vec![Estimator::Linear],
         Which::Both => Estimator::ALL.to_vec(),
     };
-    for est in which {
+    let outputs: Vec<(Estimator, PathBuf)> = which
+        .into_iter()
+        .map(|est| (est, if args.estimator == Which::Both { suffixed(&args.out, est.name()) } else { args.out.clone() }))
+        .collect();
+    for (_, path) in &outputs {
+        super::refuse_overwrite(path, args.force)?;
+    }
+    // The audio streams through the front end in blocks; only the features
+    // (P values a frame) and one estimator's trajectories are held.
+    let dims = model.features.dims();
+    let mut times = Vec::new();
+    let mut data = Vec::new();
+    talkface::features::stream_wav_features::<anyhow::Error, _>(&args.audio, args.channel, &model.features, &FrameTimes::Fixed, |t, row| {
+        times.push(t);
+        data.extend_from_slice(row);
+        Ok(())
+    })?;
+    let inputs = nalgebra::DMatrix::from_row_slice(times.len(), dims, &data);
+    drop(data);
+    for (est, path) in outputs {
         let x = pipeline::estimate(&model, &inputs, est)?;
-        let path = if args.estimator == Which::Both { suffixed(&args.out, est.name()) } else { args.out.clone() };
-        let data: Vec<f64> = (0..x.nrows()).flat_map(|r| x.row(r).iter().copied().collect::<Vec<_>>()).collect();
-        let track = Track::from_columns(path.clone(), f.times_s.clone(), model.columns.clone(), data);
-        talkface::corpus::tracks::write_csv(&path, &track).with_context(|| format!("{}: cannot write", path.display()))?;
+        write_trajectories(&path, &times, &model.columns, &x).with_context(|| format!("{}: cannot write", path.display()))?;
         println!("{}: {} frames x {} columns ({} estimator)", path.display(), x.nrows(), x.ncols(), est.name());
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// Writes frames × columns trajectories as a tracks CSV (FORMAT.md; the
+/// layout of `tracks::write_csv`), atomically, row by row.
+fn write_trajectories(path: &Path, times: &[f64], columns: &[String], x: &nalgebra::DMatrix<f64>) -> std::io::Result<()> {
+    use std::io::Write;
+    talkface::io::write_atomic(path, |w| {
+        write!(w, "time_s")?;
+        for c in columns {
+            write!(w, ",{c}")?;
+        }
+        writeln!(w)?;
+        for (f, t) in times.iter().enumerate() {
+            write!(w, "{t}")?;
+            for v in x.row(f).iter() {
+                if v.is_nan() {
+                    write!(w, ",nan")?;
+                } else {
+                    write!(w, ",{v}")?;
+                }
+            }
+            writeln!(w)?;
+        }
+        Ok(())
+    })
 }

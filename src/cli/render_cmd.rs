@@ -65,9 +65,12 @@ pub struct RenderArgs {
     pub no_mesh: bool,
     #[arg(long)]
     pub no_markers: bool,
-    /// Output PNG (or, with --all, a folder).
+    /// Output PNG (or, with --all, a folder that receives frame_NNNNN.png).
     #[arg(long, short)]
     pub out: PathBuf,
+    /// Replace output files that exist.
+    #[arg(long)]
+    pub force: bool,
 }
 
 fn parse_size(s: &str) -> anyhow::Result<(u32, u32)> {
@@ -188,6 +191,10 @@ pub fn run(args: RenderArgs) -> anyhow::Result<ExitCode> {
     let target = renderer.target(width, height)?;
     let camera = Camera::framing_face(&animator.mesh, &animator.rig.sites_m());
     let mut states: Vec<_> = sources.iter().map(|_| animator.state()).collect();
+    let frame_path = |k: usize| if args.all { args.out.join(format!("frame_{k:05}.png")) } else { args.out.clone() };
+    for k in 0..if args.all { times.len() } else { 1 } {
+        super::refuse_overwrite(&frame_path(k), args.force)?;
+    }
     if args.all {
         std::fs::create_dir_all(&args.out).with_context(|| format!("{}: cannot create", args.out.display()))?;
     }
@@ -222,8 +229,7 @@ pub fn run(args: RenderArgs) -> anyhow::Result<ExitCode> {
             background: [0.92, 0.92, 0.92],
         };
         let image = renderer.render_image(Some(&gpu_mesh), &scene, &target)?;
-        let path = if args.all { args.out.join(format!("frame_{k:05}.png")) } else { args.out.clone() };
-        image.write_png(&path)?;
+        image.write_png(&frame_path(k))?;
     }
     let filled: u64 = states.iter().map(|s| s.filled_total()).sum();
     if filled > 0 {
