@@ -75,6 +75,19 @@ pub enum BenchWhat {
         #[arg(long)]
         no_reference: bool,
     },
+    /// A long recording through `features` and `predict` (child processes):
+    /// peak memory and speed against a whole-file-in-memory baseline.
+    Long {
+        /// Minutes of audio.
+        #[arg(long, default_value_t = 60.0)]
+        minutes: f64,
+        /// Keep the WAV, model and outputs in this folder.
+        #[arg(long)]
+        keep: Option<std::path::PathBuf>,
+    },
+    /// (bench long's baseline child: whole file in memory.)
+    #[command(hide = true)]
+    LongBatchChild { audio: std::path::PathBuf },
 }
 
 pub fn run(args: BenchArgs) -> anyhow::Result<ExitCode> {
@@ -91,6 +104,8 @@ pub fn run(args: BenchArgs) -> anyhow::Result<ExitCode> {
         BenchWhat::Model { frames, epochs, repeat, no_reference } => bench_model(frames, epochs, repeat, no_reference),
         #[cfg(feature = "viewer")]
         BenchWhat::Playback { secs } => bench_playback(secs),
+        BenchWhat::Long { minutes, keep } => super::long_bench::bench_long(minutes, keep.as_deref()),
+        BenchWhat::LongBatchChild { audio } => super::long_bench::batch_child(&audio),
     }
 }
 
