@@ -21,6 +21,7 @@
 
 pub mod lpc;
 pub mod lsp;
+pub mod mfcc;
 
 use serde::{Deserialize, Serialize};
 
@@ -365,6 +366,30 @@ pub fn features_of_wav(
         .into());
     }
     features_of(&signal, config, times)
+}
+
+/// Fills `out` with the frame centred at `time_s` of `signal` (at `fs` Hz)
+/// times `window` (`out.len() == window.len()` = L), by the module's
+/// framing convention: sample n of the frame is signal[round(time_s · fs) −
+/// floor(L / 2) + n], zero past either end, times window[n]. This is the
+/// frame [`FeatureExtractor::frame_at`] analyses (the MFCC front end,
+/// [`mfcc`], uses it). Returns the sum of squares of the un-windowed
+/// samples. Allocates nothing.
+///
+/// # Panics
+/// If `out` and `window` differ in length.
+pub fn windowed_frame(signal: &[f32], time_s: f64, fs: f64, window: &[f64], out: &mut [f64]) -> f64 {
+    assert_eq!(out.len(), window.len(), "frame buffer and window differ in length");
+    let len = out.len();
+    let start = (time_s * fs).round() as i64 - (len / 2) as i64;
+    let mut sum_sq = 0.0;
+    for (n, (f, w)) in out.iter_mut().zip(window).enumerate() {
+        let idx = start + n as i64;
+        let x = if idx >= 0 && (idx as usize) < signal.len() { signal[idx as usize] as f64 } else { 0.0 };
+        sum_sq += x * x;
+        *f = x * w;
+    }
+    sum_sq
 }
 
 /// The symmetric Hamming window of `len` samples.
