@@ -19,6 +19,7 @@
 //! A(z) = 1, whose LSPs are kπ/(P+1). See [`lsp`] for the other fallbacks;
 //! [`Features::degenerate_frames`] counts every frame that needed one.
 
+pub mod context;
 pub mod lpc;
 pub mod lsp;
 pub mod mfcc;
