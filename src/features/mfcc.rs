@@ -71,16 +71,20 @@ pub fn fft_len(frame_len: usize) -> usize {
 
 /// MFCC settings (the analysis rate, frame length and pre-emphasis come
 /// from the [`FeatureConfig`] the frames are shared with).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, clap::Args)]
 #[serde(default, deny_unknown_fields)]
 pub struct MfccConfig {
-    /// Number M of triangular mel filters.
+    /// MFCC: number M of triangular mel filters.
+    #[arg(long = "mel-filters", default_value_t = 24, value_name = "M")]
     pub n_filters: usize,
-    /// Number of cepstral coefficients kept, C0..C(n_coeffs−1); at most M.
+    /// MFCC: cepstral coefficients kept, C0..C(n−1); at most M.
+    #[arg(long = "mfcc-coeffs", default_value_t = 13, value_name = "N")]
     pub n_coeffs: usize,
-    /// Lower edge of the first filter (Hz).
+    /// MFCC: lower edge of the first mel filter (Hz).
+    #[arg(long = "mel-low-hz", default_value_t = 0.0, value_name = "HZ")]
     pub low_hz: f64,
-    /// Upper edge of the last filter (Hz); None = fs / 2.
+    /// MFCC: upper edge of the last mel filter (Hz); default fs / 2.
+    #[arg(long = "mel-high-hz", value_name = "HZ")]
     pub high_hz: Option<f64>,
 }
 
@@ -91,6 +95,11 @@ impl Default for MfccConfig {
 }
 
 impl MfccConfig {
+    /// True for the default settings (left out of model files).
+    pub fn is_default(&self) -> bool {
+        *self == MfccConfig::default()
+    }
+
     /// The upper edge in Hz at sample rate `fs`.
     pub fn high_hz_at(&self, fs: f64) -> f64 {
         self.high_hz.unwrap_or(fs / 2.0)

@@ -60,7 +60,39 @@ pub struct FeatureConfig {
     /// Append the frame's RMS energy in dB (re full scale, floored at −100 dB).
     #[arg(long)]
     pub rms: bool,
+    /// What each frame gives: the paper's LSPs, or MFCCs of the same frame.
+    #[arg(long = "features", value_enum, default_value_t = FeatureKind::Lsp, value_name = "KIND")]
+    #[serde(skip_serializing_if = "FeatureKind::is_lsp")]
+    pub kind: FeatureKind,
+    #[command(flatten)]
+    #[serde(skip_serializing_if = "mfcc::MfccConfig::is_default")]
+    pub mfcc: mfcc::MfccConfig,
+    /// Append the HTK regression deltas (window ±2 frames, edges replicated)
+    /// of every per-frame feature (doubles the dimensions).
+    #[arg(long)]
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub deltas: bool,
 }
+
+/// The per-frame features.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum FeatureKind {
+    /// P line spectrum pairs of the LPC fit (the paper).
+    #[default]
+    Lsp,
+    /// Mel-frequency cepstral coefficients (see [`mfcc`]).
+    Mfcc,
+}
+
+impl FeatureKind {
+    fn is_lsp(&self) -> bool {
+        *self == FeatureKind::Lsp
+    }
+}
+
+/// Window (± frames) of the deltas that `--deltas` appends.
+pub const DELTA_WINDOW: usize = 2;
 
 impl Default for FeatureConfig {
     fn default() -> Self {
@@ -73,6 +105,9 @@ impl Default for FeatureConfig {
             white_noise_correction: 0.0,
             bandwidth_expansion_hz: 0.0,
             rms: false,
+            kind: FeatureKind::Lsp,
+            mfcc: mfcc::MfccConfig::default(),
+            deltas: false,
         }
     }
 }
@@ -97,18 +132,73 @@ impl FeatureConfig {
         (self.frame_secs * self.analysis_rate_hz as f64).round() as usize
     }
 
-    /// Number of feature dimensions (P LSPs, plus one with `rms`).
-    pub fn dims(&self) -> usize {
-        self.lpc_order + usize::from(self.rms)
+    /// Dimensions one frame gives: P LSPs or the MFCCs, plus one with `rms`.
+    pub fn frame_dims(&self) -> usize {
+        let base = match self.kind {
+            FeatureKind::Lsp => self.lpc_order,
+            FeatureKind::Mfcc => self.mfcc.n_coeffs,
+        };
+        base + usize::from(self.rms)
     }
 
-    /// Column names: lsp1..lspP (and rms_db).
+    /// Number of feature dimensions: [`frame_dims`](Self::frame_dims), twice
+    /// that with `deltas`.
+    pub fn dims(&self) -> usize {
+        self.frame_dims() * if self.deltas { 2 } else { 1 }
+    }
+
+    /// Column names: lsp1..lspP or c0..c(n−1), then rms_db, then with
+    /// `deltas` the same names prefixed `d_`.
     pub fn names(&self) -> Vec<String> {
-        let mut names: Vec<String> = (1..=self.lpc_order).map(|k| format!("lsp{k}")).collect();
+        let mut names: Vec<String> = match self.kind {
+            FeatureKind::Lsp => (1..=self.lpc_order).map(|k| format!("lsp{k}")).collect(),
+            FeatureKind::Mfcc => self.mfcc.names(),
+        };
         if self.rms {
             names.push("rms_db".into());
         }
+        if self.deltas {
+            let d: Vec<String> = names.iter().map(|n| format!("d_{n}")).collect();
+            names.extend(d);
+        }
         names
+    }
+
+    /// A short label of the feature set: `lsp`, `lsp+rms`, `mfcc+d`, ...
+    pub fn label(&self) -> String {
+        let mut s = match self.kind {
+            FeatureKind::Lsp => "lsp".to_string(),
+            FeatureKind::Mfcc => "mfcc".to_string(),
+        };
+        if self.rms {
+            s.push_str("+rms");
+        }
+        if self.deltas {
+            s.push_str("+d");
+        }
+        s
+    }
+
+    /// The settings of a feature-set label ([`label`](Self::label)'s
+    /// inverse) on top of `self`.
+    pub fn with_label(&self, label: &str) -> Result<FeatureConfig, FeatureError> {
+        let mut parts = label.split('+');
+        let kind = match parts.next().map(str::trim) {
+            Some("lsp") => FeatureKind::Lsp,
+            Some("mfcc") => FeatureKind::Mfcc,
+            _ => return Err(FeatureError::Config(format!("feature set `{label}`: must start with lsp or mfcc"))),
+        };
+        let mut c = FeatureConfig { kind, rms: false, deltas: false, ..self.clone() };
+        for p in parts {
+            match p.trim() {
+                "rms" => c.rms = true,
+                "d" | "deltas" => c.deltas = true,
+                other => {
+                    return Err(FeatureError::Config(format!("feature set `{label}`: unknown part `{other}` (rms or d)")));
+                }
+            }
+        }
+        Ok(c)
     }
 
     /// Checks every field; called before any work.
@@ -142,6 +232,9 @@ impl FeatureConfig {
         let nyquist = self.analysis_rate_hz as f64 / 2.0;
         if !(self.bandwidth_expansion_hz.is_finite() && (0.0..nyquist).contains(&self.bandwidth_expansion_hz)) {
             return bad(format!("bandwidth expansion {} Hz outside [0, {nyquist})", self.bandwidth_expansion_hz));
+        }
+        if self.kind == FeatureKind::Mfcc {
+            self.mfcc.validate(self.analysis_rate_hz as f64)?;
         }
         Ok(())
     }
@@ -208,6 +301,26 @@ pub struct FeatureExtractor {
     refl: Vec<f64>,
     solver: LspSolver,
     gamma: f64,
+    mfcc: Option<mfcc::MfccExtractor>,
+}
+
+/// Per-frame features (frames × `frame_dims`, row-major) → [`Features`],
+/// with the deltas appended to each row when the settings ask for them.
+pub(crate) fn with_deltas(config: &FeatureConfig, times_s: Vec<f64>, data: Vec<f64>, degenerate: usize) -> Features {
+    let names = config.names();
+    if !config.deltas || times_s.is_empty() {
+        return Features { times_s, names, data, degenerate_frames: degenerate };
+    }
+    let fd = config.frame_dims();
+    let frames = times_s.len();
+    let x = nalgebra::DMatrix::from_row_slice(frames, fd, &data);
+    let d = mfcc::deltas(&x, DELTA_WINDOW);
+    let mut out = Vec::with_capacity(frames * 2 * fd);
+    for t in 0..frames {
+        out.extend_from_slice(&data[t * fd..(t + 1) * fd]);
+        out.extend(d.row(t).iter().copied());
+    }
+    Features { times_s, names, data: out, degenerate_frames: degenerate }
 }
 
 impl FeatureExtractor {
@@ -223,6 +336,10 @@ impl FeatureExtractor {
             refl: vec![0.0; p],
             solver: LspSolver::new(p),
             gamma: lpc::bandwidth_gamma(config.bandwidth_expansion_hz, config.analysis_rate_hz as f64),
+            mfcc: match config.kind {
+                FeatureKind::Lsp => None,
+                FeatureKind::Mfcc => Some(mfcc::MfccExtractor::new(config, &config.mfcc)?),
+            },
             config: config.clone(),
         })
     }
@@ -232,7 +349,7 @@ impl FeatureExtractor {
     }
 
     /// Analyses the frame centred at `time_s` of `signal` (at the analysis
-    /// rate, already pre-emphasised) into `out[0..dims]`. Returns false when
+    /// rate, already pre-emphasised) into `out[0..frame_dims]`. Returns false when
     /// the frame needed a fallback.
     pub fn frame_at(&mut self, signal: &[f32], time_s: f64, out: &mut [f64]) -> bool {
         self.frame_at_offset(signal, 0, time_s, out)
@@ -257,6 +374,15 @@ impl FeatureExtractor {
             sum_sq += x * x;
             *f = x * w;
         }
+        let rms_db = |sum_sq: f64| (20.0 * (sum_sq / len as f64).sqrt().log10()).max(RMS_FLOOR_DB);
+        if let Some(m) = self.mfcc.as_mut() {
+            let n = m.dims();
+            let ok = m.mfcc_of_frame(&self.frame, &mut out[..n]);
+            if self.config.rms {
+                out[n] = rms_db(sum_sq);
+            }
+            return ok;
+        }
         lpc::autocorrelation(&self.frame, &mut self.r);
         self.r[0] *= 1.0 + self.config.white_noise_correction;
         let fit = lpc::levinson_durbin(&self.r, &mut self.a, &mut self.refl);
@@ -266,8 +392,7 @@ impl FeatureExtractor {
         let p = self.config.lpc_order;
         let outcome = self.solver.lpc_to_lsp(&self.a, &mut out[..p]);
         if self.config.rms {
-            let rms = (sum_sq / len as f64).sqrt();
-            out[p] = (20.0 * rms.log10()).max(RMS_FLOOR_DB);
+            out[p] = rms_db(sum_sq);
         }
         !fit.is_degenerate() && fit.order == p && outcome == LspOutcome::Exact
     }
@@ -289,7 +414,7 @@ impl FeatureExtractor {
         } else {
             &signal.samples
         };
-        let dims = self.config.dims();
+        let dims = self.config.frame_dims();
         let mut data = vec![0.0; times_s.len() * dims];
         let mut degenerate = 0;
         for (t, out) in times_s.iter().zip(data.chunks_exact_mut(dims)) {
@@ -297,7 +422,7 @@ impl FeatureExtractor {
                 degenerate += 1;
             }
         }
-        Ok(Features { times_s: times_s.to_vec(), names: self.config.names(), data, degenerate_frames: degenerate })
+        Ok(with_deltas(&self.config, times_s.to_vec(), data, degenerate))
     }
 }
 
@@ -324,7 +449,7 @@ pub fn extract_parallel(config: &FeatureConfig, signal: &Signal, times_s: &[f64]
     } else {
         &signal.samples
     };
-    let dims = config.dims();
+    let dims = config.frame_dims();
     let mut data = vec![0.0; times_s.len() * dims];
     let degenerate: usize = data
         .par_chunks_mut(dims * BLOCK)
@@ -336,7 +461,7 @@ pub fn extract_parallel(config: &FeatureConfig, signal: &Signal, times_s: &[f64]
             },
         )
         .sum();
-    Ok(Features { times_s: times_s.to_vec(), names: config.names(), data, degenerate_frames: degenerate })
+    Ok(with_deltas(config, times_s.to_vec(), data, degenerate))
 }
 
 /// Where the frames go.
@@ -433,6 +558,45 @@ pub fn pre_emphasise(x: &[f32], alpha: f64) -> Vec<f32> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The MFCC feature set of the front end is the MFCC module's analysis
+    /// of the same frames, and `--deltas` appends exactly its HTK deltas.
+    #[test]
+    fn mfcc_features_and_deltas_come_from_the_mfcc_module() {
+        let signal = audio::speechlike(1.5, 16_000);
+        let config = FeatureConfig { kind: FeatureKind::Mfcc, rms: false, ..FeatureConfig::default() };
+        let ours = features_of(&signal, &config, &FrameTimes::Fixed).unwrap();
+        let theirs = mfcc::mfcc_of(&signal, &config, &config.mfcc, &FrameTimes::Fixed).unwrap();
+        assert_eq!(ours.names, theirs.names);
+        assert_eq!(ours.data, theirs.data);
+        let with_d = features_of(&signal, &FeatureConfig { deltas: true, ..config.clone() }, &FrameTimes::Fixed).unwrap();
+        assert_eq!(with_d.dims(), 26);
+        assert_eq!(with_d.names[13], "d_c0");
+        let d = mfcc::deltas(&mfcc::features_matrix(&theirs), DELTA_WINDOW);
+        for t in 0..with_d.frames() {
+            assert_eq!(&with_d.row(t)[..13], theirs.row(t));
+            assert_eq!(with_d.row(t)[13..].to_vec(), d.row(t).iter().copied().collect::<Vec<_>>());
+        }
+    }
+
+    #[test]
+    fn feature_set_labels_round_trip() {
+        let base = FeatureConfig::default();
+        for label in ["lsp", "lsp+rms", "lsp+d", "lsp+rms+d", "mfcc", "mfcc+d", "mfcc+rms+d"] {
+            let c = base.with_label(label).unwrap();
+            assert_eq!(c.label(), label);
+            assert_eq!(c.names().len(), c.dims());
+        }
+        assert_eq!(base.with_label("mfcc+d").unwrap().dims(), 26);
+        assert_eq!(base.with_label("lsp+rms+d").unwrap().dims(), 22);
+        assert!(base.with_label("plp").is_err());
+        assert!(base.with_label("lsp+x").is_err());
+        // The paper's settings serialise as before (no new fields).
+        let json = serde_json::to_string(&base).unwrap();
+        assert!(!json.contains("kind") && !json.contains("mfcc") && !json.contains("deltas"), "{json}");
+        let back: FeatureConfig = serde_json::from_str(&serde_json::to_string(&base.with_label("mfcc+d").unwrap()).unwrap()).unwrap();
+        assert_eq!(back.label(), "mfcc+d");
+    }
 
     #[test]
     fn default_frame_length_is_402() {

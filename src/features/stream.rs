@@ -8,7 +8,8 @@
 //! blocks, and each frame is analysed once every sample it covers has
 //! arrived (or the signal has ended, past which it is zero-padded as in the
 //! batch path). Memory is bounded by the block size and one frame, whatever
-//! the length of the input.
+//! the length of the input. With `deltas`, which look two frames ahead,
+//! the per-frame features (not the audio) are held until the end.
 
 use std::path::Path;
 
@@ -77,7 +78,11 @@ where
     // still need: window[0] is sample `window_start`.
     let mut window: Vec<f32> = Vec::new();
     let mut window_start: i64 = 0;
-    let mut row = vec![0.0; config.dims()];
+    let mut row = vec![0.0; config.frame_dims()];
+    // Deltas look ±2 frames ahead and back: with them, the per-frame
+    // features are kept (not the audio) and handed over at the end.
+    let mut held_times = Vec::new();
+    let mut held = Vec::new();
     let mut next = 0usize;
     let mut degenerate = 0usize;
     loop {
@@ -120,7 +125,12 @@ where
             if !extractor.frame_at_offset(&window, window_start, t, &mut row) {
                 degenerate += 1;
             }
-            sink(t, &row)?;
+            if config.deltas {
+                held_times.push(t);
+                held.extend_from_slice(&row);
+            } else {
+                sink(t, &row)?;
+            }
             next += 1;
         }
         if ended {
@@ -131,6 +141,12 @@ where
             let drop = (extractor.frame_start(t) - window_start).clamp(0, window.len() as i64);
             window.drain(..drop as usize);
             window_start += drop;
+        }
+    }
+    if config.deltas {
+        let f = super::with_deltas(config, held_times, held, 0);
+        for (i, t) in f.times_s.iter().enumerate() {
+            sink(*t, f.row(i))?;
         }
     }
     Ok(StreamSummary {
@@ -172,6 +188,8 @@ mod tests {
             (44_100, 1.7, rms.clone()),
             (8040, 4.2, FeatureConfig::default()),
             (22_050, 0.06, rms),
+            (16_000, 3.1, FeatureConfig { kind: crate::features::FeatureKind::Mfcc, deltas: true, ..FeatureConfig::default() }),
+            (16_000, 2.2, FeatureConfig { deltas: true, rms: true, ..FeatureConfig::default() }),
         ];
         for (i, (rate, secs, config)) in cases.into_iter().enumerate() {
             let sig = speechlike(secs, rate);
