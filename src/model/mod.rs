@@ -8,6 +8,7 @@
 pub mod linear;
 pub mod neural;
 pub mod pca;
+pub mod ridge;
 
 use std::path::{Path, PathBuf};
 
