@@ -6,6 +6,7 @@
 //! byte-identical file.
 
 pub mod linear;
+pub mod mlp;
 pub mod neural;
 pub mod pca;
 
