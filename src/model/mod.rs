@@ -9,6 +9,7 @@ pub mod linear;
 pub mod mlp;
 pub mod neural;
 pub mod pca;
+pub mod tcn;
 
 use std::path::{Path, PathBuf};
 
