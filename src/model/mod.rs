@@ -6,9 +6,11 @@
 //! byte-identical file.
 
 pub mod linear;
+pub mod mlp;
 pub mod neural;
 pub mod pca;
 pub mod ridge;
+pub mod tcn;
 
 use std::path::{Path, PathBuf};
 
