@@ -203,7 +203,7 @@ impl MelFilterbank {
         &self.weights[j * n..(j + 1) * n]
     }
 
-    /// Filter energies E_j = Σ_k w_j(ν_k) power[k] into `out[0..M]`.
+    /// Filter energies E_j = Σ_k w_j(ν_k) `power[k]` into `out[0..M]`.
     ///
     /// # Panics
     /// If `power` is not N/2 + 1 long or `out` is shorter than M.
@@ -354,7 +354,7 @@ impl MfccExtractor {
         self.bank.apply(&self.power, &mut self.log_energies);
         let mut floored = false;
         for l in &mut self.log_energies {
-            if !(*l >= MEL_ENERGY_FLOOR) {
+            if l.is_nan() || *l < MEL_ENERGY_FLOOR {
                 floored = true;
                 *l = MEL_ENERGY_FLOOR;
             }
@@ -482,8 +482,8 @@ mod tests {
         assert!((e[25] - FS / 2.0).abs() < 1e-9);
         // Equal spacing in mel.
         let step = hz_to_mel(FS / 2.0) / 25.0;
-        for i in 0..26 {
-            assert!((hz_to_mel(e[i]) - i as f64 * step).abs() < 1e-9);
+        for (i, f) in e.iter().enumerate() {
+            assert!((hz_to_mel(*f) - i as f64 * step).abs() < 1e-9);
         }
         for j in 0..24 {
             let w = bank.weights(j);

@@ -371,8 +371,9 @@ pub fn features_of_wav(
 
 /// Fills `out` with the frame centred at `time_s` of `signal` (at `fs` Hz)
 /// times `window` (`out.len() == window.len()` = L), by the module's
-/// framing convention: sample n of the frame is signal[round(time_s · fs) −
-/// floor(L / 2) + n], zero past either end, times window[n]. This is the
+/// framing convention: sample n of the frame is
+/// `signal[round(time_s · fs) − floor(L / 2) + n]`, zero past either end,
+/// times `window[n]`. This is the
 /// frame [`FeatureExtractor::frame_at`] analyses (the MFCC front end,
 /// [`mfcc`], uses it). Returns the sum of squares of the un-windowed
 /// samples. Allocates nothing.

@@ -223,7 +223,7 @@ impl Standardizer {
 /// need not be initialised.
 ///
 /// # Panics
-/// If a stride is negative or a matrix does not fit in its slice.
+/// If a matrix does not fit in its slice or C's strides are 0.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn gemm(
     m: usize,
@@ -245,7 +245,7 @@ pub(crate) fn gemm(
         rows == 0 || cols == 0 || (rows - 1) * rs + (cols - 1) * cs < len
     };
     assert!(fits(a.len(), m, k, rsa, csa) && fits(b.len(), k, n, rsb, csb) && fits(c.len(), m, n, rsc, csc), "gemm operand out of bounds");
-    assert!(m == 1 || n == 1 || (rsc != 0 && csc != 0) || (rsc != csc), "aliasing C strides");
+    assert!((m == 1 || rsc != 0) && (n == 1 || csc != 0), "C strides make its elements alias");
     // SAFETY: the asserts above keep every element the strides reach inside
     // its slice; C is borrowed mutably and cannot alias A or B.
     unsafe {
