@@ -138,16 +138,41 @@ pub struct Report {
     pub results: Vec<EstimatorResult>,
 }
 
-fn cell(s: &Option<Summary>) -> String {
+/// A table cell: `mean (s.d.)` or — when there is nothing to score.
+pub fn cell(s: &Option<Summary>) -> String {
     match s {
         Some(s) => format!("{:.3} ({:.3})", s.mean, s.sd),
         None => "—".to_string(),
     }
 }
 
+/// Aligned text columns: the first `left` columns left-aligned, the rest
+/// right-aligned, a rule under the header row.
+pub fn format_table(rows: &[Vec<String>], left: usize) -> String {
+    let widths: Vec<usize> = (0..rows[0].len()).map(|c| rows.iter().map(|r| r[c].chars().count()).max().unwrap_or(0)).collect();
+    let mut out = String::new();
+    for (i, row) in rows.iter().enumerate() {
+        let line: Vec<String> = row
+            .iter()
+            .enumerate()
+            .map(|(c, v)| {
+                let pad = widths[c] - v.chars().count();
+                if c < left { format!("{v}{}", " ".repeat(pad)) } else { format!("{}{v}", " ".repeat(pad)) }
+            })
+            .collect();
+        out.push_str(line.join("  ").trim_end());
+        out.push('\n');
+        if i == 0 {
+            out.push_str(&"-".repeat(widths.iter().sum::<usize>() + 2 * (widths.len() - 1)));
+            out.push('\n');
+        }
+    }
+    out
+}
+
 impl Report {
-    /// Table 3 as text: rows speaker × estimator, columns Global then the regions.
-    pub fn table(&self) -> String {
+    /// The regions of every result, in order of first appearance.
+    pub fn region_names(&self) -> Vec<String> {
         let mut regions: Vec<String> = Vec::new();
         for r in &self.results {
             for (name, _) in &r.regions {
@@ -156,6 +181,12 @@ impl Report {
                 }
             }
         }
+        regions
+    }
+
+    /// Table 3 as text: rows speaker × estimator, columns Global then the regions.
+    pub fn table(&self) -> String {
+        let regions = self.region_names();
         let mut header = vec!["speaker".to_string(), "estimator".into(), "K".into(), "takes".into(), "Global".into()];
         header.extend(regions.iter().cloned());
         let mut rows = vec![header];
@@ -172,25 +203,8 @@ impl Report {
             }
             rows.push(row);
         }
-        let widths: Vec<usize> =
-            (0..rows[0].len()).map(|c| rows.iter().map(|r| r[c].chars().count()).max().unwrap_or(0)).collect();
         let mut out = format!("Pearson r, mean (s.d.) over held-out takes — corpus {}\n", self.corpus);
-        for (i, row) in rows.iter().enumerate() {
-            let line: Vec<String> = row
-                .iter()
-                .enumerate()
-                .map(|(c, v)| {
-                    let pad = widths[c] - v.chars().count();
-                    if c < 2 { format!("{v}{}", " ".repeat(pad)) } else { format!("{}{v}", " ".repeat(pad)) }
-                })
-                .collect();
-            out.push_str(line.join("  ").trim_end());
-            out.push('\n');
-            if i == 0 {
-                out.push_str(&"-".repeat(widths.iter().sum::<usize>() + 2 * (widths.len() - 1)));
-                out.push('\n');
-            }
-        }
+        out.push_str(&format_table(&rows, 2));
         out
     }
 

@@ -24,7 +24,7 @@ use crate::audio::Signal;
 use crate::corpus::{Corpus, CorpusError, HoldOut, Role, Track, Utterance};
 use crate::eval::{self, EstimatorResult, Report};
 use crate::features::{self, FeatureConfig, FeatureError, Features, FrameTimes};
-use crate::model::{Estimator, FaceModel, ModelError, Progress, RegionInfo, SourceInfo, TrainParams, TrainSet};
+use crate::model::{Estimator, FaceModel, ModelError, Progress, RegionInfo, Sequence, Smoothing, SourceInfo, TrainParams, TrainSet};
 use crate::smooth::{SmoothError, ZeroPhaseLowpass};
 
 #[derive(Debug, thiserror::Error)]
@@ -229,15 +229,25 @@ impl SpeakerData {
             inputs: DMatrix::from_row_slice(n, d, &rows_in),
             targets: DMatrix::from_row_slice(n, c, &rows_out),
             utterances: train.iter().map(|u| u.id.clone()).collect(),
+            sequences: train
+                .iter()
+                .map(|u| Sequence { id: u.id.clone(), inputs: u.inputs.clone(), targets: u.measured.clone() })
+                .collect(),
         })
     }
 }
 
 /// Recovered and smoothed trajectories (frames × the model's columns).
 pub fn estimate(model: &FaceModel, inputs: &DMatrix<f64>, estimator: Estimator) -> Result<DMatrix<f64>, PipelineError> {
-    let mut x = model.recover(inputs, estimator);
-    if let Some(hz) = model.params.smoothing.cutoff_hz {
-        let filter = ZeroPhaseLowpass::butterworth(model.params.smoothing.order, hz, model.features.frame_rate_hz)?;
+    let mut x = model.recover(inputs, estimator)?;
+    smooth(&mut x, &model.params.smoothing, model.features.frame_rate_hz)?;
+    Ok(x)
+}
+
+/// The zero-phase low-pass of recovered trajectories (each column), in place.
+pub fn smooth(x: &mut DMatrix<f64>, smoothing: &Smoothing, frame_rate_hz: f64) -> Result<(), PipelineError> {
+    if let Some(hz) = smoothing.cutoff_hz {
+        let filter = ZeroPhaseLowpass::butterworth(smoothing.order, hz, frame_rate_hz)?;
         let mut out = vec![0.0; x.nrows()];
         let mut scratch = Vec::new();
         for mut col in x.column_iter_mut() {
@@ -246,13 +256,13 @@ pub fn estimate(model: &FaceModel, inputs: &DMatrix<f64>, estimator: Estimator) 
             col.copy_from_slice(&out);
         }
     }
-    Ok(x)
+    Ok(())
 }
 
 /// Scores `model` on the test takes in `data`.
 pub fn score(model: &FaceModel, data: &SpeakerData) -> Result<Vec<EstimatorResult>, PipelineError> {
     let mut results = Vec::new();
-    for est in Estimator::ALL {
+    for est in model.estimators() {
         let mut scores = Vec::new();
         for u in data.test_utterances() {
             let x = estimate(model, &u.inputs, est)?;

@@ -233,6 +233,7 @@ pub fn paper_size_set(frames: usize) -> anyhow::Result<talkface::model::TrainSet
         sources: (0..6).map(|m| talkface::model::SourceInfo { name: format!("M{m}"), columns: vec![3 * m, 3 * m + 1, 3 * m + 2] }).collect(),
         regions: vec![talkface::model::RegionInfo { name: "all".into(), columns: (0..18).collect() }],
         columns,
+        sequences: vec![talkface::model::Sequence { id: "bench".into(), inputs: inputs.clone(), targets: targets.clone() }],
         inputs,
         targets,
         utterances: vec!["bench".into()],

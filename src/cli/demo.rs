@@ -12,7 +12,7 @@ use anyhow::Context;
 use clap::Args;
 
 use talkface::corpus::{Corpus, HoldOut, Role};
-use talkface::model::{Estimator, TrainParams};
+use talkface::model::TrainParams;
 use talkface::synth::{self, SynthParams};
 
 #[derive(Debug, Args)]
@@ -127,7 +127,7 @@ pub fn run(args: DemoArgs) -> anyhow::Result<ExitCode> {
     let signal = corpus.load_audio(u, 0)?;
     let f = talkface::pipeline::signal_features(&signal, &model.features)?;
     let inputs = nalgebra::DMatrix::from_row_slice(f.frames(), f.dims(), &f.data);
-    for est in Estimator::ALL {
+    for est in model.estimators() {
         let x = talkface::pipeline::estimate(model, &inputs, est)?;
         let data: Vec<f64> = (0..x.nrows()).flat_map(|r| x.row(r).iter().copied().collect::<Vec<_>>()).collect();
         let path = out.join(format!("{}.{}.csv", u.id, est.name()));

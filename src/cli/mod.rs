@@ -17,6 +17,7 @@ mod render_bench;
 mod render_cmd;
 #[cfg(feature = "viewer")]
 mod view_cmd;
+mod study_cmd;
 mod synth_cmd;
 
 use std::process::ExitCode;
@@ -60,6 +61,8 @@ enum Command {
     Figure(figure_cmd::FigureArgs),
     /// Check a corpus (FORMAT.md layout) and print what it holds and its split.
     Corpus(corpus_cmd::CorpusArgs),
+    /// Feature sets x estimators x context sizes under the paper's protocol: one table, JSON and a bar chart.
+    Study(study_cmd::StudyArgs),
     /// Generate the synthetic talking-face corpus (a stand-in for real recordings).
     Synth(synth_cmd::SynthArgs),
     /// Make or import face meshes (glTF with morph targets).
@@ -95,6 +98,7 @@ pub fn run() -> anyhow::Result<ExitCode> {
         match &mut cli.command {
             Command::Train(a) => a.train.rate_given = given,
             Command::Eval(a) => a.train.rate_given = given,
+            Command::Study(a) => a.train.rate_given = given,
             _ => {}
         }
     }
@@ -109,8 +113,10 @@ pub fn run() -> anyhow::Result<ExitCode> {
         Command::Render(args) => render_cmd::run(args),
         #[cfg(feature = "viewer")]
         Command::View(args) => view_cmd::run(args),
+        #[cfg(feature = "viewer")]
         Command::Figure(args) => figure_cmd::run(args),
         Command::Synth(args) => synth_cmd::run(args),
+        Command::Study(args) => study_cmd::run(args),
         Command::Mesh(args) => mesh_cmd::run(args),
         Command::Bench(args) => bench::run(args),
     }

@@ -15,6 +15,9 @@ use talkface::model::neural::TrainReport;
 use talkface::model::{Estimator, FaceModel, LinearParams, NeuralParams, PcaParams, Progress, Smoothing, TrainParams};
 use talkface::pipeline::{self, SpeakerData};
 
+/// Default context ±k of the ridge map and the MLP (frames).
+pub const DEFAULT_CONTEXT: usize = 5;
+
 /// The estimators' settings; defaults are the paper's (and MATLAB trainlm's).
 #[derive(Debug, Args, Clone)]
 pub struct TrainArgs {
@@ -65,6 +68,26 @@ pub struct TrainArgs {
     /// Which take of each sentence is held out: largest (default), smallest or a take number.
     #[arg(long, default_value = "largest", value_name = "WHICH")]
     pub test_take: HoldOut,
+    /// Estimators to train: the paper's neural and linear (always), and
+    /// beyond it ridge (ridge map on ±k frames), mlp (2×64 tanh MLP on ±k
+    /// frames, Adam) and tcn (temporal convolution network over the utterance).
+    #[arg(long, value_enum, value_delimiter = ',', default_value = "neural,linear", value_name = "LIST")]
+    pub estimators: Vec<Estimator>,
+    /// Context ±K frames of ridge and mlp (K frames of look-ahead: K / rate seconds).
+    #[arg(long, default_value_t = DEFAULT_CONTEXT, value_name = "K")]
+    pub context: usize,
+    /// Hidden layers of the MLP.
+    #[arg(long, default_value_t = 2)]
+    pub mlp_layers: usize,
+    /// Units per hidden layer of the MLP.
+    #[arg(long, default_value_t = 64)]
+    pub mlp_width: usize,
+    /// Channels of the TCN.
+    #[arg(long, default_value_t = 32)]
+    pub tcn_channels: usize,
+    /// Residual blocks of the TCN (dilations 1, 2, 4, ...; receptive field 2^(B+1) − 1 frames).
+    #[arg(long, default_value_t = 3)]
+    pub tcn_blocks: usize,
     /// Feature settings. `--rate` defaults to the corpus frame rate here:
     /// one feature frame per face frame, as in the paper.
     #[command(flatten)]
@@ -101,6 +124,26 @@ impl TrainArgs {
                 seed: self.seed,
             },
             smoothing: Smoothing { cutoff_hz: (!self.no_smooth).then_some(self.smooth_hz), order: self.smooth_order },
+            extra: {
+                let mut e: Vec<Estimator> = self.estimators.iter().copied().filter(|e| !Estimator::PAPER.contains(e)).collect();
+                e.sort();
+                e.dedup();
+                e
+            },
+            context: if self.estimators.iter().any(|e| e.uses_context()) { self.context } else { 0 },
+            ridge: None,
+            mlp: self.estimators.contains(&Estimator::Mlp).then(|| talkface::model::mlp::MlpParams {
+                layers: self.mlp_layers,
+                width: self.mlp_width,
+                seed: self.seed,
+                ..Default::default()
+            }),
+            tcn: self.estimators.contains(&Estimator::Tcn).then(|| talkface::model::tcn::TcnParams {
+                channels: self.tcn_channels,
+                blocks: self.tcn_blocks,
+                seed: self.seed,
+                ..Default::default()
+            }),
         }
     }
 }
@@ -156,7 +199,7 @@ impl Progress for Bars {
     }
 }
 
-fn warn_all(warnings: &[String]) {
+pub(crate) fn warn_all(warnings: &[String]) {
     for w in warnings {
         eprintln!("talkface: warning: {w}");
     }
@@ -245,6 +288,24 @@ pub fn eval(args: EvalCmd) -> anyhow::Result<ExitCode> {
     let (report, warnings) = match &args.model {
         Some(path) => {
             let model = FaceModel::load(path)?;
+            // Feature flags given with --model must be the model's own.
+            if args.train.features != FeatureConfig::default() || args.train.rate_given {
+                let mut asked = args.train.features_for(&corpus);
+                if !args.train.rate_given {
+                    asked.frame_rate_hz = model.features.frame_rate_hz;
+                }
+                if asked != model.features {
+                    anyhow::bail!(
+                        "{}: the model was trained on {} features at {} Hz, but {} at {} Hz were asked for: \
+                         drop the feature flags or train a model on those features",
+                        path.display(),
+                        model.features.label(),
+                        model.features.frame_rate_hz,
+                        asked.label(),
+                        asked.frame_rate_hz
+                    );
+                }
+            }
             pipeline::evaluate_model(&model, path, &corpus, args.train.test_take)?
         }
         None => {
@@ -265,12 +326,6 @@ pub fn eval(args: EvalCmd) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum Which {
-    Neural,
-    Linear,
-    Both,
-}
 
 #[derive(Debug, Args)]
 pub struct PredictCmd {
@@ -283,8 +338,10 @@ pub struct PredictCmd {
     /// WAV channel (from 0).
     #[arg(long, default_value_t = 0)]
     pub channel: usize,
-    #[arg(long, value_enum, default_value_t = Which::Neural)]
-    pub estimator: Which,
+    /// neural, linear, ridge, mlp or tcn (one the model holds), both (the
+    /// paper's two) or all (every estimator the model holds).
+    #[arg(long, default_value = "neural", value_name = "NAME")]
+    pub estimator: String,
     /// Tracks CSV in FORMAT.md's layout; with `both`, X.neural.csv and X.linear.csv.
     #[arg(long, short)]
     pub out: PathBuf,
@@ -301,15 +358,24 @@ fn suffixed(path: &Path, tag: &str) -> PathBuf {
 
 pub fn predict(args: PredictCmd) -> anyhow::Result<ExitCode> {
     let model = FaceModel::load(&args.model)?;
-    let which: Vec<Estimator> = match args.estimator {
-        Which::Neural => vec![Estimator::Neural],
-        Which::Linear => vec![Estimator::Linear],
-        Which::Both => Estimator::ALL.to_vec(),
+    let which: Vec<Estimator> = match args.estimator.as_str() {
+        "both" => Estimator::PAPER.to_vec(),
+        "all" => model.estimators(),
+        name => {
+            let est = Estimator::parse(name).map_err(|e| anyhow::anyhow!("--estimator: {e}, or both, or all"))?;
+            if !model.estimators().contains(&est) {
+                anyhow::bail!(
+                    "{}: the model has no `{name}` estimator (it has: {})",
+                    args.model.display(),
+                    model.estimators().iter().map(|e| e.name()).collect::<Vec<_>>().join(", ")
+                );
+            }
+            vec![est]
+        }
     };
-    let outputs: Vec<(Estimator, PathBuf)> = which
-        .into_iter()
-        .map(|est| (est, if args.estimator == Which::Both { suffixed(&args.out, est.name()) } else { args.out.clone() }))
-        .collect();
+    let several = which.len() > 1;
+    let outputs: Vec<(Estimator, PathBuf)> =
+        which.into_iter().map(|est| (est, if several { suffixed(&args.out, est.name()) } else { args.out.clone() })).collect();
     for (_, path) in &outputs {
         super::refuse_overwrite(path, args.force)?;
     }

@@ -13,7 +13,7 @@ use talkface::corpus::{tracks, Track};
 use talkface::features::FrameTimes;
 use talkface::mesh::rig::MarkerLayout;
 use talkface::mesh::{default_face, CpuMesh};
-use talkface::model::{Estimator, FaceModel};
+use talkface::model::FaceModel;
 use talkface::render::{Camera, MarkerCloud, MeshPose, Palette, Pane, Renderer, Scene};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -164,7 +164,7 @@ pub fn run(args: RenderArgs) -> anyhow::Result<ExitCode> {
     if let (Some(m), Some(audio)) = (&model, &args.audio) {
         let f = talkface::features::features_of_wav(audio, 0, &m.features, &FrameTimes::Fixed)?;
         let inputs = DMatrix::from_row_slice(f.frames(), f.dims(), &f.data);
-        for est in Estimator::ALL {
+        for est in m.estimators() {
             let x = talkface::pipeline::estimate(m, &inputs, est)?;
             sources.push(Source { name: est.name(), track: to_track(audio, &f.times_s, &columns, &x) });
         }

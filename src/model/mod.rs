@@ -1,4 +1,13 @@
-//! The paper's estimators and the model file.
+//! The paper's estimators, the estimators beyond it, and the model file.
+//!
+//! The paper's two ([`Estimator::Linear`], [`Estimator::Neural`]) map one
+//! frame of features to the PCA coefficients and are in every model. Beyond
+//! the paper, on request ([`TrainParams::extra`]): [`Estimator::Ridge`], a
+//! ridge map on ±k frames of context ([`ridge`]); [`Estimator::Mlp`], a
+//! wider, deeper net on the same context, trained by Adam ([`mlp`]); and
+//! [`Estimator::Tcn`], a temporal convolution network over the whole
+//! utterance ([`tcn`]). The context k is [`TrainParams::context`]
+//! (see [`crate::features::context`]: k frames of look-ahead).
 //!
 //! Shape (linfa's): parameters checked up front → `fit(&TrainSet)` →
 //! [`FaceModel`], a plain serde struct with `predict`. The model file is
@@ -18,6 +27,7 @@ use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
 
 use crate::features::FeatureConfig;
+use crate::features::context;
 pub use linear::{Linear, LinearParams};
 pub use neural::{Neural, NeuralParams, Progress, Quiet};
 pub use pca::{Pca, PcaParams};
@@ -35,21 +45,49 @@ pub enum ModelError {
     Io { path: PathBuf, source: std::io::Error },
 }
 
-/// The estimators a model holds.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, clap::ValueEnum)]
+/// The estimators a model can hold.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "lowercase")]
 pub enum Estimator {
+    /// The paper's K LM-trained tanh nets on one frame.
     Neural,
+    /// The paper's affine least-squares map on one frame.
     Linear,
+    /// A ridge map on ±k frames of context.
+    Ridge,
+    /// An MLP (2 × 64 tanh units by default) on ±k frames, trained by Adam.
+    Mlp,
+    /// A temporal convolution network over the whole utterance.
+    Tcn,
 }
 
 impl Estimator {
-    pub const ALL: [Estimator; 2] = [Estimator::Neural, Estimator::Linear];
+    /// The paper's estimators, in every model.
+    pub const PAPER: [Estimator; 2] = [Estimator::Neural, Estimator::Linear];
+    pub const ALL: [Estimator; 5] = [Estimator::Neural, Estimator::Linear, Estimator::Ridge, Estimator::Mlp, Estimator::Tcn];
     pub fn name(self) -> &'static str {
         match self {
             Estimator::Neural => "neural",
             Estimator::Linear => "linear",
+            Estimator::Ridge => "ridge",
+            Estimator::Mlp => "mlp",
+            Estimator::Tcn => "tcn",
         }
+    }
+
+    /// The estimator of a name, or an error that lists the names.
+    pub fn parse(name: &str) -> Result<Estimator, ModelError> {
+        Estimator::ALL.into_iter().find(|e| e.name() == name.trim()).ok_or_else(|| {
+            ModelError::Params(format!(
+                "no estimator `{name}` (estimators: {})",
+                Estimator::ALL.map(|e| e.name()).join(", ")
+            ))
+        })
+    }
+
+    /// True for the estimators that read ±k frames of stacked context.
+    pub fn uses_context(self) -> bool {
+        matches!(self, Estimator::Ridge | Estimator::Mlp)
     }
 }
 
@@ -85,6 +123,37 @@ pub struct TrainSet {
     pub targets: DMatrix<f64>,
     /// Ids of the utterances the frames come from, in order.
     pub utterances: Vec<String>,
+    /// The training utterances whole (every frame, targets NaN where not
+    /// measured): what the context and sequence estimators train on.
+    pub sequences: Vec<Sequence>,
+}
+
+/// One training utterance, every frame.
+#[derive(Debug, Clone)]
+pub struct Sequence {
+    pub id: String,
+    /// frames × feature dims.
+    pub inputs: DMatrix<f64>,
+    /// frames × columns, NaN = not measured.
+    pub targets: DMatrix<f64>,
+}
+
+/// Runs of consecutive frames with every target measured, as (start, len).
+fn complete_runs(targets: &DMatrix<f64>) -> Vec<(usize, usize)> {
+    let mut runs = Vec::new();
+    let mut start = None;
+    for r in 0..=targets.nrows() {
+        let ok = r < targets.nrows() && targets.row(r).iter().all(|v| v.is_finite());
+        match (ok, start) {
+            (true, None) => start = Some(r),
+            (false, Some(s)) => {
+                runs.push((s, r - s));
+                start = None;
+            }
+            _ => {}
+        }
+    }
+    runs
 }
 
 /// Zero-phase low-pass applied to recovered trajectories.
@@ -108,6 +177,47 @@ pub struct TrainParams {
     pub linear: LinearParams,
     pub neural: NeuralParams,
     pub smoothing: Smoothing,
+    /// Estimators trained beyond the paper's two (none: the paper).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub extra: Vec<Estimator>,
+    /// Context ±k frames of the ridge map and the MLP.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub context: usize,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ridge: Option<ridge::RidgeParams>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mlp: Option<mlp::MlpParams>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tcn: Option<tcn::TcnParams>,
+}
+
+fn is_zero(v: &usize) -> bool {
+    *v == 0
+}
+
+/// One fitted estimator: features → PCA coefficients.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Fitted {
+    Neural(Neural),
+    Linear(Linear),
+    Ridge(Linear),
+    Mlp(mlp::Mlp),
+    Tcn(tcn::Tcn),
+}
+
+impl Fitted {
+    /// PCA coefficients (frames × K) of one utterance's features (frames ×
+    /// dims); `context` is the ±k of the ridge map and the MLP.
+    pub fn predict(&self, inputs: &DMatrix<f64>, context_k: usize) -> Result<DMatrix<f64>, ModelError> {
+        let stacked = || context::stack(inputs, context_k).map_err(|e| ModelError::Data(e.to_string()));
+        Ok(match self {
+            Fitted::Neural(n) => n.predict(inputs),
+            Fitted::Linear(l) => l.predict(inputs),
+            Fitted::Ridge(l) => l.predict(&stacked()?),
+            Fitted::Mlp(m) => m.predict(&stacked()?),
+            Fitted::Tcn(t) => t.predict(inputs),
+        })
+    }
 }
 
 impl TrainParams {
@@ -115,6 +225,15 @@ impl TrainParams {
         self.pca.check()?;
         self.linear.check()?;
         self.neural.check()?;
+        if let Some(e) = self.extra.iter().find(|e| Estimator::PAPER.contains(e)) {
+            return Err(ModelError::Params(format!("`{}` is one of the paper's estimators, always trained", e.name())));
+        }
+        self.ridge_params().check()?;
+        self.mlp_params().check()?;
+        self.tcn_params().check()?;
+        if self.context > 60 {
+            return Err(ModelError::Params(format!("context ±{} frames: at most ±60", self.context)));
+        }
         if let Some(hz) = self.smoothing.cutoff_hz {
             if !(hz.is_finite() && hz > 0.0) {
                 return Err(ModelError::Params(format!("smoothing cut-off {hz} Hz must be positive")));
@@ -126,8 +245,76 @@ impl TrainParams {
         Ok(())
     }
 
-    /// PCA of the targets, then the linear map and the nets from the
-    /// features to the PCA coefficients.
+    pub fn ridge_params(&self) -> ridge::RidgeParams {
+        self.ridge.clone().unwrap_or_default()
+    }
+    pub fn mlp_params(&self) -> mlp::MlpParams {
+        self.mlp.clone().unwrap_or_else(|| mlp::MlpParams { seed: self.neural.seed, ..Default::default() })
+    }
+    pub fn tcn_params(&self) -> tcn::TcnParams {
+        self.tcn.clone().unwrap_or_else(|| tcn::TcnParams { seed: self.neural.seed, ..Default::default() })
+    }
+
+    /// Fits one estimator on `data`'s training frames (coefficients of
+    /// `pca`). The paper's two use the complete frames; the ridge map and
+    /// the MLP the complete frames of each utterance stacked with ±`context`
+    /// frames; the TCN each utterance's runs of complete frames.
+    pub fn fit_estimator(&self, est: Estimator, data: &TrainSet, pca: &Pca, progress: &dyn Progress) -> Result<Fitted, ModelError> {
+        match est {
+            Estimator::Linear => Ok(Fitted::Linear(self.linear.fit(&data.inputs, &pca.project(&data.targets))?)),
+            Estimator::Neural => Ok(Fitted::Neural(self.neural.fit(&data.inputs, &pca.project(&data.targets), progress)?)),
+            Estimator::Ridge | Estimator::Mlp => {
+                let (x, y) = self.context_rows(data, pca)?;
+                if est == Estimator::Ridge {
+                    Ok(Fitted::Ridge(self.ridge_params().fit(&x, &y)?.0))
+                } else {
+                    Ok(Fitted::Mlp(self.mlp_params().fit(&x, &y)?))
+                }
+            }
+            Estimator::Tcn => {
+                let (mut xs, mut ys) = (Vec::new(), Vec::new());
+                for s in &data.sequences {
+                    for (start, len) in complete_runs(&s.targets) {
+                        xs.push(s.inputs.rows(start, len).into_owned());
+                        ys.push(pca.project(&s.targets.rows(start, len).into_owned()));
+                    }
+                }
+                if xs.is_empty() {
+                    return Err(ModelError::Data("the TCN needs whole training utterances (none given)".into()));
+                }
+                Ok(Fitted::Tcn(self.tcn_params().fit(&xs, &ys)?))
+            }
+        }
+    }
+
+    /// The complete frames of every training utterance, each stacked with
+    /// its ±context frames, and their PCA coefficients.
+    fn context_rows(&self, data: &TrainSet, pca: &Pca) -> Result<(DMatrix<f64>, DMatrix<f64>), ModelError> {
+        if data.sequences.is_empty() {
+            return Err(ModelError::Data("the context estimators need whole training utterances (none given)".into()));
+        }
+        let d = data.inputs.ncols() * (2 * self.context + 1);
+        let (mut rows_in, mut rows_out) = (Vec::new(), Vec::new());
+        for s in &data.sequences {
+            let stacked = context::stack(&s.inputs, self.context)
+                .map_err(|e| ModelError::Data(format!("training utterance {}: {e}", s.id)))?;
+            for r in 0..s.targets.nrows() {
+                let t = s.targets.row(r);
+                if t.iter().all(|v| v.is_finite()) {
+                    rows_in.extend(stacked.row(r).iter().copied());
+                    rows_out.extend(t.iter().copied());
+                }
+            }
+        }
+        let n = rows_out.len() / data.columns.len().max(1);
+        let x = DMatrix::from_row_slice(n, d, &rows_in);
+        let y = pca.project(&DMatrix::from_row_slice(n, data.columns.len(), &rows_out));
+        Ok((x, y))
+    }
+
+    /// PCA of the targets, then the linear map and the nets (and the
+    /// [`extra`](Self::extra) estimators) from the features to the PCA
+    /// coefficients.
     pub fn fit(&self, data: &TrainSet, progress: &dyn Progress) -> Result<FaceModel, ModelError> {
         self.check()?;
         let n = data.inputs.nrows();
@@ -138,6 +325,18 @@ impl TrainParams {
         let coefs = pca.project(&data.targets);
         let linear = self.linear.fit(&data.inputs, &coefs)?;
         let neural = self.neural.fit(&data.inputs, &coefs, progress)?;
+        let (mut ridge, mut mlp, mut tcn) = (None, None, None);
+        let mut extra = self.extra.clone();
+        extra.sort();
+        extra.dedup();
+        for est in extra {
+            match self.fit_estimator(est, data, &pca, progress)? {
+                Fitted::Ridge(l) => ridge = Some(l),
+                Fitted::Mlp(m) => mlp = Some(m),
+                Fitted::Tcn(t) => tcn = Some(t),
+                Fitted::Linear(_) | Fitted::Neural(_) => unreachable!("checked: extra holds no paper estimator"),
+            }
+        }
         let val_frames = if self.neural.val_fraction > 0.0 { ((n as f64) * self.neural.val_fraction).ceil() as usize } else { 0 };
         Ok(FaceModel {
             format: FORMAT.into(),
@@ -154,6 +353,9 @@ impl TrainParams {
             pca,
             linear,
             neural,
+            ridge,
+            mlp,
+            tcn,
         })
     }
 }
@@ -169,8 +371,12 @@ pub struct TrainingInfo {
 
 /// The `format` field of every model file.
 pub const FORMAT: &str = "talkface-model";
-/// The model file version this build reads and writes.
-pub const VERSION: u32 = 1;
+/// The model file version this build writes. Version 2 added the
+/// estimators beyond the paper (optional fields); version 1 files, which
+/// have only the paper's, are read too.
+pub const VERSION: u32 = 2;
+/// The oldest model file version this build reads.
+pub const OLDEST_VERSION: u32 = 1;
 
 /// A trained model: feature settings, face-vector layout, PCA, both estimators.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -190,17 +396,62 @@ pub struct FaceModel {
     pub pca: Pca,
     pub linear: Linear,
     pub neural: Neural,
+    /// Beyond the paper (present when trained).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ridge: Option<Linear>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mlp: Option<mlp::Mlp>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tcn: Option<tcn::Tcn>,
 }
 
 impl FaceModel {
+    /// The estimators this model holds: the paper's two, then those
+    /// trained beyond it.
+    pub fn estimators(&self) -> Vec<Estimator> {
+        let mut v = Estimator::PAPER.to_vec();
+        if self.ridge.is_some() {
+            v.push(Estimator::Ridge);
+        }
+        if self.mlp.is_some() {
+            v.push(Estimator::Mlp);
+        }
+        if self.tcn.is_some() {
+            v.push(Estimator::Tcn);
+        }
+        v
+    }
+
     /// Recovered face vectors x = U p + mean (frames × columns, not yet
-    /// smoothed) from features (frames × dims).
-    pub fn recover(&self, inputs: &DMatrix<f64>, estimator: Estimator) -> DMatrix<f64> {
+    /// smoothed) from one utterance's features (frames × dims). An
+    /// estimator the model does not hold, or a context longer than the
+    /// utterance, is an error.
+    pub fn recover(&self, inputs: &DMatrix<f64>, estimator: Estimator) -> Result<DMatrix<f64>, ModelError> {
+        if inputs.ncols() != self.features.dims() {
+            return Err(ModelError::Data(format!(
+                "features of {} dims given to a model trained on {} ({} features)",
+                inputs.ncols(),
+                self.features.dims(),
+                self.features.label()
+            )));
+        }
+        let k = self.params.context;
+        let stacked = || context::stack(inputs, k).map_err(|e| ModelError::Data(e.to_string()));
+        let missing = || {
+            ModelError::Data(format!(
+                "the model has no `{}` estimator (it has: {}; train it with --estimators)",
+                estimator.name(),
+                self.estimators().iter().map(|e| e.name()).collect::<Vec<_>>().join(", ")
+            ))
+        };
         let p = match estimator {
             Estimator::Neural => self.neural.predict(inputs),
             Estimator::Linear => self.linear.predict(inputs),
+            Estimator::Ridge => self.ridge.as_ref().ok_or_else(missing)?.predict(&stacked()?),
+            Estimator::Mlp => self.mlp.as_ref().ok_or_else(missing)?.predict(&stacked()?),
+            Estimator::Tcn => self.tcn.as_ref().ok_or_else(missing)?.predict(inputs),
         };
-        self.pca.reconstruct(&p)
+        Ok(self.pca.reconstruct(&p))
     }
 
     /// Writes the model as JSON, atomically (temp file, then rename).
@@ -229,8 +480,10 @@ impl FaceModel {
             None => return Err(bad(format!("not a talkface model (no `format: \"{FORMAT}\"`)"))),
         }
         match value.get("version").and_then(|v| v.as_u64()) {
-            Some(v) if v == VERSION as u64 => {}
-            Some(v) => return Err(bad(format!("model file version {v}; this talkface reads version {VERSION}"))),
+            Some(v) if (OLDEST_VERSION as u64..=VERSION as u64).contains(&v) => {}
+            Some(v) => {
+                return Err(bad(format!("model file version {v}; this talkface reads versions {OLDEST_VERSION} to {VERSION}")));
+            }
             None => return Err(bad("no model file version".into())),
         }
         let model: FaceModel = serde_json::from_value(value).map_err(|e| bad(format!("malformed model: {e}")))?;
@@ -254,6 +507,25 @@ impl FaceModel {
             return Err(format!("nets take {} inputs, the features have {d}", self.neural.inputs));
         }
         self.neural.check_shapes(self.pca.k)?;
+        let stacked = d * (2 * self.params.context + 1);
+        if let Some(r) = &self.ridge {
+            if r.inputs != stacked || r.outputs != self.pca.k {
+                return Err(format!("ridge map {}→{}, expected {stacked}→{}", r.inputs, r.outputs, self.pca.k));
+            }
+            r.check_shapes()?;
+        }
+        if let Some(m) = &self.mlp {
+            if m.inputs != stacked || m.outputs != self.pca.k {
+                return Err(format!("MLP {}→{}, expected {stacked}→{}", m.inputs, m.outputs, self.pca.k));
+            }
+            m.check_shapes()?;
+        }
+        if let Some(t) = &self.tcn {
+            if t.inputs != d || t.outputs != self.pca.k {
+                return Err(format!("TCN {}→{}, expected {d}→{}", t.inputs, t.outputs, self.pca.k));
+            }
+            t.check_shapes()?;
+        }
         for s in &self.sources {
             if s.columns.iter().any(|&i| i >= c) {
                 return Err(format!("source `{}` points past the {c} columns", s.name));

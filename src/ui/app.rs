@@ -4,7 +4,7 @@
 use std::path::{Path, PathBuf};
 
 use super::clock::{Clock, TimeSource};
-use super::face_view::{available_sources, FaceView};
+use super::face_view::FaceView;
 use super::figure::{Figure2, Table3Bars};
 use super::playback::Playback;
 use super::session::{self, UtteranceView};
@@ -146,6 +146,7 @@ pub struct TalkfaceApp {
     face: FaceView,
     figure: Figure2,
     table: Table3Bars,
+    panes: super::panes::PanePicker,
     browser: Browser,
     transport: Transport,
     clock: Clock,
@@ -174,6 +175,7 @@ impl TalkfaceApp {
             test_set: None,
             face,
             table: Table3Bars::default(),
+            panes: super::panes::PanePicker,
             browser: Browser::default(),
             transport: Transport::default(),
             clock: Clock::new(0.0),
@@ -683,8 +685,7 @@ impl eframe::App for TalkfaceApp {
                 ui.checkbox(&mut self.state.show_wireframe, "wireframe");
                 if let Some(v) = &self.view {
                     ui.separator();
-                    let shown = available_sources(v, &self.state.panes);
-                    ui.label(format!("panes: {}", shown.join(" | ")));
+                    self.panes.ui(ui, &mut self.state, v);
                 }
             });
             let h = ui.available_height();

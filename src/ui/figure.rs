@@ -56,7 +56,7 @@ pub struct TraceStyle {
 /// Colour of the playhead line (the one thing not in the paper).
 pub const PLAYHEAD: Color32 = Color32::from_rgb(200, 30, 30);
 
-fn linear_to_color(c: [f32; 4]) -> Color32 {
+pub(crate) fn linear_to_color(c: [f32; 4]) -> Color32 {
     Color32::from(egui::Rgba::from_rgb(c[0], c[1], c[2]))
 }
 

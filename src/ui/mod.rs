@@ -8,9 +8,11 @@ pub mod clock;
 pub mod face_view;
 pub mod figure;
 pub mod offscreen;
+pub mod panes;
 pub mod playback;
 pub mod session;
 pub mod state;
+pub mod study_chart;
 pub mod waveform;
 pub mod app;
 

@@ -99,7 +99,7 @@ impl UtteranceView {
             let f = crate::features::features_of(&audio, &m.features, &FrameTimes::Given(times_s.clone()))
                 .map_err(|source| pipeline::PipelineError::Feature { path: audio_path.to_owned(), source })?;
             let inputs = DMatrix::from_row_slice(f.frames(), f.dims(), &f.data);
-            for est in Estimator::ALL {
+            for est in m.estimators() {
                 let data = pipeline::estimate(m, &inputs, est)?;
                 let score = measured.as_ref().map(|meas| eval::score_utterance(id, meas, &data, &regions));
                 estimates.push(Estimate { estimator: est, data, score });

@@ -1,0 +1,246 @@
+//! The feature study: a grid of feature sets × estimators × context sizes
+//! under the paper's protocol (per speaker: train on the training takes,
+//! score the held-out take of each sentence), in one run.
+//!
+//! For each feature set the speaker's utterances are analysed once and the
+//! PCA of the training frames fitted once (it does not depend on the
+//! features); then every estimator of the grid is fitted on the same
+//! training frames, its estimates on the held-out takes recovered
+//! (x = U p + mean), smoothed like the paper's (8 Hz by default) and scored.
+//! The paper's estimators are frame-wise and appear once per feature set
+//! (context 0, the paper's rows); the ridge map and the MLP appear once per
+//! context size; the TCN once (its context is its receptive field, reported
+//! as its half-width). Training time is wall-clock time of the fit alone.
+//! Nothing here looks at a held-out take before scoring it.
+
+use std::time::Instant;
+
+use crate::corpus::{Corpus, HoldOut, Role};
+use crate::eval::{self, EstimatorResult, Report};
+use crate::features::FeatureConfig;
+use crate::model::{Estimator, ModelError, Progress, TrainParams};
+use crate::pipeline::{self, PipelineError, SpeakerData};
+
+/// What to try.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StudyGrid {
+    /// Feature-set labels ([`FeatureConfig::with_label`]): `lsp`, `mfcc+d`, ...
+    pub feature_sets: Vec<String>,
+    pub estimators: Vec<Estimator>,
+    /// Context sizes ±k of the estimators that stack context.
+    pub contexts: Vec<usize>,
+}
+
+impl StudyGrid {
+    /// The (estimator, context) pairs of one feature set, in table order.
+    pub fn combos(&self) -> Vec<(Estimator, usize)> {
+        let mut v = Vec::new();
+        for &e in &self.estimators {
+            if e.uses_context() {
+                v.extend(self.contexts.iter().map(|&k| (e, k)));
+            } else if !v.contains(&(e, 0)) {
+                v.push((e, 0));
+            }
+        }
+        v
+    }
+
+    /// Checks the grid before any work.
+    pub fn check(&self, base: &FeatureConfig) -> Result<(), ModelError> {
+        if self.feature_sets.is_empty() || self.estimators.is_empty() {
+            return Err(ModelError::Params("the study needs at least one feature set and one estimator".into()));
+        }
+        for label in &self.feature_sets {
+            base.with_label(label).and_then(|c| c.validate().map(|_| c)).map_err(|e| ModelError::Params(e.to_string()))?;
+        }
+        if self.estimators.iter().any(|e| e.uses_context()) && self.contexts.is_empty() {
+            return Err(ModelError::Params("ridge and mlp need at least one context size".into()));
+        }
+        if let Some(k) = self.contexts.iter().find(|&&k| k > 60) {
+            return Err(ModelError::Params(format!("context ±{k} frames: at most ±60")));
+        }
+        Ok(())
+    }
+}
+
+/// One row of the study: a speaker's estimator on one feature set and context.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StudyRow {
+    pub features: String,
+    /// ±k frames the estimator sees (for the TCN, its receptive half-width).
+    pub context: usize,
+    pub train_secs: f64,
+    pub result: EstimatorResult,
+}
+
+/// All the rows, in grid order (speaker, feature set, estimator, context).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Study {
+    pub corpus: String,
+    pub frame_rate_hz: f64,
+    pub rows: Vec<StudyRow>,
+}
+
+/// Runs the grid on every speaker with a held-out take. `on_row` is called
+/// as each row is done (for progress output).
+pub fn run(
+    corpus: &Corpus,
+    base: &FeatureConfig,
+    params: &TrainParams,
+    grid: &StudyGrid,
+    hold_out: HoldOut,
+    progress: &dyn Progress,
+    on_row: &mut dyn FnMut(&StudyRow),
+) -> Result<(Study, Vec<String>), PipelineError> {
+    params.check()?;
+    grid.check(base)?;
+    let roles = corpus.split(hold_out);
+    let mut warnings = Vec::new();
+    let mut rows = Vec::new();
+    let combos = grid.combos();
+    for speaker in corpus.speakers() {
+        let has_test = corpus.utterances.iter().zip(&roles).any(|(u, r)| u.speaker == speaker && *r == Role::Test);
+        if !has_test {
+            warnings.push(format!("speaker {speaker}: no held-out take (every sentence has one take): skipped"));
+            continue;
+        }
+        for label in &grid.feature_sets {
+            let config = base.with_label(label).map_err(|e| ModelError::Params(e.to_string()))?;
+            let data = SpeakerData::load(corpus, &speaker, &config, hold_out)?;
+            if label == &grid.feature_sets[0] {
+                warnings.extend(data.warnings.iter().cloned());
+            }
+            let set = data.train_set()?;
+            let pca = params.pca.fit(&set.targets).map_err(|e| speaker_error(&speaker, e))?;
+            for &(est, k) in &combos {
+                let p = TrainParams { context: k, ..params.clone() };
+                let t0 = Instant::now();
+                let fitted = p.fit_estimator(est, &set, &pca, progress).map_err(|e| speaker_error(&speaker, e))?;
+                let train_secs = t0.elapsed().as_secs_f64();
+                let mut scores = Vec::new();
+                for u in data.test_utterances() {
+                    let coefs = fitted
+                        .predict(&u.inputs, k)
+                        .map_err(|e| PipelineError::Data(format!("speaker {speaker}, held-out take {}: {e}", u.id)))?;
+                    let mut x = pca.reconstruct(&coefs);
+                    pipeline::smooth(&mut x, &params.smoothing, config.frame_rate_hz)?;
+                    scores.push(eval::score_utterance(&u.id, &u.measured, &x, &data.regions));
+                }
+                let context = if est == Estimator::Tcn { (p.tcn_params().receptive_field() - 1) / 2 } else { k };
+                let row = StudyRow {
+                    features: label.clone(),
+                    context,
+                    train_secs,
+                    result: EstimatorResult::new(&speaker, est, pca.k, pca.variance_explained, &data.regions, scores),
+                };
+                on_row(&row);
+                rows.push(row);
+            }
+        }
+    }
+    if rows.is_empty() {
+        return Err(PipelineError::Data(format!(
+            "{}: no speaker has a held-out take, so there is nothing to score",
+            corpus.manifest_path.display()
+        )));
+    }
+    Ok((Study { corpus: corpus.name.clone(), frame_rate_hz: base.frame_rate_hz, rows }, warnings))
+}
+
+fn speaker_error(speaker: &str, e: ModelError) -> PipelineError {
+    match e {
+        ModelError::Data(m) => PipelineError::Data(format!("speaker {speaker}: {m}")),
+        other => other.into(),
+    }
+}
+
+impl Study {
+    fn report(&self) -> Report {
+        Report { corpus: self.corpus.clone(), results: self.rows.iter().map(|r| r.result.clone()).collect() }
+    }
+
+    /// The best row by mean global r (the first of equals).
+    pub fn best(&self) -> Option<&StudyRow> {
+        self.rows.iter().filter(|r| r.result.global.is_some()).fold(None, |best: Option<&StudyRow>, r| match best {
+            Some(b) if b.result.global.unwrap().mean >= r.result.global.unwrap().mean => Some(b),
+            _ => Some(r),
+        })
+    }
+
+    /// The paper's neural row on the paper's features (LSP), if in the grid.
+    pub fn paper_neural(&self, speaker: &str) -> Option<&StudyRow> {
+        self.rows.iter().find(|r| r.result.speaker == speaker && r.result.estimator == Estimator::Neural && r.features == "lsp")
+    }
+
+    /// One table: speaker, features, estimator, context, K, takes, train
+    /// seconds, then Global and the regions (mean (s.d.) over held-out takes).
+    pub fn table(&self) -> String {
+        let report = self.report();
+        let regions = report.region_names();
+        let mut header: Vec<String> =
+            ["speaker", "features", "estimator", "context", "K", "takes", "train s", "Global"].map(String::from).to_vec();
+        header.extend(regions.iter().cloned());
+        let mut rows = vec![header];
+        for r in &self.rows {
+            let e = &r.result;
+            let context = match e.estimator {
+                Estimator::Tcn => format!("±{}*", r.context),
+                _ if e.estimator.uses_context() => format!("±{}", r.context),
+                _ => "0".into(),
+            };
+            let mut row = vec![
+                e.speaker.clone(),
+                r.features.clone(),
+                e.estimator.name().to_string(),
+                context,
+                e.k.to_string(),
+                e.utterances.len().to_string(),
+                format!("{:.1}", r.train_secs),
+                eval::cell(&e.global),
+            ];
+            for name in &regions {
+                row.push(e.regions.iter().find(|(n, _)| n == name).map(|(_, s)| eval::cell(s)).unwrap_or_else(|| "—".into()));
+            }
+            rows.push(row);
+        }
+        let mut out = format!(
+            "Pearson r, mean (s.d.) over held-out takes — corpus {}; context in frames at {} Hz (* the TCN's receptive half-width)\n",
+            self.corpus, self.frame_rate_hz
+        );
+        out.push_str(&eval::format_table(&rows, 4));
+        if let Some(best) = self.best() {
+            let g = best.result.global.unwrap();
+            out.push_str(&format!(
+                "best: {} {} context {} — global r {:.3}",
+                best.features,
+                best.result.estimator.name(),
+                best.context,
+                g.mean
+            ));
+            if let Some(paper) = self.paper_neural(&best.result.speaker).and_then(|p| p.result.global) {
+                out.push_str(&format!(" vs the paper's neural on LSP {:.3} ({:+.3})", paper.mean, g.mean - paper.mean));
+            }
+            out.push('\n');
+        }
+        out
+    }
+
+    /// `eval --json`'s shape, each result also carrying `features`,
+    /// `context` and `train_secs`.
+    pub fn json(&self) -> serde_json::Value {
+        let mut v = self.report().json();
+        if let Some(results) = v.get_mut("results").and_then(|r| r.as_array_mut()) {
+            for (value, row) in results.iter_mut().zip(&self.rows) {
+                if let Some(obj) = value.as_object_mut() {
+                    obj.insert("features".into(), row.features.clone().into());
+                    obj.insert("context".into(), row.context.into());
+                    obj.insert("train_secs".into(), row.train_secs.into());
+                }
+            }
+        }
+        if let Some(obj) = v.as_object_mut() {
+            obj.insert("frame_rate_hz".into(), self.frame_rate_hz.into());
+        }
+        v
+    }
+}
