@@ -7,7 +7,7 @@ mod common;
 use std::ffi::OsStr;
 use std::path::Path;
 
-use nalgebra::DMatrix;
+
 use talkface::model::{FaceModel, PcaParams, Quiet, TrainParams, TrainSet};
 use talkface::smooth::ZeroPhaseLowpass;
 
@@ -131,7 +131,13 @@ fn model_file_is_deterministic_and_checked() {
         }
     };
     check("truncated.tfmodel", &text[..text.len() / 2], &["invalid JSON"]);
-    check("version.tfmodel", &text.replacen("\"version\": 1", "\"version\": 2", 1), &["version 2", "reads version 1"]);
+    check("version.tfmodel", &text.replacen("\"version\": 2", "\"version\": 3", 1), &["version 3", "reads versions 1 to 2"]);
+    // A version 1 file (the paper's estimators only) still loads, the same model.
+    let v1 = dir.path().join("v1.tfmodel");
+    std::fs::write(&v1, text.replacen("\"version\": 2", "\"version\": 1", 1)).unwrap();
+    let old = FaceModel::load(&v1).unwrap();
+    assert_eq!(old.estimators(), a.estimators());
+    assert_eq!(old.neural, a.neural);
     check("format.tfmodel", &text.replacen("\"talkface-model\"", "\"other\"", 1), &["format `other`"]);
     check("notjson.tfmodel", "hello", &["not a talkface model"]);
     // An edited shape: drop one PCA mean entry.

@@ -127,3 +127,62 @@ fn play_scrub_layout_utterance_and_step() {
     assert_eq!(h.state().position(), 0.0);
     assert!(h.state().errors().is_empty(), "{:?}", h.state().errors());
 }
+
+/// The pane pickers offer every estimator the model holds (here the
+/// paper's two and ridge, mlp, tcn), and the chosen one is drawn.
+#[test]
+fn panes_can_show_any_trained_estimator() {
+    if !gpu_ok() {
+        return;
+    }
+    use talkface::model::Estimator;
+    let dir = tempfile::tempdir().unwrap();
+    let params = SynthParams { speakers: 1, sentences: 2, takes: 3, ..SynthParams::default() };
+    let c = dir.path().join("corpus");
+    synth::write_corpus(&synth::generate(&params).unwrap(), &c, false).unwrap();
+    let corpus = Corpus::open(&c).unwrap();
+    let mut f = talkface::features::FeatureConfig::default();
+    f.frame_rate_hz = corpus.frame_rate_hz;
+    let data = talkface::pipeline::SpeakerData::load(&corpus, "spk1", &f, HoldOut::Largest).unwrap();
+    let train = TrainParams {
+        extra: vec![Estimator::Ridge, Estimator::Mlp, Estimator::Tcn],
+        context: 3,
+        mlp: Some(talkface::model::mlp::MlpParams { width: 16, epochs: 20, ..Default::default() }),
+        tcn: Some(talkface::model::tcn::TcnParams { channels: 8, epochs: 20, ..Default::default() }),
+        ..TrainParams::default()
+    };
+    let model = train.fit(&data.train_set().unwrap(), &Quiet).unwrap();
+    let m = dir.path().join("spk1.tfmodel");
+    model.save(&m).unwrap();
+    let mut h = harness(&c, &m);
+    assert!(h.state().errors().is_empty(), "{:?}", h.state().errors());
+    let view = h.state().view().unwrap();
+    assert_eq!(talkface::ui::panes::choices(view), ["measured", "neural", "linear", "ridge", "mlp", "tcn"]);
+    // Pane 2 (neural by default) → tcn.
+    let combo = h.get_by_label("#2").rect();
+    h.get_by_label("#2").click();
+    h.run();
+    // The option in the open list under the box (Figure 2 and the bars also
+    // name tcn).
+    let option = h
+        .get_all_by_label("tcn")
+        .find(|n| {
+            let r = n.rect();
+            r.min.y >= combo.max.y - 1.0 && r.min.y < combo.max.y + 200.0 && (r.min.x - combo.min.x).abs() < 150.0
+        })
+        .expect("tcn in the pane's list");
+    option.click();
+    h.run();
+    assert_eq!(h.state().panes(), ["measured", "tcn", "linear"]);
+    // "+ pane" adds the first source not shown yet.
+    h.get_by_label("+ pane").click();
+    h.run();
+    assert_eq!(h.state().panes(), ["measured", "tcn", "linear", "neural"]);
+    // × removes a pane; Figure 2 still labels every estimator's r.
+    h.get_all_by_label("×").next().unwrap().click();
+    h.run();
+    assert_eq!(h.state().panes(), ["tcn", "linear", "neural"]);
+    for e in ["neural", "linear", "ridge", "mlp", "tcn"] {
+        assert!(h.query_all_by_label_contains(&format!("{e} r = ")).count() > 0, "Figure 2 has no `{e} r =` label");
+    }
+}

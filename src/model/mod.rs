@@ -282,6 +282,21 @@ impl TrainParams {
                 if xs.is_empty() {
                     return Err(ModelError::Data("the TCN needs whole training utterances (none given)".into()));
                 }
+                // The TCN validates on whole utterances (the last ones): with
+                // a single one, its last part becomes the validation sequence.
+                let val = self.tcn_params().val_fraction;
+                if xs.len() == 1 && val > 0.0 {
+                    let (x, y) = (xs.pop().unwrap(), ys.pop().unwrap());
+                    let n = x.nrows();
+                    let cut = n - ((n as f64 * val).ceil() as usize).clamp(1, n.saturating_sub(1).max(1));
+                    if cut == 0 || cut >= n {
+                        return Err(ModelError::Data(format!("{n} training frames are too few for the TCN")));
+                    }
+                    xs.push(x.rows(0, cut).into_owned());
+                    ys.push(y.rows(0, cut).into_owned());
+                    xs.push(x.rows(cut, n - cut).into_owned());
+                    ys.push(y.rows(cut, n - cut).into_owned());
+                }
                 Ok(Fitted::Tcn(self.tcn_params().fit(&xs, &ys)?))
             }
         }

@@ -304,6 +304,11 @@ impl TalkfaceApp {
         self.clock.playing
     }
 
+    /// The sources shown as faces, in order.
+    pub fn panes(&self) -> &[String] {
+        &self.state.panes
+    }
+
     pub fn errors(&self) -> &[String] {
         &self.errors
     }

@@ -32,7 +32,8 @@ impl PanePicker {
         let n = state.panes.len();
         for (i, pane) in state.panes.iter_mut().enumerate() {
             let known = options.contains(pane);
-            egui::ComboBox::from_id_salt(("pane", i))
+            // The label (the pane's number) is the box's accessible name.
+            egui::ComboBox::new(("pane", i), format!("#{}", i + 1))
                 .selected_text(if known { pane.clone() } else { format!("{pane} (none)") })
                 .width(84.0)
                 .show_ui(ui, |ui| {
@@ -47,7 +48,7 @@ impl PanePicker {
         if let Some(i) = remove {
             state.panes.remove(i);
         }
-        if state.panes.len() < MAX_PANES && ui.small_button("+").on_hover_text("add a pane").clicked() {
+        if state.panes.len() < MAX_PANES && ui.small_button("+ pane").on_hover_text("add a face pane").clicked() {
             let next = options.iter().find(|o| !state.panes.contains(o)).or(options.first()).cloned();
             if let Some(o) = next {
                 state.panes.push(o);
