@@ -71,6 +71,9 @@ pub struct StudyRow {
     pub context: usize,
     pub train_secs: f64,
     pub result: EstimatorResult,
+    /// Why the estimator could not be fitted (too few training frames for
+    /// its weights, say): the row has no scores.
+    pub skipped: Option<String>,
 }
 
 /// All the rows, in grid order (speaker, feature set, estimator, context).
@@ -110,12 +113,35 @@ pub fn run(
             if label == &grid.feature_sets[0] {
                 warnings.extend(data.warnings.iter().cloned());
             }
+            let max_k = combos.iter().filter(|(e, _)| e.uses_context()).map(|&(_, k)| k).max().unwrap_or(0);
+            if let Some(u) = data.utterances.iter().find(|u| u.inputs.nrows() < 2 * max_k + 1) {
+                return Err(PipelineError::Data(format!(
+                    "speaker {speaker}: a context of ±{max_k} frames ({} frames) is longer than the utterance {} of {} frames",
+                    2 * max_k + 1,
+                    u.id,
+                    u.inputs.nrows()
+                )));
+            }
             let set = data.train_set()?;
             let pca = params.pca.fit(&set.targets).map_err(|e| speaker_error(&speaker, e))?;
             for &(est, k) in &combos {
                 let p = TrainParams { context: k, ..params.clone() };
                 let t0 = Instant::now();
-                let fitted = p.fit_estimator(est, &set, &pca, progress).map_err(|e| speaker_error(&speaker, e))?;
+                let context = if est == Estimator::Tcn { (p.tcn_params().receptive_field() - 1) / 2 } else { k };
+                let fitted = match p.fit_estimator(est, &set, &pca, progress) {
+                    Ok(f) => f,
+                    // Too little data for this estimator: a row without
+                    // scores, and the grid goes on.
+                    Err(ModelError::Data(why)) => {
+                        warnings.push(format!("speaker {speaker}: {label} {} ±{context} not fitted: {why}", est.name()));
+                        let result = EstimatorResult::new(&speaker, est, pca.k, pca.variance_explained, &data.regions, Vec::new());
+                        let row = StudyRow { features: label.clone(), context, train_secs: 0.0, result, skipped: Some(why) };
+                        on_row(&row);
+                        rows.push(row);
+                        continue;
+                    }
+                    Err(e) => return Err(speaker_error(&speaker, e)),
+                };
                 let train_secs = t0.elapsed().as_secs_f64();
                 let mut scores = Vec::new();
                 for u in data.test_utterances() {
@@ -126,12 +152,12 @@ pub fn run(
                     pipeline::smooth(&mut x, &params.smoothing, config.frame_rate_hz)?;
                     scores.push(eval::score_utterance(&u.id, &u.measured, &x, &data.regions));
                 }
-                let context = if est == Estimator::Tcn { (p.tcn_params().receptive_field() - 1) / 2 } else { k };
                 let row = StudyRow {
                     features: label.clone(),
                     context,
                     train_secs,
                     result: EstimatorResult::new(&speaker, est, pca.k, pca.variance_explained, &data.regions, scores),
+                    skipped: None,
                 };
                 on_row(&row);
                 rows.push(row);
@@ -196,7 +222,7 @@ impl Study {
                 e.k.to_string(),
                 e.utterances.len().to_string(),
                 format!("{:.1}", r.train_secs),
-                eval::cell(&e.global),
+                if r.skipped.is_some() { "not fitted".into() } else { eval::cell(&e.global) },
             ];
             for name in &regions {
                 row.push(e.regions.iter().find(|(n, _)| n == name).map(|(_, s)| eval::cell(s)).unwrap_or_else(|| "—".into()));
@@ -235,6 +261,9 @@ impl Study {
                     obj.insert("features".into(), row.features.clone().into());
                     obj.insert("context".into(), row.context.into());
                     obj.insert("train_secs".into(), row.train_secs.into());
+                    if let Some(why) = &row.skipped {
+                        obj.insert("skipped".into(), why.clone().into());
+                    }
                 }
             }
         }

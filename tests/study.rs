@@ -177,6 +177,17 @@ fn study_runs_the_grid_under_the_papers_protocol() {
     fails(study(&corpus, &["--grid-estimators".as_ref(), "gru".as_ref()]), &["gru"]);
     // A context longer than every training utterance (2 s at 60 Hz = 120 frames).
     fails(study(&corpus, &["--contexts".as_ref(), "60".as_ref()]), &["longer than the utterance"]);
+    // An estimator that cannot be fitted (more weights than training
+    // frames) is a row without scores, not the end of the grid.
+    let j2 = dir.path().join("skip.json");
+    let mut c = cmd(&["study".as_ref(), "--corpus".as_ref(), corpus.as_os_str(), "--json".as_ref(), j2.as_os_str()]);
+    c.args(["--feature-sets", "lsp", "--grid-estimators", "linear,neural", "--hidden", "200", "--epochs", "3"]);
+    let out = ok(c);
+    assert!(String::from_utf8_lossy(&out.stderr).contains("not fitted"));
+    let v: serde_json::Value = serde_json::from_slice(&std::fs::read(&j2).unwrap()).unwrap();
+    let rows = v["results"].as_array().unwrap();
+    assert!(rows[0]["skipped"].is_null() && rows[0]["global"]["mean"].is_f64());
+    assert!(rows[1]["skipped"].as_str().unwrap().contains("weights"), "{}", rows[1]);
     // Existing outputs need --force.
     fails(study(&corpus, &["--json".as_ref(), json.as_os_str()]), &["study.json", "--force"]);
 }
