@@ -99,6 +99,7 @@ pub fn run() -> anyhow::Result<ExitCode> {
         Command::Render(args) => render_cmd::run(args),
         #[cfg(feature = "viewer")]
         Command::View(args) => view_cmd::run(args),
+        #[cfg(feature = "viewer")]
         Command::Figure(args) => figure_cmd::run(args),
         Command::Synth(args) => synth_cmd::run(args),
         Command::Mesh(args) => mesh_cmd::run(args),
