@@ -149,16 +149,59 @@ impl Corpus {
     /// Checks: TOML syntax; required fields; frame rate > 0; ids unique and
     /// plain file stems; takes >= 1; `split` on all utterances or none, and
     /// only "train"/"test"; audio and track files exist; every region member
-    /// is a marker or channel of at least one track.
+    /// is a marker or channel of at least one track. The manifest checks
+    /// alone, on text, are [`Corpus::from_manifest_str`].
     pub fn open(dir: &Path) -> Result<Corpus, CorpusError> {
         let manifest_path = dir.join("corpus.toml");
         let text = std::fs::read_to_string(&manifest_path)
             .map_err(|source| CorpusError::Io { path: manifest_path.clone(), source })?;
-        let raw: RawManifest = toml::from_str(&text)
-            .map_err(|e| CorpusError::Toml { path: manifest_path.clone(), msg: toml_message(&text, &e) })?;
+        let (corpus, regions_at) = Self::parse_manifest(&text, dir, &manifest_path, &mut |id| {
+            let audio_path = dir.join("audio").join(format!("{id}.wav"));
+            if !audio_path.is_file() {
+                return Err(format!("utterance `{id}`: missing audio file {}", audio_path.display()));
+            }
+            let csv = dir.join("tracks").join(format!("{id}.csv"));
+            let c3d = dir.join("tracks").join(format!("{id}.c3d"));
+            let track_path = if csv.is_file() {
+                csv
+            } else if c3d.is_file() {
+                c3d
+            } else {
+                return Err(format!("utterance `{id}`: missing track file {}", csv.display()));
+            };
+            Ok((audio_path, track_path))
+        })?;
+        corpus.check_regions_in_tracks(&text, regions_at)?;
+        Ok(corpus)
+    }
+
+    /// The manifest checks of [`Corpus::open`] on manifest text, without
+    /// touching the disk: `dir` is the corpus folder the paths are made in
+    /// (`dir/audio/<id>.wav`, `dir/tracks/<id>.csv`), nothing is checked to
+    /// exist, and region members are not checked against the tracks. Errors
+    /// name `dir/corpus.toml`.
+    pub fn from_manifest_str(text: &str, dir: &Path) -> Result<Corpus, CorpusError> {
+        let manifest_path = dir.join("corpus.toml");
+        let (corpus, _) = Self::parse_manifest(text, dir, &manifest_path, &mut |id| {
+            Ok((dir.join("audio").join(format!("{id}.wav")), dir.join("tracks").join(format!("{id}.csv"))))
+        })?;
+        Ok(corpus)
+    }
+
+    /// Parses and checks the manifest; `locate` gives an utterance's audio
+    /// and track paths from its id, or the message of a missing file. Also
+    /// returns the byte offset of `[regions]` (for messages).
+    fn parse_manifest(
+        text: &str,
+        dir: &Path,
+        manifest_path: &Path,
+        locate: &mut dyn FnMut(&str) -> Result<(PathBuf, PathBuf), String>,
+    ) -> Result<(Corpus, usize), CorpusError> {
+        let raw: RawManifest = toml::from_str(text)
+            .map_err(|e| CorpusError::Toml { path: manifest_path.to_owned(), msg: toml_message(text, &e) })?;
         let err = |offset: usize, msg: String| CorpusError::Manifest {
-            path: manifest_path.clone(),
-            line: line_of(&text, offset),
+            path: manifest_path.to_owned(),
+            line: line_of(text, offset),
             msg,
         };
 
@@ -211,7 +254,7 @@ impl Corpus {
                 return Err(err(id_at, format!("id `{id}` must be a plain file name (letters, digits, - _ + . @; no path)")));
             }
             if let Some(prev) = seen.insert(id.clone(), id_at) {
-                return Err(err(id_at, format!("duplicate id `{id}` (first at line {})", line_of(&text, prev))));
+                return Err(err(id_at, format!("duplicate id `{id}` (first at line {})", line_of(text, prev))));
             }
             let take = *u.take.get_ref();
             if !(1..=u32::MAX as i64).contains(&take) {
@@ -227,19 +270,7 @@ impl Corpus {
                     }
                 }),
             };
-            let audio_path = dir.join("audio").join(format!("{id}.wav"));
-            if !audio_path.is_file() {
-                return Err(err(id_at, format!("utterance `{id}`: missing audio file {}", audio_path.display())));
-            }
-            let csv = dir.join("tracks").join(format!("{id}.csv"));
-            let c3d = dir.join("tracks").join(format!("{id}.c3d"));
-            let track_path = if csv.is_file() {
-                csv
-            } else if c3d.is_file() {
-                c3d
-            } else {
-                return Err(err(id_at, format!("utterance `{id}`: missing track file {}", csv.display())));
-            };
+            let (audio_path, track_path) = locate(&id).map_err(|msg| err(id_at, msg))?;
             utterances.push(Utterance {
                 id,
                 speaker: u.speaker.clone(),
@@ -254,7 +285,7 @@ impl Corpus {
 
         let corpus = Corpus {
             root: dir.to_owned(),
-            manifest_path: manifest_path.clone(),
+            manifest_path: manifest_path.to_owned(),
             name: raw.name,
             description: raw.description,
             frame_rate_hz: rate,
@@ -263,7 +294,18 @@ impl Corpus {
             regions,
             utterances,
         };
-        // Every region member must be in some track.
+        Ok((corpus, regions_at))
+    }
+
+    /// Every region member must be a marker or channel of some track
+    /// (`text` is the manifest and `regions_at` where its `[regions]` is, for line numbers).
+    fn check_regions_in_tracks(&self, text: &str, regions_at: usize) -> Result<(), CorpusError> {
+        let corpus = self;
+        let err = |offset: usize, msg: String| CorpusError::Manifest {
+            path: corpus.manifest_path.clone(),
+            line: line_of(text, offset),
+            msg,
+        };
         let mut names_in_tracks = std::collections::HashSet::new();
         for u in &corpus.utterances {
             for s in corpus.track_sources(u)? {
@@ -278,7 +320,7 @@ impl Corpus {
                 }
             }
         }
-        Ok(corpus)
+        Ok(())
     }
 
     /// The marker and channel names of an utterance's track (CSV: header only).
@@ -396,5 +438,28 @@ fn toml_message(text: &str, e: &toml::de::Error) -> String {
             format!("line {line}, column {col}: {msg}")
         }
         None => msg,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const MANIFEST: &str = "name = \"t\"\nframe_rate_hz = 100.0\nunits = \"mm\"\n[regions]\nlips = [\"UL\"]\n\
+        [[utterance]]\nid = \"a1\"\nspeaker = \"S\"\nsentence = \"s1\"\ntake = 1\n\
+        [[utterance]]\nid = \"a2\"\nspeaker = \"S\"\nsentence = \"s1\"\ntake = 2\n";
+
+    #[test]
+    fn manifest_text_parses_without_files() {
+        let c = Corpus::from_manifest_str(MANIFEST, Path::new("/nowhere/c")).unwrap();
+        assert_eq!(c.manifest_path, Path::new("/nowhere/c/corpus.toml"));
+        assert_eq!(c.utterances.len(), 2);
+        assert_eq!(c.utterances[1].audio_path, Path::new("/nowhere/c/audio/a2.wav"));
+        assert_eq!(c.utterances[1].track_path, Path::new("/nowhere/c/tracks/a2.csv"));
+        assert_eq!(c.regions, vec![Region { name: "lips".into(), members: vec!["UL".into()] }]);
+        assert_eq!(c.split(HoldOut::Largest), vec![Role::Train, Role::Test]);
+        let e = Corpus::from_manifest_str(&MANIFEST.replace("take = 2", "take = 0"), Path::new("/nowhere/c")).unwrap_err();
+        assert!(matches!(e, CorpusError::Manifest { line: 15, .. }), "{e}");
+        assert!(e.to_string().starts_with("/nowhere/c/corpus.toml, line 15: take = 0"), "{e}");
     }
 }
