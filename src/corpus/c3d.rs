@@ -1,20 +1,32 @@
-//! Marker trajectories from C3D files (Vicon, Qualisys, OptiTrack) through
-//! the c3dio crate.
+//! Marker trajectories from C3D files (Vicon, Qualisys, OptiTrack), read by
+//! a bounds-checked parser of the C3D specification (c3d.org): the header
+//! block, the parameter section and the 3D point frames (analog samples
+//! stored between them are skipped).
 //!
-//! Each POINT label `M` becomes the columns `M_x, M_y, M_z`; a point whose
-//! residual is negative (the C3D flag for "not seen") is missing (NaN).
-//! Frame i is at time i / POINT:RATE, the first stored frame being time 0.
+//! Each POINT label `M` becomes the columns `M_x, M_y, M_z` (unlabelled
+//! points are `M001`, `M002`, ...); a point whose residual word is negative
+//! (the C3D flag for "not seen") or whose coordinates are not finite is
+//! missing (NaN). Frame i is at time i / rate, the first stored frame being
+//! time 0. Intel, DEC and SGI/MIPS byte orders, float and scaled-integer
+//! data are read.
+//!
+//! Everything the file declares is checked against the bytes it holds
+//! before anything is allocated: a header or parameter that points past the
+//! end of the file, a frame count the data cannot hold, or a POINT parameter
+//! that contradicts the header is an error naming the file, never a panic
+//! or an allocation the file does not justify.
 
+use std::collections::HashSet;
 use std::path::Path;
 
-use super::tracks::Track;
 use super::CorpusError;
+use super::tracks::Track;
 
 /// What a C3D file declares besides the points.
 #[derive(Debug, Clone, PartialEq)]
 pub struct C3dInfo {
     pub frame_rate_hz: f64,
-    /// POINT:UNITS as written (usually "mm").
+    /// POINT:UNITS as written (usually "mm"; empty when absent).
     pub units: String,
 }
 
@@ -26,44 +38,539 @@ pub fn read_c3d(path: &Path) -> Result<(Track, C3dInfo), CorpusError> {
 
 /// [`read_c3d`] from bytes in memory (`path` is for messages).
 pub fn read_c3d_bytes(bytes: &[u8], path: &Path) -> Result<(Track, C3dInfo), CorpusError> {
-    let bad = |msg: String| CorpusError::C3d { path: path.to_owned(), msg };
-    // c3dio indexes by what the file declares and can panic on a corrupt
-    // file; a panic here is turned into an error naming the file.
-    let parsed = std::panic::catch_unwind(|| c3dio::C3d::from_bytes(bytes));
-    let c3d = match parsed {
-        Ok(Ok(c)) => c,
-        Ok(Err(e)) => return Err(bad(format!("{e:?}"))),
-        Err(_) => return Err(bad("corrupt file (the C3D parser gave up)".into())),
-    };
-    let points = &c3d.points;
-    let rate = points.frame_rate as f64;
-    if !(rate.is_finite() && rate > 0.0) {
-        return Err(bad(format!("POINT:RATE is {rate}")));
-    }
-    let markers = points.cols();
-    let frames = points.rows();
-    if markers == 0 || frames == 0 {
-        return Err(bad(format!("{markers} points × {frames} frames: nothing to read")));
-    }
-    let mut columns = Vec::with_capacity(markers * 3);
-    for m in 0..markers {
-        let label = points.labels.get(m).map(|s| s.trim().to_string()).filter(|s| !s.is_empty());
-        let label = label.unwrap_or_else(|| format!("M{:03}", m + 1));
-        for axis in ["x", "y", "z"] {
-            columns.push(format!("{label}_{axis}"));
+    parse(bytes, path).map_err(|msg| CorpusError::C3d { path: path.to_owned(), msg })
+}
+
+const BLOCK: usize = 512;
+
+/// Byte order and float format (the processor type of the parameter section).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Processor {
+    Intel,
+    Dec,
+    Mips,
+}
+
+impl Processor {
+    fn u16(self, b: [u8; 2]) -> u16 {
+        match self {
+            Processor::Mips => u16::from_be_bytes(b),
+            _ => u16::from_le_bytes(b),
         }
     }
-    let mut data = Vec::with_capacity(frames * markers * 3);
-    for f in 0..frames {
-        for m in 0..markers {
-            let p = points[f][m];
-            let seen = p.residual >= 0.0 && p.point.iter().all(|v| v.is_finite());
-            for v in p.point {
-                data.push(if seen { v as f64 } else { f64::NAN });
+    fn i16(self, b: [u8; 2]) -> i16 {
+        self.u16(b) as i16
+    }
+    fn f32(self, b: [u8; 4]) -> f32 {
+        match self {
+            Processor::Intel => f32::from_le_bytes(b),
+            Processor::Mips => f32::from_be_bytes(b),
+            // VAX F-floating: 16-bit words swapped against IEEE little
+            // endian, and an exponent bias 2 higher (a factor of 4).
+            Processor::Dec => f32::from_le_bytes([b[2], b[3], b[0], b[1]]) / 4.0,
+        }
+    }
+}
+
+fn at<const N: usize>(b: &[u8], offset: usize) -> Option<[u8; N]> {
+    b.get(offset..offset.checked_add(N)?)?.try_into().ok()
+}
+
+/// One parameter record: its type (-1 char, 1 byte, 2 int16, 4 float), its
+/// dimensions and its data bytes.
+struct Param<'a> {
+    group: i8,
+    name: String,
+    kind: i8,
+    dims: Vec<usize>,
+    data: &'a [u8],
+}
+
+struct Parameters<'a> {
+    groups: Vec<(i8, String)>,
+    params: Vec<Param<'a>>,
+    proc: Processor,
+}
+
+impl<'a> Parameters<'a> {
+    /// Parses the records of a parameter section (`section` starts at its
+    /// 4-byte header).
+    fn parse(section: &'a [u8], proc: Processor) -> Result<Self, String> {
+        let mut out = Parameters { groups: Vec::new(), params: Vec::new(), proc };
+        let mut pos = 4usize;
+        let past = |pos: usize, what: &str| {
+            format!("the parameter record at byte {pos} of the parameter section runs past its end ({what})")
+        };
+        while pos + 2 <= section.len() {
+            let name_len = (section[pos] as i8).unsigned_abs() as usize;
+            let id = section[pos + 1] as i8;
+            if name_len == 0 || id == 0 {
+                break;
             }
+            let name_at = pos + 2;
+            let name = section.get(name_at..name_at + name_len).ok_or_else(|| past(pos, "name"))?;
+            let name = String::from_utf8_lossy(name).trim().to_ascii_uppercase();
+            let offset_at = name_at + name_len;
+            let next = proc.i16(at(section, offset_at).ok_or_else(|| past(pos, "offset"))?);
+            let body = offset_at + 2;
+            if id < 0 {
+                out.groups.push((-id, name));
+            } else {
+                let head = section.get(body..body + 2).ok_or_else(|| past(pos, "type"))?;
+                let kind = head[0] as i8;
+                let ndims = head[1] as usize;
+                let dims: Vec<usize> = section
+                    .get(body + 2..body + 2 + ndims)
+                    .ok_or_else(|| past(pos, "dimensions"))?
+                    .iter()
+                    .map(|&d| d as usize)
+                    .collect();
+                let size: usize = match kind {
+                    -1 | 1 => 1,
+                    2 => 2,
+                    4 => 4,
+                    k => return Err(format!("parameter {name}: type {k} is not a C3D type (-1, 1, 2 or 4)")),
+                };
+                let len = dims
+                    .iter()
+                    .try_fold(size, |acc, &d| acc.checked_mul(d))
+                    .filter(|&n| n <= section.len())
+                    .ok_or_else(|| past(pos, "data"))?;
+                let data_at = body + 2 + ndims;
+                let data = section.get(data_at..data_at + len).ok_or_else(|| past(pos, "data"))?;
+                out.params.push(Param { group: id, name, kind, dims, data });
+            }
+            if next <= 0 {
+                break;
+            }
+            pos = offset_at + next as usize;
+        }
+        Ok(out)
+    }
+
+    fn get(&self, group: &str, name: &str) -> Option<&Param<'a>> {
+        let ids: Vec<i8> = self.groups.iter().filter(|(_, g)| g == group).map(|(id, _)| *id).collect();
+        self.params.iter().find(|p| p.name == name && ids.contains(&p.group))
+    }
+
+    /// The values of a numeric parameter (int16 as signed, byte as unsigned).
+    fn numbers(&self, group: &str, name: &str) -> Option<Vec<f64>> {
+        let p = self.get(group, name)?;
+        Some(match p.kind {
+            1 => p.data.iter().map(|&b| b as f64).collect(),
+            2 => p.data.chunks_exact(2).map(|c| self.proc.i16([c[0], c[1]]) as f64).collect(),
+            4 => p.data.chunks_exact(4).map(|c| self.proc.f32([c[0], c[1], c[2], c[3]]) as f64).collect(),
+            _ => return None,
+        })
+    }
+
+    /// The first value of a numeric parameter; int16 counts read as unsigned
+    /// when `unsigned` (C3D writers store counts up to 65535 in them).
+    fn number(&self, group: &str, name: &str, unsigned: bool) -> Option<f64> {
+        let p = self.get(group, name)?;
+        match (p.kind, unsigned) {
+            (2, true) => at::<2>(p.data, 0).map(|b| self.proc.u16(b) as f64),
+            _ => self.numbers(group, name)?.first().copied(),
+        }
+    }
+
+    /// A character parameter as strings: dims [len, count] give `count`
+    /// strings of `len` characters, trimmed of blanks and NULs.
+    fn strings(&self, group: &str, name: &str) -> Option<Vec<String>> {
+        let p = self.get(group, name)?;
+        if p.kind != -1 {
+            return None;
+        }
+        let len = p.dims.first().copied().unwrap_or(p.data.len());
+        if len == 0 {
+            return Some(Vec::new());
+        }
+        Some(
+            p.data
+                .chunks(len)
+                .map(|c| String::from_utf8_lossy(c).trim_matches(|ch: char| ch == ' ' || ch == '\0').to_string())
+                .collect(),
+        )
+    }
+}
+
+fn parse(bytes: &[u8], path: &Path) -> Result<(Track, C3dInfo), String> {
+    if bytes.len() < BLOCK {
+        return Err(format!("not a C3D file: {} bytes, shorter than the 512-byte header", bytes.len()));
+    }
+    if bytes[1] != 0x50 {
+        return Err(format!("not a C3D file: byte 2 is 0x{:02x}, not the C3D key 0x50", bytes[1]));
+    }
+    let param_block = bytes[0] as usize;
+    if param_block < 2 {
+        return Err(format!("the header puts the parameter section at block {param_block} (blocks count from 1, after the header)"));
+    }
+    let param_start = (param_block - 1) * BLOCK;
+    let section_head: [u8; 4] = at(bytes, param_start)
+        .ok_or_else(|| format!("the parameter section (block {param_block}) is past the end of the file ({} bytes)", bytes.len()))?;
+    let proc = match section_head[3] {
+        84 => Processor::Intel,
+        85 => Processor::Dec,
+        86 => Processor::Mips,
+        p => return Err(format!("processor type {p} is not 84 (Intel), 85 (DEC) or 86 (SGI/MIPS)")),
+    };
+    let h = &bytes[..BLOCK];
+    let word = |i: usize| proc.u16([h[2 * i], h[2 * i + 1]]);
+    let float = |i: usize| proc.f32([h[2 * i], h[2 * i + 1], h[2 * i + 2], h[2 * i + 3]]);
+    let points = word(1) as usize;
+    let analog_per_frame = word(2) as usize;
+    let (first, last) = (word(3) as u64, word(4) as u64);
+    let scale = float(6);
+    let data_block = word(8) as usize;
+    let rate = float(10) as f64;
+
+    if data_block <= param_block {
+        return Err(format!(
+            "the header puts the data at block {data_block}, not after the parameter section at block {param_block}"
+        ));
+    }
+    let data_start = (data_block - 1) * BLOCK;
+    if data_start > bytes.len() {
+        return Err(format!("the header puts the data at block {data_block}, past the end of the file ({} bytes)", bytes.len()));
+    }
+    let params = Parameters::parse(&bytes[param_start..data_start], proc)?;
+
+    if !(rate.is_finite() && rate > 0.0) {
+        return Err(format!("the frame rate is {rate} Hz"));
+    }
+    if let Some(r) = params.number("POINT", "RATE", false) {
+        if (r - rate).abs() > 1e-6 * rate {
+            return Err(format!("POINT:RATE is {r} Hz but the header says {rate} Hz"));
+        }
+    }
+    if !scale.is_finite() {
+        return Err(format!("the scale factor is {scale}"));
+    }
+    if let Some(s) = params.number("POINT", "SCALE", false) {
+        if (s.abs() - scale.abs() as f64).abs() > 1e-6 * (scale.abs() as f64).max(1e-30) {
+            return Err(format!("POINT:SCALE is {s} but the header says {scale}"));
+        }
+    }
+    let float_data = scale <= 0.0;
+    if let Some(used) = params.number("POINT", "USED", true) {
+        if used != points as f64 {
+            return Err(format!("POINT:USED is {used} but the header says {points} points"));
+        }
+    }
+    if points == 0 {
+        return Err("the file holds no 3D points".into());
+    }
+
+    // The frame count: the header's, else what the parameters say (they
+    // hold counts the 16-bit header cannot).
+    let mut frames: u64 = if last >= first { last - first + 1 } else { 0 };
+    if let Some(f) = params.number("POINT", "FRAMES", true) {
+        if f.is_finite() && f >= 0.0 && f as u64 != frames {
+            frames = f as u64;
+        }
+    }
+    let field = |name: &str| {
+        let v = params.numbers("TRIAL", name)?;
+        (v.len() == 2).then(|| (v[0] as i64 as u16) as u64 + ((v[1] as i64 as u16) as u64) * 65_536)
+    };
+    if let (Some(start), Some(end)) = (field("ACTUAL_START_FIELD"), field("ACTUAL_END_FIELD")) {
+        if end >= start {
+            frames = end - start + 1;
+        }
+    }
+    if let Some(f) = params.number("POINT", "LONG_FRAMES", true) {
+        if f.is_finite() && f > frames as f64 {
+            frames = f.min(u64::MAX as f64) as u64;
+        }
+    }
+    if frames == 0 {
+        return Err(format!("{points} points × 0 frames: nothing to read"));
+    }
+    let (point_bytes, sample_bytes) = if float_data { (16usize, 4usize) } else { (8, 2) };
+    let frame_bytes = points * point_bytes + analog_per_frame * sample_bytes;
+    let available = (bytes.len() - data_start) as u64;
+    let needed = frames.checked_mul(frame_bytes as u64);
+    if needed.is_none_or(|n| n > available) {
+        return Err(format!(
+            "the file declares {frames} frames of {frame_bytes} bytes, but its data section holds {available} bytes ({} whole frames): truncated, or a wrong frame count",
+            available / frame_bytes as u64
+        ));
+    }
+    let frames = frames as usize;
+
+    // Labels: POINT:LABELS, then LABELS2, LABELS3, ... for points past 255.
+    let mut labels: Vec<String> = params.strings("POINT", "LABELS").unwrap_or_default();
+    for k in 2.. {
+        match params.strings("POINT", &format!("LABELS{k}")) {
+            Some(more) if labels.len() < points => labels.extend(more),
+            _ => break,
+        }
+    }
+    let mut names = Vec::with_capacity(points);
+    let mut seen = HashSet::with_capacity(points);
+    for m in 0..points {
+        let name = labels.get(m).filter(|s| !s.is_empty()).cloned().unwrap_or_else(|| format!("M{:03}", m + 1));
+        if !seen.insert(name.clone()) {
+            return Err(format!("point label `{name}` appears twice (points {} and another)", m + 1));
+        }
+        names.push(name);
+    }
+    let units = params.strings("POINT", "UNITS").and_then(|u| u.into_iter().next()).unwrap_or_default();
+
+    let mut columns = Vec::with_capacity(points * 3);
+    for name in &names {
+        for axis in ["x", "y", "z"] {
+            columns.push(format!("{name}_{axis}"));
+        }
+    }
+    let data_bytes = &bytes[data_start..];
+    let mut data = Vec::with_capacity(frames * points * 3);
+    for f in 0..frames {
+        let frame = &data_bytes[f * frame_bytes..f * frame_bytes + points * point_bytes];
+        for p in frame.chunks_exact(point_bytes) {
+            let (xyz, seen) = if float_data {
+                let v = |i: usize| proc.f32([p[4 * i], p[4 * i + 1], p[4 * i + 2], p[4 * i + 3]]);
+                // The fourth word holds the residual as a float; negative = not seen.
+                ([v(0) as f64, v(1) as f64, v(2) as f64], v(3) >= 0.0)
+            } else {
+                let v = |i: usize| proc.i16([p[2 * i], p[2 * i + 1]]);
+                let s = scale as f64;
+                ([v(0) as f64 * s, v(1) as f64 * s, v(2) as f64 * s], v(3) >= 0)
+            };
+            let seen = seen && xyz.iter().all(|v| v.is_finite());
+            data.extend(xyz.map(|v| if seen { v } else { f64::NAN }));
         }
     }
     let times = (0..frames).map(|i| i as f64 / rate).collect();
-    let units: String = points.units.iter().collect::<String>().trim().to_string();
     Ok((Track::from_columns(path.to_owned(), times, columns, data), C3dInfo { frame_rate_hz: rate, units }))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A C3D file by the specification: `big` = SGI/MIPS byte order (else
+    /// Intel), `scale` > 0 = integer data, `analog` samples per frame.
+    pub(crate) struct Spec<'a> {
+        pub labels: &'a [&'a str],
+        pub frames: usize,
+        pub rate: f32,
+        pub scale: f32,
+        pub analog: usize,
+        pub big: bool,
+    }
+
+    pub(crate) fn write(s: &Spec, point: impl Fn(usize, usize) -> Option<[f32; 3]>) -> Vec<u8> {
+        let e16 = |v: i16| if s.big { v.to_be_bytes() } else { v.to_le_bytes() };
+        let ef = |v: f32| if s.big { v.to_be_bytes() } else { v.to_le_bytes() };
+        let param = |gid: u8, name: &str, kind: i8, dims: &[u8], data: &[u8], last: bool| {
+            let mut body = vec![kind as u8, dims.len() as u8];
+            body.extend_from_slice(dims);
+            body.extend_from_slice(data);
+            body.push(0);
+            let mut v = vec![name.len() as u8, gid];
+            v.extend_from_slice(name.as_bytes());
+            v.extend_from_slice(&e16(if last { 0 } else { 2 + body.len() as i16 }));
+            v.extend(body);
+            v
+        };
+        let group = |gid: i8, name: &str| {
+            let mut v = vec![name.len() as u8, (-gid) as u8];
+            v.extend_from_slice(name.as_bytes());
+            v.extend_from_slice(&e16(3));
+            v.push(0);
+            v
+        };
+        let n = s.labels.len();
+        let integer = s.scale > 0.0;
+        let label_len = s.labels.iter().map(|l| l.len()).max().unwrap_or(0).max(4);
+        let mut params = vec![1, 0x50, 0, if s.big { 86 } else { 84 }];
+        params.extend(group(1, "POINT"));
+        params.extend(param(1, "USED", 2, &[], &e16(n as i16), false));
+        params.extend(param(1, "FRAMES", 2, &[], &e16(s.frames as i16), false));
+        params.extend(param(1, "SCALE", 4, &[], &ef(s.scale), false));
+        params.extend(param(1, "RATE", 4, &[], &ef(s.rate), false));
+        let chars: Vec<u8> = s.labels.iter().flat_map(|l| format!("{l:<label_len$}").into_bytes()).collect();
+        params.extend(param(1, "LABELS", -1, &[label_len as u8, n as u8], &chars, false));
+        params.extend(param(1, "UNITS", -1, &[2], b"mm", false));
+        params.extend(group(2, "ANALOG"));
+        params.extend(param(2, "USED", 2, &[], &e16(s.analog as i16), true));
+        let blocks = params.len().div_ceil(BLOCK);
+        params[2] = blocks as u8;
+        params.resize(blocks * BLOCK, 0);
+        let mut h = vec![0u8; BLOCK];
+        h[0] = 2;
+        h[1] = 0x50;
+        let words: [(usize, i16); 6] =
+            [(1, n as i16), (2, s.analog as i16), (3, 1), (4, s.frames as i16), (5, 10), (8, 2 + blocks as i16)];
+        for (w, v) in words {
+            h[2 * w..2 * w + 2].copy_from_slice(&e16(v));
+        }
+        h[12..16].copy_from_slice(&ef(s.scale));
+        h[20..24].copy_from_slice(&ef(s.rate));
+        let mut data = Vec::new();
+        for f in 0..s.frames {
+            for m in 0..n {
+                let (p, resid) = match point(f, m) {
+                    Some(p) => (p, 2.0),
+                    None => ([0.0; 3], -1.0),
+                };
+                for v in p {
+                    if integer {
+                        data.extend_from_slice(&e16((v / s.scale).round() as i16));
+                    } else {
+                        data.extend_from_slice(&ef(v));
+                    }
+                }
+                if integer {
+                    data.extend_from_slice(&e16(resid as i16));
+                } else {
+                    data.extend_from_slice(&ef(resid));
+                }
+            }
+            for a in 0..s.analog {
+                if integer {
+                    data.extend_from_slice(&e16(a as i16 - f as i16));
+                } else {
+                    data.extend_from_slice(&ef(a as f32 - f as f32));
+                }
+            }
+        }
+        data.resize(data.len().div_ceil(BLOCK) * BLOCK, 0);
+        let mut out = h;
+        out.extend(params);
+        out.extend(data);
+        out
+    }
+
+    fn position(f: usize, m: usize) -> Option<[f32; 3]> {
+        if m == 1 && (2..4).contains(&f) {
+            return None;
+        }
+        let t = f as f32;
+        Some([m as f32 * 10.0 + t, -(m as f32) + 2.0 * t, 0.5 * m as f32 - t])
+    }
+
+    fn read(bytes: &[u8]) -> Result<(Track, C3dInfo), CorpusError> {
+        read_c3d_bytes(bytes, Path::new("t.c3d"))
+    }
+
+    #[test]
+    fn float_integer_and_byte_orders_agree() {
+        for (big, scale, analog) in [(false, -1.0, 0), (true, -1.0, 3), (false, 0.5, 2), (true, 0.5, 0)] {
+            let spec = Spec { labels: &["UL", "LL", "JAW"], frames: 7, rate: 120.0, scale, analog, big };
+            let (t, info) = read(&write(&spec, position)).unwrap();
+            assert_eq!(info, C3dInfo { frame_rate_hz: 120.0, units: "mm".into() });
+            assert_eq!(t.frames(), 7);
+            assert_eq!(t.columns[3..6], ["LL_x", "LL_y", "LL_z"]);
+            for f in 0..7 {
+                for m in 0..3 {
+                    let got = &t.row(f)[3 * m..3 * m + 3];
+                    match position(f, m) {
+                        Some(p) => assert_eq!(got, p.map(|v| v as f64), "{big} {scale} frame {f} point {m}"),
+                        None => assert!(got.iter().all(|v| v.is_nan())),
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn agrees_with_the_c3dio_crate() {
+        // (c3dio wants the whole ANALOG group once there are analog samples: none here.)
+        for (big, scale, analog) in [(false, -1.0, 0), (true, -1.0, 0), (false, 0.5, 0), (true, 0.25, 0)] {
+            let spec = Spec { labels: &["UL", "LL", "JAW"], frames: 9, rate: 100.0, scale, analog, big };
+            let bytes = write(&spec, position);
+            let (t, _) = read(&bytes).unwrap();
+            let c = c3dio::C3d::from_bytes(&bytes).unwrap();
+            assert_eq!(c.points.rows(), t.frames());
+            assert_eq!(c.points.frame_rate as f64, 100.0);
+            for f in 0..t.frames() {
+                for m in 0..3 {
+                    let p = c.points[f][m];
+                    let got = &t.row(f)[3 * m..3 * m + 3];
+                    if p.residual < 0.0 {
+                        assert!(got.iter().all(|v| v.is_nan()));
+                    } else {
+                        assert_eq!(got, p.point.map(|v| v as f64));
+                    }
+                }
+            }
+        }
+    }
+
+    /// Found by the `c3d` fuzz target: a header whose data start block is 0
+    /// made the c3dio crate index out of range (a panic, whose message the
+    /// CLI printed before it was caught).
+    #[test]
+    fn c3d_data_start_block_zero() {
+        let spec = Spec { labels: &["UL"], frames: 2, rate: 100.0, scale: -1.0, analog: 0, big: false };
+        let mut b = write(&spec, position);
+        b[16] = 0;
+        b[17] = 0;
+        let e = read(&b).unwrap_err();
+        assert!(matches!(e, CorpusError::C3d { .. }), "{e}");
+        assert!(e.to_string().starts_with("t.c3d: the header puts the data at block 0"), "{e}");
+    }
+
+    /// The offset of the data of parameter `name` (of group 1) in `b`.
+    fn param_data(b: &[u8], name: &str) -> usize {
+        let mut needle = vec![name.len() as u8, 1];
+        needle.extend_from_slice(name.as_bytes());
+        let i = b.windows(needle.len()).position(|w| w == needle).unwrap();
+        let ndims = b[i + needle.len() + 3] as usize;
+        i + needle.len() + 4 + ndims
+    }
+
+    #[test]
+    fn c3d_absurd_frame_count() {
+        // A 2-frame file whose header and POINT:FRAMES say 65535 frames
+        // (POINT:FRAMES, an int16, counts as unsigned).
+        let spec = Spec { labels: &["UL", "LL"], frames: 2, rate: 100.0, scale: -1.0, analog: 0, big: false };
+        let mut b = write(&spec, position);
+        b[8..10].copy_from_slice(&65535u16.to_le_bytes());
+        let i = param_data(&b, "FRAMES");
+        b[i..i + 2].copy_from_slice(&(-1i16).to_le_bytes());
+        let e = read(&b).unwrap_err();
+        assert!(matches!(e, CorpusError::C3d { .. }));
+        let e = e.to_string();
+        assert!(e.contains("declares 65535 frames of 32 bytes") && e.contains("truncated"), "{e}");
+    }
+
+    #[test]
+    fn errors_for_broken_headers_and_parameters() {
+        let spec = Spec { labels: &["UL", "LL"], frames: 3, rate: 100.0, scale: -1.0, analog: 0, big: false };
+        let good = write(&spec, position);
+        let case = |f: &dyn Fn(&mut Vec<u8>), want: &str| {
+            let mut b = good.clone();
+            f(&mut b);
+            let e = read(&b).unwrap_err();
+            assert!(matches!(e, CorpusError::C3d { .. }));
+            let e = e.to_string();
+            assert!(e.starts_with("t.c3d: ") && e.contains(want), "{want}: {e}");
+        };
+        case(&|b| b.truncate(100), "shorter than the 512-byte header");
+        case(&|b| b[1] = 0x89, "not the C3D key");
+        case(&|b| b[0] = 1, "parameter section at block 1");
+        case(&|b| b[0] = 200, "past the end of the file");
+        case(&|b| b[512 + 3] = 7, "processor type 7");
+        case(&|b| b[20..24].copy_from_slice(&0f32.to_le_bytes()), "frame rate is 0");
+        case(&|b| b[20..24].copy_from_slice(&f32::NAN.to_le_bytes()), "frame rate is NaN");
+        case(&|b| b[2..4].copy_from_slice(&5u16.to_le_bytes()), "POINT:USED is 2 but the header says 5");
+        case(&|b| b.truncate(b.len() - 512), "truncated");
+        case(&|b| b[12..16].copy_from_slice(&f32::INFINITY.to_le_bytes()), "scale factor is inf");
+        // A parameter whose dimensions claim more data than the section holds.
+        case(
+            &|b| {
+                let i = param_data(b, "LABELS");
+                b[i - 2] = 255; // 255 × 255 characters
+                b[i - 1] = 255;
+            },
+            "runs past its end",
+        );
+        // Two points with the same label.
+        let dup = Spec { labels: &["UL", "UL"], ..spec };
+        let e = read(&write(&dup, position)).unwrap_err().to_string();
+        assert!(e.contains("label `UL` appears twice"), "{e}");
+    }
 }
