@@ -2,6 +2,7 @@
 //! a 3D marker `M` or one column per scalar channel), and resampling to
 //! feature frame times.
 
+use std::collections::{HashMap, HashSet};
 use std::path::{Path, PathBuf};
 
 use super::CorpusError;
@@ -98,14 +99,25 @@ impl Track {
 /// Groups `X_x, X_y, X_z` (adjacent or not) into marker `X`; any other column
 /// is a scalar channel. Sources keep the order of their first column.
 pub fn group_sources(columns: &[String]) -> Vec<Source> {
+    // The first column of each name: lookups stay linear in the column count.
+    let mut first: HashMap<&str, usize> = HashMap::with_capacity(columns.len());
+    for (i, c) in columns.iter().enumerate() {
+        first.entry(c.as_str()).or_insert(i);
+    }
     let mut sources: Vec<Source> = Vec::new();
     let mut used = vec![false; columns.len()];
+    let mut name = String::new();
     for (i, c) in columns.iter().enumerate() {
         if used[i] {
             continue;
         }
         if let Some(base) = c.strip_suffix("_x") {
-            let find = |suffix: &str| columns.iter().position(|o| o == &format!("{base}{suffix}"));
+            let mut find = |suffix: &str| {
+                name.clear();
+                name.push_str(base);
+                name.push_str(suffix);
+                first.get(name.as_str()).copied()
+            };
             if let (Some(y), Some(z)) = (find("_y"), find("_z")) {
                 used[i] = true;
                 used[y] = true;
@@ -148,11 +160,12 @@ pub fn read_csv_from<R: std::io::Read>(reader: R, path: &Path) -> Result<Track, 
     if columns.is_empty() {
         return Err(bad(1, "no track columns after `time_s`".into()));
     }
+    let mut seen = HashSet::with_capacity(columns.len());
     for (i, c) in columns.iter().enumerate() {
         if c.is_empty() {
             return Err(bad(1, format!("column {} has an empty name", i + 2)));
         }
-        if c == "time_s" || columns[..i].contains(c) {
+        if c == "time_s" || !seen.insert(c.as_str()) {
             return Err(bad(1, format!("column `{c}` appears twice")));
         }
     }
@@ -249,6 +262,27 @@ mod tests {
         assert!(e.contains("line 2") && e.contains("not a number"), "{e}");
         let e = parse("t,a\n0,1\n").unwrap_err().to_string();
         assert!(e.contains("time_s"), "{e}");
+    }
+
+    /// Found by review, confirmed by timing: a header of 20,000 `*_x`
+    /// columns (200 KB) took 34 s, each column searching all the others
+    /// through a freshly formatted name (the duplicate check was quadratic too).
+    #[test]
+    fn wide_csv_header_is_linear() {
+        let n = 60_000;
+        let header: Vec<String> = (0..n).map(|i| format!("m{}_{}", i / 3, ["x", "y", "z"][i % 3])).collect();
+        let text = format!("time_s,{}\n0,{}\n", header.join(","), vec!["1"; n].join(","));
+        let t0 = std::time::Instant::now();
+        let t = parse(&text).unwrap();
+        assert!(t0.elapsed().as_secs_f64() < 5.0, "{:?}", t0.elapsed());
+        assert_eq!(t.width(), n);
+        assert_eq!(t.sources.len(), n / 3);
+        assert_eq!(t.sources[n / 3 - 1], Source { name: format!("m{}", n / 3 - 1), columns: vec![n - 3, n - 2, n - 1] });
+        let m = parse("time_s,a_x,b,a_z,a_y,a_x2\n0,1,2,3,4,5\n").unwrap();
+        assert_eq!(m.sources[0], Source { name: "a".into(), columns: vec![0, 3, 2] });
+        assert_eq!(m.sources.len(), 3);
+        let e = parse("time_s,a,b,a\n0,1,2,3\n").unwrap_err().to_string();
+        assert!(e.contains("`a` appears twice"), "{e}");
     }
 
     #[test]
