@@ -47,6 +47,17 @@ fn current_umask() -> u32 {
     }
 }
 
+/// "line L: not UTF-8 text (byte N is 0xXX)" for text that failed
+/// [`std::str::from_utf8`] with `e` (bytes and lines count from 1).
+pub fn not_utf8_message(bytes: &[u8], e: &std::str::Utf8Error) -> String {
+    let at = e.valid_up_to();
+    let line = bytes[..at].iter().filter(|&&b| b == b'\n').count() + 1;
+    match bytes.get(at) {
+        Some(b) => format!("line {line}: not UTF-8 text (byte {} is 0x{b:02x})", at + 1),
+        None => format!("line {line}: not UTF-8 text (it ends inside a character)"),
+    }
+}
+
 /// [`write_atomic`] of a byte buffer.
 pub fn write_bytes_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     write_atomic(path, |w| w.write_all(bytes))

@@ -146,16 +146,20 @@ fn is_plain_id(id: &str) -> bool {
 impl Corpus {
     /// Opens `dir/corpus.toml`, checks it and every file it names.
     ///
-    /// Checks: TOML syntax; required fields; frame rate > 0; ids unique and
+    /// Checks: UTF-8 text; TOML syntax; required fields; frame rate > 0; ids unique and
     /// plain file stems; takes >= 1; `split` on all utterances or none, and
     /// only "train"/"test"; audio and track files exist; every region member
     /// is a marker or channel of at least one track. The manifest checks
     /// alone, on text, are [`Corpus::from_manifest_str`].
     pub fn open(dir: &Path) -> Result<Corpus, CorpusError> {
         let manifest_path = dir.join("corpus.toml");
-        let text = std::fs::read_to_string(&manifest_path)
+        let bytes = std::fs::read(&manifest_path)
             .map_err(|source| CorpusError::Io { path: manifest_path.clone(), source })?;
-        let (corpus, regions_at) = Self::parse_manifest(&text, dir, &manifest_path, &mut |id| {
+        let text = std::str::from_utf8(&bytes).map_err(|e| CorpusError::Toml {
+            path: manifest_path.clone(),
+            msg: crate::io::not_utf8_message(&bytes, &e),
+        })?;
+        let (corpus, regions_at) = Self::parse_manifest(text, dir, &manifest_path, &mut |id| {
             let audio_path = dir.join("audio").join(format!("{id}.wav"));
             if !audio_path.is_file() {
                 return Err(format!("utterance `{id}`: missing audio file {}", audio_path.display()));
@@ -171,7 +175,7 @@ impl Corpus {
             };
             Ok((audio_path, track_path))
         })?;
-        corpus.check_regions_in_tracks(&text, regions_at)?;
+        corpus.check_regions_in_tracks(text, regions_at)?;
         Ok(corpus)
     }
 
@@ -461,5 +465,16 @@ mod tests {
         let e = Corpus::from_manifest_str(&MANIFEST.replace("take = 2", "take = 0"), Path::new("/nowhere/c")).unwrap_err();
         assert!(matches!(e, CorpusError::Manifest { line: 15, .. }), "{e}");
         assert!(e.to_string().starts_with("/nowhere/c/corpus.toml, line 15: take = 0"), "{e}");
+    }
+
+    #[test]
+    fn non_utf8_manifest_is_a_toml_error_with_its_line() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut bytes = MANIFEST.as_bytes().to_vec();
+        bytes.splice(8..8, [0xE9]); // Latin-1 "é" inside the name on line 1
+        std::fs::write(dir.path().join("corpus.toml"), &bytes).unwrap();
+        let e = Corpus::open(dir.path()).unwrap_err();
+        assert!(matches!(e, CorpusError::Toml { .. }), "{e:?}");
+        assert!(e.to_string().ends_with("corpus.toml: line 1: not UTF-8 text (byte 9 is 0xe9)"), "{e}");
     }
 }

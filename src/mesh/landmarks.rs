@@ -120,12 +120,16 @@ pub fn unit_scale(units: &str) -> Option<f64> {
 }
 
 impl Landmarks {
-    /// Reads and checks a landmarks file: TOML syntax, `[meta]` with `units`
+    /// Reads and checks a landmarks file: UTF-8 text, TOML syntax, `[meta]` with `units`
     /// (m, cm or mm), every site with a name, a vertex and a 3-number finite
     /// position, markers with a region, names unique within each list.
     pub fn load(path: &Path) -> Result<Landmarks, MeshError> {
-        let text = std::fs::read_to_string(path).map_err(|e| MeshError::io(path, e))?;
-        Self::parse(&text, path)
+        let bytes = std::fs::read(path).map_err(|e| MeshError::io(path, e))?;
+        let text = std::str::from_utf8(&bytes).map_err(|e| MeshError::Landmarks {
+            path: path.to_path_buf(),
+            msg: crate::io::not_utf8_message(&bytes, &e),
+        })?;
+        Self::parse(text, path)
     }
 
     /// [`Landmarks::load`] of text already read; `path` names it in errors.
@@ -265,4 +269,19 @@ impl Landmarks {
 
 fn toml_str(s: &str) -> String {
     toml::Value::String(s.to_string()).to_string()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn non_utf8_landmarks_are_a_landmarks_error_with_its_line() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("face.landmarks.toml");
+        std::fs::write(&p, b"[meta]\nunits = \"m\"\n[[marker]]\nname = \"l\xe8vre\"\n").unwrap();
+        let e = Landmarks::load(&p).unwrap_err();
+        assert!(matches!(e, MeshError::Landmarks { .. }), "{e:?}");
+        assert!(e.to_string().ends_with("face.landmarks.toml: line 4: not UTF-8 text (byte 40 is 0xe8)"), "{e}");
+    }
 }
