@@ -47,13 +47,28 @@ pub struct ImportLimits {
     pub max_vertices: usize,
     /// Most triangles over all primitives (default 8,000,000).
     pub max_triangles: usize,
+    /// Most morph targets of one mesh, and of the merged mesh (default 1,024).
+    pub max_morph_targets: usize,
+    /// Most morph-target deltas (vertices × targets, summed over all
+    /// primitives of the merged mesh; default 8,000,000).
+    pub max_morph_deltas: usize,
 }
 
 impl Default for ImportLimits {
     fn default() -> Self {
-        ImportLimits { max_file_bytes: 256 << 20, max_vertices: 4_000_000, max_triangles: 8_000_000 }
+        ImportLimits {
+            max_file_bytes: 256 << 20,
+            max_vertices: 4_000_000,
+            max_triangles: 8_000_000,
+            max_morph_targets: 1024,
+            max_morph_deltas: 8_000_000,
+        }
     }
 }
+
+/// Most node visits while walking the scene: a node may be the child of
+/// several others, so a small file can describe an exponential walk.
+const MAX_NODE_VISITS: usize = 100_000;
 
 /// Loads a `.glb` or `.gltf` file (told apart by the `glTF` magic) with the default limits.
 pub fn load(path: &Path) -> Result<CpuMesh, MeshError> {
@@ -88,7 +103,7 @@ pub fn from_bytes(bytes: &[u8], base_dir: Option<&Path>, path: &Path, limits: &I
     let err = |msg: String| MeshError::Gltf { path: path.to_path_buf(), msg };
     let (root, buffers) = parse_document(bytes, base_dir, path, limits.max_file_bytes)?;
     let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
-    Importer { root: &root, buffers: &buffers, limits, vertices: 0, triangles: 0 }.run(&stem).map_err(err)
+    Importer { root: &root, buffers: &buffers, limits, vertices: 0, triangles: 0, deltas: 0 }.run(&stem).map_err(err)
 }
 
 /// Parses the container and JSON and loads every buffer (shared with the checker).
@@ -242,6 +257,8 @@ struct Importer<'a> {
     limits: &'a ImportLimits,
     vertices: usize,
     triangles: usize,
+    /// Morph-target deltas read so far (vertices × targets).
+    deltas: usize,
 }
 
 impl Importer<'_> {
@@ -251,8 +268,10 @@ impl Importer<'_> {
             return Err("the scene holds no mesh".into());
         }
         let mut out = CpuMesh { name: String::new(), ..Default::default() };
+        let max_targets = self.limits.max_morph_targets;
         // Target names per mesh, merged by name in order of appearance.
         let mut per_prim_targets: Vec<(usize, Vec<String>)> = Vec::new();
+        let mut merged_names: std::collections::HashSet<String> = std::collections::HashSet::new();
         for inst in &instances {
             let mesh = &self.root.meshes[inst.mesh];
             let mesh_label = mesh.name.clone().unwrap_or_else(|| format!("mesh{}", inst.mesh));
@@ -267,9 +286,15 @@ impl Importer<'_> {
                     p.targets.len()
                 ));
             }
+            if n_targets > max_targets {
+                return Err(format!("mesh {}: {n_targets} morph targets, over the limit of {max_targets}", inst.mesh));
+            }
             let names = target_names(mesh, n_targets);
             for (ti, name) in names.iter().enumerate() {
-                if !out.target_names.contains(name) {
+                if merged_names.insert(name.clone()) {
+                    if out.target_names.len() == max_targets {
+                        return Err(format!("more than {max_targets} morph targets in all (merged by name over the meshes)"));
+                    }
                     out.target_names.push(name.clone());
                     let w = mesh.weights.as_ref().filter(|w| w.len() == n_targets).map_or(0.0, |w| w[ti]);
                     out.default_weights.push(if w.is_finite() { w } else { 0.0 });
@@ -284,7 +309,17 @@ impl Importer<'_> {
                 out.primitives.push(prim);
             }
         }
-        // Align every primitive's targets with the merged names.
+        // Align every primitive's targets with the merged names (a primitive
+        // gets zero deltas for the names its mesh lacks).
+        let aligned: usize = out.primitives.iter().map(|p| p.positions_m.len().saturating_mul(out.target_names.len())).sum();
+        if aligned > self.limits.max_morph_deltas {
+            return Err(format!(
+                "{} morph targets over {} vertices make {aligned} deltas, over the limit of {}",
+                out.target_names.len(),
+                out.primitives.iter().map(|p| p.positions_m.len()).sum::<usize>(),
+                self.limits.max_morph_deltas
+            ));
+        }
         for (pi, names) in per_prim_targets {
             let prim = &mut out.primitives[pi];
             let n = prim.positions_m.len();
@@ -317,6 +352,12 @@ impl Importer<'_> {
             return (0..root.meshes.len()).map(|mesh| Ok(Instance { mesh, world: IDENTITY })).collect();
         };
         let mut out = Vec::new();
+        // Every node pushed counts (pushes, not pops, so that the stack is bounded too).
+        let too_many = || format!("the scene walk visits more than {MAX_NODE_VISITS} nodes (nodes that are children of several others)");
+        if roots.len() > MAX_NODE_VISITS {
+            return Err(too_many());
+        }
+        let mut visits = roots.len();
         let mut stack: Vec<(usize, Mat4, usize)> = roots.iter().rev().map(|&n| (n, IDENTITY, 0)).collect();
         while let Some((ni, parent, depth)) = stack.pop() {
             let node = root.nodes.get(ni).ok_or_else(|| format!("node {ni} does not exist ({} nodes)", root.nodes.len()))?;
@@ -335,6 +376,10 @@ impl Importer<'_> {
                     return Err(format!("node {ni}: mesh {m} does not exist ({} meshes)", root.meshes.len()));
                 }
                 out.push(Instance { mesh: m, world });
+            }
+            visits += node.children.len();
+            if visits > MAX_NODE_VISITS {
+                return Err(too_many());
             }
             for &c in node.children.iter().rev() {
                 stack.push((c, world, depth + 1));
@@ -432,6 +477,14 @@ impl Importer<'_> {
         self.triangles += indices.len() / 3;
         if self.triangles > self.limits.max_triangles {
             return Err(format!("more than {} triangles in all", self.limits.max_triangles));
+        }
+        self.deltas = self.deltas.saturating_add(n.saturating_mul(p.targets.len()));
+        if self.deltas > self.limits.max_morph_deltas {
+            return Err(format!(
+                "{} morph targets over {n} vertices: more than {} morph-target deltas in all",
+                p.targets.len(),
+                self.limits.max_morph_deltas
+            ));
         }
         let mut targets = Vec::with_capacity(p.targets.len());
         for (ti, t) in p.targets.iter().enumerate() {
@@ -600,6 +653,106 @@ pub(crate) fn bin_path_for(gltf: &Path) -> PathBuf {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    use serde_json::json;
+
+    fn import(doc: &Value) -> Result<CpuMesh, String> {
+        let bytes = serde_json::to_vec(doc).unwrap();
+        from_bytes(&bytes, None, Path::new("t.gltf"), &ImportLimits::default()).map_err(|e| e.to_string())
+    }
+
+    /// A primitive over accessor `pos` with `targets` targets, each accessor `target`.
+    fn prim(pos: usize, target: usize, targets: usize) -> Value {
+        json!({ "attributes": { "POSITION": pos }, "targets": vec![json!({ "POSITION": target }); targets] })
+    }
+
+    /// An accessor of `count` VEC3 floats without a bufferView (all zeros).
+    fn zeros(count: usize) -> Value {
+        json!({ "componentType": 5126, "count": count, "type": "VEC3" })
+    }
+
+    fn timed(f: impl FnOnce() -> Result<CpuMesh, String>) -> String {
+        let t0 = std::time::Instant::now();
+        let e = f().unwrap_err();
+        assert!(t0.elapsed().as_secs_f64() < 5.0, "{e}: {:?}", t0.elapsed());
+        e
+    }
+
+    /// Found by review: the number of morph targets had no limit, and the
+    /// merge of target names was quadratic in it.
+    #[test]
+    fn gltf_morph_target_count_is_bounded() {
+        let doc = json!({ "asset": { "version": "2.0" }, "meshes": [{ "primitives": [prim(0, 0, 100_000)] }], "accessors": [zeros(3)] });
+        let e = timed(|| import(&doc));
+        assert_eq!(e, "t.gltf: mesh 0: 100000 morph targets, over the limit of 1024");
+        let ok = json!({ "asset": { "version": "2.0" }, "meshes": [{ "primitives": [prim(0, 0, 1024)] }], "accessors": [zeros(3)] });
+        assert_eq!(import(&ok).unwrap().target_names.len(), 1024);
+    }
+
+    /// Found by review: morph deltas were read without a limit, so a 1 KB
+    /// file of 16 targets over a million zero vertices (accessors without a
+    /// bufferView) would take about 800 MB; and a mesh with targets of its own merged
+    /// with a big mesh gave it zero deltas for every name.
+    #[test]
+    fn gltf_morph_deltas_are_bounded() {
+        let doc = json!({ "asset": { "version": "2.0" }, "meshes": [{ "primitives": [prim(0, 0, 16)] }], "accessors": [zeros(999_999)] });
+        let e = timed(|| import(&doc));
+        assert!(e.contains("16 morph targets over 999999 vertices: more than 8000000 morph-target deltas"), "{e}");
+        let a = json!({ "primitives": [prim(0, 0, 600)], "extras": { "targetNames": (0..600).map(|i| format!("a{i}")).collect::<Vec<_>>() } });
+        let b = json!({ "primitives": [prim(1, 1, 400)], "extras": { "targetNames": (0..400).map(|i| format!("b{i}")).collect::<Vec<_>>() } });
+        let doc = json!({ "asset": { "version": "2.0" }, "meshes": [a, b], "accessors": [zeros(3), zeros(9999)] });
+        let e = timed(|| import(&doc));
+        assert!(e.contains("1000 morph targets over 10002 vertices make 10002000 deltas, over the limit of 8000000"), "{e}");
+    }
+
+    /// Found by review: a node may be the child of several nodes, so 40
+    /// nodes, each listing the next twice, made a walk of 2^40 visits (a
+    /// hang); and one node listing another a million times filled the stack.
+    #[test]
+    fn gltf_shared_children_walk_is_bounded() {
+        let mut nodes: Vec<Value> = (0..40).map(|i| json!({ "children": [i + 1, i + 1] })).collect();
+        nodes[0]["mesh"] = json!(0);
+        nodes.push(json!({}));
+        let doc = json!({
+            "asset": { "version": "2.0" }, "scenes": [{ "nodes": [0] }], "nodes": nodes,
+            "meshes": [{ "primitives": [prim(0, 0, 0)] }], "accessors": [zeros(3)]
+        });
+        let e = timed(|| import(&doc));
+        assert!(e.contains("visits more than 100000 nodes"), "{e}");
+        // One node listing another a million times.
+        let doc = json!({
+            "asset": { "version": "2.0" }, "nodes": [{ "mesh": 0, "children": vec![1; 1_000_000] }, {}],
+            "meshes": [{ "primitives": [prim(0, 0, 0)] }], "accessors": [zeros(3)]
+        });
+        let e = timed(|| import(&doc));
+        assert!(e.contains("visits more than 100000 nodes"), "{e}");
+    }
+
+    /// Found by review: the checker walked every node's chain of parents
+    /// (quadratic in a long chain), and decoded every accessor of up to 2^25
+    /// elements however many there were (each one, without a bufferView,
+    /// 1 GB of zeros for VEC4).
+    #[test]
+    fn gltf_check_is_linear_and_bounded() {
+        let n = 200_000;
+        let nodes: Vec<Value> = (0..n).map(|i| if i + 1 < n { json!({ "children": [i + 1] }) } else { json!({ "mesh": 0 }) }).collect();
+        let doc = json!({ "asset": { "version": "2.0" }, "nodes": nodes, "meshes": [{ "primitives": [prim(0, 0, 0)] }], "accessors": [zeros(3)] });
+        let t0 = std::time::Instant::now();
+        let r = crate::mesh::gltf_check::check_bytes(&serde_json::to_vec(&doc).unwrap(), None, Path::new("t.gltf")).unwrap();
+        assert!(t0.elapsed().as_secs_f64() < 5.0, "{:?}", t0.elapsed());
+        assert!(!r.errors.iter().any(|e| e.contains("cycle")), "{:?}", r.errors);
+        // A cycle 0 -> 1 -> 0, node 2 below it and node 3 apart: 0, 1 and 2 are reported.
+        let doc = json!({ "asset": { "version": "2.0" }, "nodes": [{ "children": [1] }, { "children": [0, 2] }, {}, { "children": [] }] });
+        let r = crate::mesh::gltf_check::check_bytes(&serde_json::to_vec(&doc).unwrap(), None, Path::new("t.gltf")).unwrap();
+        let cycles: Vec<&String> = r.errors.iter().filter(|e| e.contains("cycle")).collect();
+        assert_eq!(cycles, ["node 0 is in a cycle of children", "node 1 is in a cycle of children", "node 2 is in a cycle of children"]);
+        let big = json!({ "componentType": 5126, "count": 1 << 24, "type": "VEC4" });
+        let doc = json!({ "asset": { "version": "2.0" }, "accessors": vec![big; 100] });
+        let t0 = std::time::Instant::now();
+        let r = crate::mesh::gltf_check::check_bytes(&serde_json::to_vec(&doc).unwrap(), None, Path::new("t.gltf")).unwrap();
+        assert!(t0.elapsed().as_secs_f64() < 5.0, "{:?}", t0.elapsed());
+        assert!(r.warnings.iter().filter(|w| w.contains("decoding budget")).count() >= 99, "{:?}", r.warnings);
+    }
 
     #[test]
     fn strips_and_fans() {
