@@ -76,18 +76,24 @@ pub fn check_bytes(bytes: &[u8], base_dir: Option<&Path>, path: &Path) -> Result
             r.errors.push(format!("GLB BIN chunk has {n} bytes, more than 3 over buffer 0's byteLength {}", b0.byte_length));
         }
     }
-    Checker { root: &root, value: &value, buffers: &buffers, r: &mut r }.run();
+    Checker { root: &root, value: &value, buffers: &buffers, r: &mut r, budget: CHECK_MAX_VALUES }.run();
     Ok(r)
 }
 
 /// Accessors longer than this are checked structurally but not decoded.
 const CHECK_MAX_ELEMENTS: usize = 1 << 25;
+/// Values (elements × components) decoded over the whole check: past it,
+/// accessors are checked structurally only (a small file can declare many
+/// long accessors without data, each decoded as zeros).
+const CHECK_MAX_VALUES: usize = 1 << 25;
 
 struct Checker<'a> {
     root: &'a Root,
     value: &'a Value,
     buffers: &'a [Vec<u8>],
     r: &'a mut CheckReport,
+    /// Values left to decode (see [`CHECK_MAX_VALUES`]).
+    budget: usize,
 }
 
 #[derive(Clone, Copy, PartialEq)]
@@ -102,6 +108,24 @@ impl Checker<'_> {
     }
     fn warn(&mut self, msg: String) {
         self.r.warnings.push(msg);
+    }
+
+    /// Decodes accessor `i` within the decode budget: `None` (with a
+    /// warning naming `what`) when it would overspend it.
+    fn decode(&mut self, i: usize, what: &str) -> Option<Result<json::AccessorData, String>> {
+        let root = self.root;
+        let a = &root.accessors[i];
+        let comps = json::type_components(&a.type_).unwrap_or(1) as u64;
+        let values = a.count.min(CHECK_MAX_ELEMENTS as u64 + 1).saturating_mul(comps);
+        if values > self.budget as u64 {
+            self.warn(format!("{what}: {} values past the checker's decoding budget; its values are not checked", values));
+            return None;
+        }
+        let d = json::read_accessor(root, self.buffers, i, CHECK_MAX_ELEMENTS);
+        if let Ok(d) = &d {
+            self.budget -= d.values.len();
+        }
+        Some(d)
     }
 
     fn run(&mut self) {
@@ -209,7 +233,8 @@ impl Checker<'_> {
             }
         }
         // Decode to check extents, sparse indices and min/max against the data.
-        match json::read_accessor(root, self.buffers, i, CHECK_MAX_ELEMENTS) {
+        let Some(decoded) = self.decode(i, &what) else { return };
+        match decoded {
             Err(e) if e.contains("over the limit") => {
                 self.warn(format!("{what}: {e}; its values are not checked"));
             }
@@ -376,7 +401,7 @@ impl Checker<'_> {
                             self.error(format!("{what}.indices: {c} is not a multiple of 3 for triangles"));
                         }
                         let ct = root.accessors[ii].component_type;
-                        if let Ok(d) = json::read_accessor(root, self.buffers, ii, CHECK_MAX_ELEMENTS) {
+                        if let Some(Ok(d)) = self.decode(ii, &format!("{what}.indices")) {
                             let restart = match ct {
                                 5121 => 255.0,
                                 5123 => 65535.0,
@@ -439,16 +464,34 @@ impl Checker<'_> {
                 }
             }
         }
+        // Every node whose chain of parents runs into a cycle is reported.
+        // Each node's verdict is kept, so the walk is linear in the nodes.
+        const UNKNOWN: u8 = 0;
+        const ON_PATH: u8 = 1;
+        const REACHES_ROOT: u8 = 2;
+        const REACHES_CYCLE: u8 = 3;
+        let mut state = vec![UNKNOWN; n];
+        let mut path = Vec::new();
         for start in 0..n {
             let mut at = start;
-            let mut steps = 0;
-            while let Some(p) = parent[at] {
-                at = p;
-                steps += 1;
-                if steps > n {
-                    self.error(format!("node {start} is in a cycle of children"));
-                    break;
+            let verdict = loop {
+                match state[at] {
+                    REACHES_ROOT => break REACHES_ROOT,
+                    ON_PATH | REACHES_CYCLE => break REACHES_CYCLE,
+                    _ => {}
                 }
+                state[at] = ON_PATH;
+                path.push(at);
+                match parent[at] {
+                    Some(p) => at = p,
+                    None => break REACHES_ROOT,
+                }
+            };
+            for k in path.drain(..) {
+                state[k] = verdict;
+            }
+            if verdict == REACHES_CYCLE {
+                self.error(format!("node {start} is in a cycle of children"));
             }
         }
         if let Some(s) = root.scene {
