@@ -96,41 +96,50 @@ impl Track {
     }
 }
 
-/// Groups `X_x, X_y, X_z` (adjacent or not) into marker `X`; any other column
-/// is a scalar channel. Sources keep the order of their first column.
+/// Groups `X_x, X_y, X_z` (adjacent or not, in any order) into marker `X`;
+/// any other column is a scalar channel. Every column belongs to exactly
+/// one source; sources keep the order of their first column.
 pub fn group_sources(columns: &[String]) -> Vec<Source> {
     // The first column of each name: lookups stay linear in the column count.
     let mut first: HashMap<&str, usize> = HashMap::with_capacity(columns.len());
     for (i, c) in columns.iter().enumerate() {
         first.entry(c.as_str()).or_insert(i);
     }
-    let mut sources: Vec<Source> = Vec::new();
-    let mut used = vec![false; columns.len()];
+    // Pass 1: the markers, each claiming its three columns (a column claimed
+    // already, by a repeated name, leaves the later `_x` a channel).
+    let mut marker_of: Vec<Option<usize>> = vec![None; columns.len()];
+    let mut markers: Vec<(String, [usize; 3])> = Vec::new();
     let mut name = String::new();
     for (i, c) in columns.iter().enumerate() {
-        if used[i] {
-            continue;
-        }
-        if let Some(base) = c.strip_suffix("_x") {
-            let mut find = |suffix: &str| {
-                name.clear();
-                name.push_str(base);
-                name.push_str(suffix);
-                first.get(name.as_str()).copied()
-            };
-            if let (Some(y), Some(z)) = (find("_y"), find("_z")) {
-                used[i] = true;
-                used[y] = true;
-                used[z] = true;
-                sources.push(Source { name: base.to_string(), columns: vec![i, y, z] });
-                continue;
+        let Some(base) = c.strip_suffix("_x") else { continue };
+        let mut find = |suffix: &str| {
+            name.clear();
+            name.push_str(base);
+            name.push_str(suffix);
+            first.get(name.as_str()).copied()
+        };
+        if let (Some(y), Some(z)) = (find("_y"), find("_z")) {
+            if [i, y, z].iter().all(|&k| marker_of[k].is_none()) {
+                for k in [i, y, z] {
+                    marker_of[k] = Some(markers.len());
+                }
+                markers.push((base.to_string(), [i, y, z]));
             }
         }
-        used[i] = true;
-        sources.push(Source { name: c.clone(), columns: vec![i] });
     }
-    // Columns named `_y`/`_z` were consumed by their `_x`; those left (no `_x`)
-    // are channels, already pushed above in order.
+    // Pass 2: sources in the order of their first column.
+    let mut emitted = vec![false; markers.len()];
+    let mut sources: Vec<Source> = Vec::with_capacity(columns.len() - 2 * markers.len());
+    for (i, c) in columns.iter().enumerate() {
+        match marker_of[i] {
+            Some(m) if !emitted[m] => {
+                emitted[m] = true;
+                sources.push(Source { name: markers[m].0.clone(), columns: markers[m].1.to_vec() });
+            }
+            Some(_) => {}
+            None => sources.push(Source { name: c.clone(), columns: vec![i] }),
+        }
+    }
     sources
 }
 
@@ -283,6 +292,27 @@ mod tests {
         assert_eq!(m.sources.len(), 3);
         let e = parse("time_s,a,b,a\n0,1,2,3\n").unwrap_err().to_string();
         assert!(e.contains("`a` appears twice"), "{e}");
+    }
+
+    /// Found by the `tracks_csv` fuzz target: a `_y` (or `_z`) column before
+    /// its `_x` became a channel of its own and then also a coordinate of the
+    /// marker, so the sources held that column twice.
+    #[test]
+    fn csv_y_before_x_is_one_marker() {
+        let t = parse("time_s,A_y,jaw,A_x,B_z,B_y,A_z,B_x\n0,1,2,3,4,5,6,7\n").unwrap();
+        assert_eq!(
+            t.sources,
+            vec![
+                Source { name: "A".into(), columns: vec![2, 0, 5] },
+                Source { name: "jaw".into(), columns: vec![1] },
+                Source { name: "B".into(), columns: vec![6, 4, 3] },
+            ]
+        );
+        // Repeated names (possible through Track::from_columns): each column once.
+        let cols: Vec<String> = ["A_x", "A_y", "A_z", "A_x"].iter().map(|s| s.to_string()).collect();
+        let s = group_sources(&cols);
+        assert_eq!(s.iter().map(|s| s.columns.len()).sum::<usize>(), 4);
+        assert_eq!(s[1], Source { name: "A_x".into(), columns: vec![3] });
     }
 
     #[test]
