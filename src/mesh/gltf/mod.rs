@@ -121,7 +121,10 @@ pub(crate) fn parse_document(
         (bytes, None)
     };
     let json_bytes = json_bytes.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(json_bytes);
-    let root: Root = serde_json::from_slice(json_bytes).map_err(|e| err(format!("invalid glTF JSON: {e}")))?;
+    // glTF JSON is UTF-8; serde_json checks only the strings it keeps.
+    let json_text = std::str::from_utf8(json_bytes)
+        .map_err(|e| err(format!("invalid glTF JSON: {}", crate::io::not_utf8_message(json_bytes, &e))))?;
+    let root: Root = serde_json::from_str(json_text).map_err(|e| err(format!("invalid glTF JSON: {e}")))?;
     match &root.asset {
         None => return Err(err("no `asset` object: not a glTF 2.0 file".into())),
         Some(a) if !a.version.starts_with("2.") => {
@@ -752,6 +755,19 @@ mod tests {
         let r = crate::mesh::gltf_check::check_bytes(&serde_json::to_vec(&doc).unwrap(), None, Path::new("t.gltf")).unwrap();
         assert!(t0.elapsed().as_secs_f64() < 5.0, "{:?}", t0.elapsed());
         assert!(r.warnings.iter().filter(|w| w.contains("decoding budget")).count() >= 99, "{:?}", r.warnings);
+    }
+
+    /// Found by the bad-input matrix: a byte that is not UTF-8 inside a
+    /// string the importer ignores (a name) was accepted.
+    #[test]
+    fn gltf_json_must_be_utf8() {
+        let doc = json!({ "asset": { "version": "2.0", "generator": "gen" }, "meshes": [{ "primitives": [prim(0, 0, 0)] }], "accessors": [zeros(3)] });
+        let mut bytes = serde_json::to_vec(&doc).unwrap();
+        import(&doc).unwrap();
+        let at = bytes.windows(5).position(|w| w == b"\"gen\"").unwrap() + 1;
+        bytes[at] = 0xE9;
+        let e = from_bytes(&bytes, None, Path::new("t.gltf"), &ImportLimits::default()).unwrap_err().to_string();
+        assert_eq!(e, format!("t.gltf: invalid glTF JSON: line 1: not UTF-8 text (byte {} is 0xe9)", at + 1));
     }
 
     #[test]
