@@ -725,7 +725,8 @@ impl Mlp {
         }
         let mut width = self.inputs;
         for (i, l) in self.layers.iter().enumerate() {
-            if l.inputs != width || l.weights.len() != l.inputs * l.outputs || l.bias.len() != l.outputs || l.outputs == 0 {
+            // checked_mul: the sizes come from a file and may be absurd.
+            if l.inputs != width || l.inputs.checked_mul(l.outputs) != Some(l.weights.len()) || l.bias.len() != l.outputs || l.outputs == 0 {
                 return Err(format!("MLP layer {i} does not fit ({} → {}, {} weights)", l.inputs, l.outputs, l.weights.len()));
             }
             if l.weights.iter().chain(&l.bias).any(|v| !v.is_finite()) {

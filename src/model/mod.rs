@@ -507,6 +507,8 @@ impl FaceModel {
     }
 
     fn check_shapes(&self) -> Result<(), String> {
+        // Settings first: the context bounds the sizes computed below.
+        self.params.check().map_err(|e| e.to_string())?;
         let c = self.columns.len();
         self.features.validate().map_err(|e| e.to_string())?;
         if self.pca.dims != c {

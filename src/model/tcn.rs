@@ -710,18 +710,22 @@ impl Tcn {
         }
         self.input_scaling.check(d, "input")?;
         self.target_scaling.check(k, "target")?;
-        let dense_ok = |l: &Dense, i: usize, o: usize| l.inputs == i && l.outputs == o && l.weights.len() == i * o && l.bias.len() == o;
+        // The sizes come from a file and may be absurd: checked products,
+        // and dilations bounded (2^16 frames, far past any utterance).
+        let dense_ok =
+            |l: &Dense, i: usize, o: usize| l.inputs == i && l.outputs == o && i.checked_mul(o) == Some(l.weights.len()) && l.bias.len() == o;
         if !dense_ok(&self.input_proj, d, c) {
             return Err(format!("input projection is not {d} → {c}"));
         }
         if !dense_ok(&self.output_proj, c, k) {
             return Err(format!("output projection is not {c} → {k}"));
         }
-        if self.blocks.is_empty() {
-            return Err("TCN without blocks".into());
+        if self.blocks.is_empty() || self.blocks.len() > 16 {
+            return Err(format!("TCN with {} blocks (1 to 16)", self.blocks.len()));
         }
         for (i, b) in self.blocks.iter().enumerate() {
-            if b.dilation == 0 || b.weights.len() != 3 * c * c || b.bias.len() != c {
+            let conv = c.checked_mul(c).and_then(|cc| cc.checked_mul(3));
+            if b.dilation == 0 || b.dilation > 1 << 16 || conv != Some(b.weights.len()) || b.bias.len() != c {
                 return Err(format!("block {i} does not fit {c} channels (dilation {})", b.dilation));
             }
         }
