@@ -19,6 +19,11 @@ mkdir -p "$here/seeds/model"
 "$tf" synth --out "$tmp/corpus" --speakers 1 --sentences 2 --takes 2
 "$tf" train --corpus "$tmp/corpus" --out "$here/seeds/model/spk1.tfmodel" --epochs 3 --hidden 2 --components 2
 "$tf" train --corpus "$tmp/corpus" --out "$here/seeds/model/spk1_rms.tfmodel" --epochs 2 --hidden 1 --components 1 --lpc-order 4 --rms --no-smooth
+# Version 2: every estimator beyond the paper's, MFCC+delta features.
+"$tf" train --corpus "$tmp/corpus" --out "$here/seeds/model/v2_all_estimators.tfmodel" --epochs 3 --hidden 2 --components 2 \
+  --estimators neural,linear,ridge,mlp,tcn --context 1 --mlp-width 4 --mlp-layers 1 --tcn-channels 3 --tcn-blocks 1
+"$tf" train --corpus "$tmp/corpus" --out "$here/seeds/model/v2_mfcc_d.tfmodel" --epochs 2 --hidden 1 --components 1 \
+  --features mfcc --mfcc-coeffs 4 --mel-filters 8 --deltas --estimators neural,linear,ridge --context 1
 cp "$tmp/corpus/corpus.toml" "$here/seeds/manifest/synth.toml"
 first=$(ls "$tmp/corpus/tracks" | head -n 1)
 head -n 6 "$tmp/corpus/tracks/$first" > "$here/seeds/tracks_csv/synth_head.csv"
