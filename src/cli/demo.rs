@@ -129,10 +129,8 @@ pub fn run(args: DemoArgs) -> anyhow::Result<ExitCode> {
     let inputs = nalgebra::DMatrix::from_row_slice(f.frames(), f.dims(), &f.data);
     for est in model.estimators() {
         let x = talkface::pipeline::estimate(model, &inputs, est)?;
-        let data: Vec<f64> = (0..x.nrows()).flat_map(|r| x.row(r).iter().copied().collect::<Vec<_>>()).collect();
         let path = out.join(format!("{}.{}.csv", u.id, est.name()));
-        let track = talkface::corpus::Track::from_columns(path.clone(), f.times_s.clone(), model.columns.clone(), data);
-        talkface::corpus::tracks::write_csv(&path, &track)?;
+        talkface::corpus::tracks::write_matrix_csv(&path, &f.times_s, &model.columns, &x)?;
     }
     #[cfg(feature = "viewer")]
     {

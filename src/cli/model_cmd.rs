@@ -393,33 +393,9 @@ pub fn predict(args: PredictCmd) -> anyhow::Result<ExitCode> {
     drop(data);
     for (est, path) in outputs {
         let x = pipeline::estimate(&model, &inputs, est)?;
-        write_trajectories(&path, &times, &model.columns, &x).with_context(|| format!("{}: cannot write", path.display()))?;
+        talkface::corpus::tracks::write_matrix_csv(&path, &times, &model.columns, &x).with_context(|| format!("{}: cannot write", path.display()))?;
         println!("{}: {} frames x {} columns ({} estimator)", path.display(), x.nrows(), x.ncols(), est.name());
     }
     Ok(ExitCode::SUCCESS)
 }
 
-/// Writes frames × columns trajectories as a tracks CSV (FORMAT.md; the
-/// layout of `tracks::write_csv`), atomically, row by row.
-fn write_trajectories(path: &Path, times: &[f64], columns: &[String], x: &nalgebra::DMatrix<f64>) -> std::io::Result<()> {
-    use std::io::Write;
-    talkface::io::write_atomic(path, |w| {
-        write!(w, "time_s")?;
-        for c in columns {
-            write!(w, ",{c}")?;
-        }
-        writeln!(w)?;
-        for (f, t) in times.iter().enumerate() {
-            write!(w, "{t}")?;
-            for v in x.row(f).iter() {
-                if v.is_nan() {
-                    write!(w, ",nan")?;
-                } else {
-                    write!(w, ",{v}")?;
-                }
-            }
-            writeln!(w)?;
-        }
-        Ok(())
-    })
-}

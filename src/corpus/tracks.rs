@@ -221,16 +221,29 @@ pub fn read_csv_from<R: std::io::Read>(reader: R, path: &Path) -> Result<Track, 
 
 /// Writes a track as FORMAT.md CSV (NaN written as `nan`), atomically.
 pub fn write_csv(path: &Path, track: &Track) -> std::io::Result<()> {
+    let w = track.width();
+    write_table(path, &track.times_s, &track.columns, |f, c| track.data[f * w + c])
+}
+
+/// Writes frames × columns values (a trajectory matrix) as a tracks CSV in
+/// the layout of [`write_csv`], atomically.
+pub fn write_matrix_csv(path: &Path, times_s: &[f64], columns: &[String], x: &nalgebra::DMatrix<f64>) -> std::io::Result<()> {
+    write_table(path, times_s, columns, |f, c| x[(f, c)])
+}
+
+/// `time_s` then the columns, one row a frame; NaN written as `nan`.
+fn write_table(path: &Path, times_s: &[f64], columns: &[String], value: impl Fn(usize, usize) -> f64) -> std::io::Result<()> {
     crate::io::write_atomic(path, |w| {
         use std::io::Write;
         write!(w, "time_s")?;
-        for c in &track.columns {
+        for c in columns {
             write!(w, ",{c}")?;
         }
         writeln!(w)?;
-        for f in 0..track.frames() {
-            write!(w, "{}", track.times_s[f])?;
-            for v in track.row(f) {
+        for (f, t) in times_s.iter().enumerate() {
+            write!(w, "{t}")?;
+            for c in 0..columns.len() {
+                let v = value(f, c);
                 if v.is_nan() {
                     write!(w, ",nan")?;
                 } else {
