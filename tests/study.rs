@@ -99,6 +99,25 @@ fn context_estimators_train_predict_and_score() {
     let mut c = cmd(&["eval".as_ref(), "--corpus".as_ref(), corpus.as_os_str(), "--model".as_ref(), paper.as_os_str()]);
     c.args(["--features", "mfcc", "--deltas"]);
     fails(c, &["paper.tfmodel", "trained on lsp", "mfcc+d"]);
+    // Hostile sizes in the new estimators' fields: errors naming the file,
+    // never a panic or an absurd allocation.
+    let good: serde_json::Value = serde_json::from_slice(&std::fs::read(&model).unwrap()).unwrap();
+    let cases: Vec<(&str, Box<dyn Fn(&mut serde_json::Value)>)> = vec![
+        ("context", Box::new(|v| v["params"]["context"] = 1_000_000_000_000u64.into())),
+        ("tcn_channels", Box::new(|v| v["tcn"]["channels"] = (1u64 << 40).into())),
+        ("tcn_dilation", Box::new(|v| v["tcn"]["blocks"][0]["dilation"] = u64::MAX.into())),
+        ("mlp_outputs", Box::new(|v| v["mlp"]["layers"][0]["outputs"] = (1u64 << 62).into())),
+        ("ridge_inputs", Box::new(|v| v["ridge"]["inputs"] = 3.into())),
+        ("mlp_nan", Box::new(|v| v["mlp"]["layers"][0]["bias"][0] = serde_json::Value::Null)),
+    ];
+    for (name, edit) in cases {
+        let mut v = good.clone();
+        edit(&mut v);
+        let p = dir.path().join(format!("{name}.tfmodel"));
+        std::fs::write(&p, serde_json::to_vec(&v).unwrap()).unwrap();
+        let e = talkface::model::FaceModel::load(&p).expect_err(name).to_string();
+        assert!(e.contains(&format!("{name}.tfmodel")), "{name}: {e}");
+    }
     // A model file claiming a later version is refused.
     let text = std::fs::read_to_string(&paper).unwrap().replacen("\"version\": 2", "\"version\": 3", 1);
     let future = dir.path().join("future.tfmodel");
