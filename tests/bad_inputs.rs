@@ -437,6 +437,23 @@ fn model_files() {
     assert!(err.lines().count() == 1 && err.contains(s(&p)) && !err.contains("panicked"), "{err}");
 }
 
+/// Found by review and confirmed with the `model` fuzz target built with
+/// overflow checks (`cargo fuzz run -O -a`): an absurd `neural.hidden`
+/// overflowed `hidden × inputs` in the shape check (a panic wherever
+/// overflow checks are on, as in `cargo test` without `--release`).
+#[test]
+fn model_hidden_size_overflow() {
+    let dir = tempfile::tempdir().unwrap();
+    let (good, _) = trained_model(dir.path());
+    let mut json: serde_json::Value = serde_json::from_slice(&std::fs::read(&good).unwrap()).unwrap();
+    for hidden in [usize::MAX, usize::MAX / 2, 1 << 63, (1 << 62) + 1] {
+        json["neural"]["hidden"] = hidden.into();
+        let e = FaceModel::from_json(&serde_json::to_vec(&json).unwrap(), Path::new("big.tfmodel")).unwrap_err();
+        assert!(matches!(e, ModelError::File { .. }), "{e:?}");
+        assert!(e.to_string().starts_with("big.tfmodel: inconsistent model"), "{e}");
+    }
+}
+
 // ------------------------------------------------------------------ glTF / GLB
 
 /// A GLB of one quad with one morph target, from the project's exporter.

@@ -463,7 +463,7 @@ impl Neural {
             return Err("target scaling does not match the components".into());
         }
         for (i, n) in self.nets.iter().enumerate() {
-            if n.w1.len() != q * d || n.b1.len() != q || n.w2.len() != q {
+            if Some(n.w1.len()) != q.checked_mul(d) || n.b1.len() != q || n.w2.len() != q {
                 return Err(format!("net {i} has the wrong number of weights"));
             }
         }
