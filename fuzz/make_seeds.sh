@@ -23,3 +23,12 @@ cp "$tmp/corpus/corpus.toml" "$here/seeds/manifest/synth.toml"
 first=$(ls "$tmp/corpus/tracks" | head -n 1)
 head -n 6 "$tmp/corpus/tracks/$first" > "$here/seeds/tracks_csv/synth_head.csv"
 ls -l "$here"/seeds/*
+
+# A model whose hidden size overflows hidden × inputs (a fixed finding: it
+# panicked with overflow checks on); kept as a seed so the fuzzer replays it.
+python3 - "$here/seeds/model/spk1.tfmodel" "$here/seeds/model/huge_hidden.tfmodel" <<'PY'
+import json, sys
+m = json.load(open(sys.argv[1]))
+m["neural"]["hidden"] = 2**62
+open(sys.argv[2], "w").write(json.dumps(m))
+PY
