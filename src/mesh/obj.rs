@@ -100,6 +100,7 @@ pub fn parse_obj(text: &str, path: &Path) -> Result<ObjData, MeshError> {
     // (line, corners as written, material, counts of v / vt / vn so far)
     type RawFace = (usize, Vec<(i64, Option<i64>, Option<i64>)>, usize, [usize; 3]);
     let mut raw_faces: Vec<RawFace> = Vec::new();
+    let mut material_index: HashMap<String, usize> = HashMap::new();
     for (i, raw_line) in text.lines().enumerate() {
         let line = i + 1;
         let bad = |msg: String| MeshError::Obj { path: path.to_path_buf(), line, msg };
@@ -161,9 +162,10 @@ pub fn parse_obj(text: &str, path: &Path) -> Result<ObjData, MeshError> {
             }
             "usemtl" => {
                 let name = rest.join(" ");
-                material = match d.materials.iter().position(|m| *m == name) {
-                    Some(i) => i,
+                material = match material_index.get(&name) {
+                    Some(&i) => i,
                     None => {
+                        material_index.insert(name.clone(), d.materials.len());
                         d.materials.push(name);
                         d.materials.len() - 1
                     }
@@ -264,8 +266,12 @@ fn build_mesh(base: &ObjData, shapes: &[ObjData], target_names: Vec<String>, sca
     let has_colors = !base.colors.is_empty();
 
     let mut mesh = CpuMesh { name: name.to_string(), default_weights: vec![0.0; target_names.len()], target_names, ..Default::default() };
-    for (mi, mat_name) in base.materials.iter().enumerate() {
-        let faces: Vec<&Vec<Corner>> = base.faces.iter().filter(|(_, _, m)| *m == mi).map(|(_, c, _)| c).collect();
+    // The faces of each material, in file order (one pass, whatever the number of materials).
+    let mut faces_of: Vec<Vec<&Vec<Corner>>> = vec![Vec::new(); base.materials.len()];
+    for (_, c, m) in &base.faces {
+        faces_of[*m].push(c);
+    }
+    for (mat_name, faces) in base.materials.iter().zip(faces_of) {
         if faces.is_empty() {
             continue;
         }
@@ -351,6 +357,26 @@ fn build_mesh(base: &ObjData, shapes: &[ObjData], target_names: Vec<String>, sca
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Found by review, confirmed by timing: 50,000 `usemtl` names (a 1 MB
+    /// file) took 7.6 s to import, each name searched among all the earlier
+    /// ones and each material scanning every face.
+    #[test]
+    fn many_materials_are_linear() {
+        let mut text = String::from("v 0 0 0\nv 1 0 0\nv 0 1 0\n");
+        for i in 0..200_000 {
+            text.push_str(&format!("usemtl m{i}\nf 1 2 3\n"));
+        }
+        text.push_str("usemtl m7\nf 3 2 1\n");
+        let t0 = std::time::Instant::now();
+        let d = parse_obj(&text, Path::new("t.obj")).unwrap();
+        let m = build_mesh(&d, &[], vec![], 1.0, "t").unwrap();
+        assert!(t0.elapsed().as_secs_f64() < 5.0, "{:?}", t0.elapsed());
+        assert_eq!(d.materials.len(), 200_000);
+        assert_eq!(m.primitives.len(), 200_000);
+        assert_eq!(m.primitives[7].name, "m7");
+        assert_eq!(m.primitives[7].indices, vec![0, 1, 2, 2, 1, 0]);
+    }
 
     #[test]
     fn negative_indices_and_quads() {
