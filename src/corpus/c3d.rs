@@ -114,7 +114,11 @@ impl<'a> Parameters<'a> {
             let next = proc.i16(at(section, offset_at).ok_or_else(|| past(pos, "offset"))?);
             let body = offset_at + 2;
             if id < 0 {
-                out.groups.push((-id, name));
+                // Group -128 has no parameter id to match (they are 1..=127):
+                // it is ignored (-id would overflow; c3d fuzz finding).
+                if let Some(group) = id.checked_neg() {
+                    out.groups.push((group, name));
+                }
             } else {
                 let head = section.get(body..body + 2).ok_or_else(|| past(pos, "type"))?;
                 let kind = head[0] as i8;
@@ -502,6 +506,26 @@ mod tests {
     /// Found by the `c3d` fuzz target: a header whose data start block is 0
     /// made the c3dio crate index out of range (a panic, whose message the
     /// CLI printed before it was caught).
+    /// c3d fuzz finding: a group record with id −128 negated an i8 (a
+    /// panic with overflow checks, a bogus group −128 without). It has no
+    /// parameter to name, so it is left out.
+    #[test]
+    fn c3d_group_id_minus_128() {
+        // 4-byte section header, then the group record: name length 1,
+        // id −128, "X", offset to the next record 3, description length 0;
+        // then a group record "G" id −1 with a last-record offset of 0.
+        let mut section = vec![0u8, 0, 1, 0x54];
+        section.extend([1, (-128i8) as u8, b'X', 3, 0, 0]);
+        section.extend([1, (-1i8) as u8, b'G', 0, 0, 0]);
+        let p = Parameters::parse(&section, Processor::Intel).unwrap();
+        assert_eq!(p.groups, vec![(1, "G".to_string())]);
+        // And the whole file the fuzzer found is an error naming it, not a panic.
+        let bytes = include_bytes!("../../tests/data/c3d_group_id_minus_128.c3d");
+        if let Err(e) = read_c3d_bytes(bytes, Path::new("crash.c3d")) {
+            assert!(e.to_string().contains("crash.c3d"), "{e}");
+        }
+    }
+
     #[test]
     fn c3d_data_start_block_zero() {
         let spec = Spec { labels: &["UL"], frames: 2, rate: 100.0, scale: -1.0, analog: 0, big: false };
