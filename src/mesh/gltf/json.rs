@@ -180,6 +180,9 @@ pub(crate) fn parse_glb(bytes: &[u8]) -> Result<Glb<'_>, String> {
     if declared > bytes.len() {
         return Err(format!("GLB header says {declared} bytes but the file has {}", bytes.len()));
     }
+    if declared < 12 {
+        return Err(format!("GLB header says {declared} bytes, less than the 12-byte header itself"));
+    }
     if declared != bytes.len() {
         notes.push(format!("GLB header length {declared} differs from the file size {}", bytes.len()));
     }

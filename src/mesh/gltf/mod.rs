@@ -770,6 +770,21 @@ mod tests {
         assert_eq!(e, format!("t.gltf: invalid glTF JSON: line 1: not UTF-8 text (byte {} is 0xe9)", at + 1));
     }
 
+    /// Found by the `gltf` fuzz target (with overflow checks): a GLB whose
+    /// header gives a total length under 12 bytes made the count of stray
+    /// bytes after the chunks underflow.
+    #[test]
+    fn glb_declared_length_below_header() {
+        let mut glb = b"glTF".to_vec();
+        glb.extend_from_slice(&2u32.to_le_bytes());
+        glb.extend_from_slice(&8u32.to_le_bytes());
+        glb.extend_from_slice(&[0; 20]);
+        let e = from_bytes(&glb, None, Path::new("t.glb"), &ImportLimits::default()).unwrap_err().to_string();
+        assert_eq!(e, "t.glb: GLB header says 8 bytes, less than the 12-byte header itself");
+        let e = crate::mesh::gltf_check::check_bytes(&glb, None, Path::new("t.glb")).unwrap_err().to_string();
+        assert!(e.contains("less than the 12-byte header"), "{e}");
+    }
+
     #[test]
     fn strips_and_fans() {
         assert_eq!(strip_to_list(&[0, 1, 2, 3]), vec![0, 1, 2, 2, 1, 3]);
