@@ -35,7 +35,8 @@
 //!   weights whatever the thread count (tested).
 //!
 //! The building blocks shared with [`super::tcn`] ([`Standardizer`],
-//! [`AdamConfig`], the GEMM wrapper) live here.
+//! [`AdamConfig`], the Adam/early-stopping epoch loop `EpochLoop`, the GEMM
+//! wrapper) live here.
 
 use nalgebra::DMatrix;
 use rayon::prelude::*;
@@ -315,6 +316,112 @@ pub struct AdamReport {
     pub val_mse: Option<f64>,
 }
 
+/// The epoch loop the MLP and the TCN share: every epoch shuffles the
+/// training items (frames or segments), takes one Adam step per minibatch
+/// of `batch` items, then scores the validation block; it keeps the best
+/// epoch's parameters and stops at the epoch cap or after `patience`
+/// epochs in a row without a new best. Without validation
+/// (`val_values` = 0) it runs every epoch and keeps the last parameters.
+pub(crate) struct EpochLoop<'a> {
+    /// Adam's settings.
+    pub adam: &'a AdamConfig,
+    /// Seed of the minibatch order (through [`order_seed`]).
+    pub seed: u64,
+    /// Epoch cap.
+    pub epochs: usize,
+    /// Epochs without a better validation MSE before stopping.
+    pub patience: usize,
+    /// Training items (frames or segments) to shuffle.
+    pub train_items: usize,
+    /// Items per minibatch (>= 1; the last one may be shorter).
+    pub batch: usize,
+    /// Scaled target values on the training side (frames × K): the
+    /// divisor that turns a sum of squared errors into the training MSE.
+    pub train_values: usize,
+    /// The same for the validation block; 0 = no validation.
+    pub val_values: usize,
+}
+
+impl EpochLoop<'_> {
+    /// Trains `params` and returns the kept parameters and the report.
+    /// `batch_grad(p, items, grad)` writes the gradient at `p` of the
+    /// minibatch `items` (its loss a mean over the batch) into `grad` and
+    /// returns the batch's sum of squared errors; `train_sse(p)` and
+    /// `val_sse(p)` score the whole training side and the validation block.
+    pub(crate) fn run(
+        &self,
+        mut params: Vec<f64>,
+        decay: &[bool],
+        mut batch_grad: impl FnMut(&[f64], &[usize], &mut [f64]) -> f64,
+        train_sse: impl Fn(&[f64]) -> f64,
+        val_sse: impl Fn(&[f64]) -> f64,
+    ) -> (Vec<f64>, AdamReport) {
+        let has_val = self.val_values > 0;
+        let val_mse = |p: &[f64]| val_sse(p) / self.val_values as f64;
+        let mut adam = Adam::new(self.adam, params.len());
+        let mut rng = SplitMix64::new(order_seed(self.seed));
+        let mut grad = vec![0.0; params.len()];
+        let mut order: Vec<usize> = (0..self.train_items).collect();
+        let mut best_p = params.clone();
+        let mut best_epoch = 0;
+        let mut best_val = if has_val { val_mse(&params) } else { f64::INFINITY };
+        let mut best_train = train_sse(&params) / self.train_values as f64;
+        let mut fails = 0;
+        let mut epoch = 0;
+        let stop = loop {
+            if epoch == self.epochs {
+                break AdamStop::EpochCap;
+            }
+            if has_val && fails >= self.patience {
+                break AdamStop::EarlyStop;
+            }
+            epoch += 1;
+            shuffle(&mut rng, &mut order);
+            let mut epoch_sse = 0.0;
+            for batch in order.chunks(self.batch) {
+                epoch_sse += batch_grad(&params, batch, &mut grad);
+                adam.step(&mut params, &grad, decay);
+            }
+            let train_mse = epoch_sse / self.train_values as f64;
+            if has_val {
+                let v = val_mse(&params);
+                if v < best_val {
+                    best_val = v;
+                    best_p.copy_from_slice(&params);
+                    best_epoch = epoch;
+                    best_train = train_mse;
+                    fails = 0;
+                } else {
+                    fails += 1;
+                }
+            } else {
+                best_p.copy_from_slice(&params);
+                best_epoch = epoch;
+                best_train = train_mse;
+            }
+        };
+        let report = AdamReport { epochs: epoch, best_epoch, stop, train_mse: best_train, val_mse: has_val.then_some(best_val) };
+        (best_p, report)
+    }
+}
+
+/// Sums per-chunk gradients into `grad` in the order given (a fixed order,
+/// for determinism) and returns the sum of their squared errors.
+pub(crate) fn sum_chunks<'a>(grad: &mut [f64], mut chunks: impl Iterator<Item = (&'a [f64], f64)>) -> f64 {
+    let Some((first, mut sse)) = chunks.next() else {
+        grad.fill(0.0);
+        return 0.0;
+    };
+    grad.copy_from_slice(first);
+    for (g, s) in chunks {
+        for (a, b) in grad.iter_mut().zip(g) {
+            *a += b;
+        }
+        sse += s;
+    }
+    sse
+}
+
 /// The MLP's settings.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
@@ -590,77 +697,43 @@ impl MlpParams {
         let (t_train, t_val) = ts.split_at(n_train * k);
 
         let arch = self.arch(d, k);
-        let mut p = self.init(&arch);
-        let decay = arch.decay_mask();
-        let mut adam = Adam::new(&self.adam, p.len());
-        let mut rng = SplitMix64::new(order_seed(self.seed));
         let bs = self.batch_size.min(n_train);
         let mut works: Vec<Work> = (0..bs.div_ceil(CHUNK)).map(|_| Work::new(&arch, CHUNK)).collect();
         let mut xb = vec![0.0; bs * d];
         let mut tb = vec![0.0; bs * k];
-        let mut grad = vec![0.0; p.len()];
-        let mut order: Vec<usize> = (0..n_train).collect();
-
-        let val_mse = |p: &[f64]| sse_all(&arch, p, x_val, t_val, n_val) / (n_val * k) as f64;
-        let mut best_p = p.clone();
-        let mut best_epoch = 0;
-        let mut best_val = if n_val > 0 { val_mse(&p) } else { f64::INFINITY };
-        let mut best_train = sse_all(&arch, &p, x_train, t_train, n_train) / (n_train * k) as f64;
-        let mut fails = 0;
-        let mut epoch = 0;
-        let stop = loop {
-            if epoch == self.epochs {
-                break AdamStop::EpochCap;
+        let batch_grad = |p: &[f64], batch: &[usize], grad: &mut [f64]| {
+            let rows = batch.len();
+            for (i, &r) in batch.iter().enumerate() {
+                xb[i * d..(i + 1) * d].copy_from_slice(&x_train[r * d..(r + 1) * d]);
+                tb[i * k..(i + 1) * k].copy_from_slice(&t_train[r * k..(r + 1) * k]);
             }
-            if n_val > 0 && fails >= self.patience {
-                break AdamStop::EarlyStop;
-            }
-            epoch += 1;
-            shuffle(&mut rng, &mut order);
-            let mut epoch_sse = 0.0;
-            for batch in order.chunks(bs) {
-                let rows = batch.len();
-                for (i, &r) in batch.iter().enumerate() {
-                    xb[i * d..(i + 1) * d].copy_from_slice(&x_train[r * d..(r + 1) * d]);
-                    tb[i * k..(i + 1) * k].copy_from_slice(&t_train[r * k..(r + 1) * k]);
-                }
-                let scale = 1.0 / (rows * k) as f64;
-                let n_chunks = rows.div_ceil(CHUNK);
-                let (p_ref, xb_ref, tb_ref, arch_ref) = (&p, &xb, &tb, &arch);
-                works[..n_chunks].par_iter_mut().enumerate().for_each(|(c, ws)| {
-                    let r0 = c * CHUNK;
-                    let m = CHUNK.min(rows - r0);
-                    ws.sse = loss_grad(arch_ref, p_ref, &xb_ref[r0 * d..], &tb_ref[r0 * k..], m, scale, ws);
-                });
-                grad.copy_from_slice(&works[0].grad);
-                let mut sse = works[0].sse;
-                for ws in &works[1..n_chunks] {
-                    for (g, v) in grad.iter_mut().zip(&ws.grad) {
-                        *g += v;
-                    }
-                    sse += ws.sse;
-                }
-                epoch_sse += sse;
-                adam.step(&mut p, &grad, &decay);
-            }
-            let train_mse = epoch_sse / (n_train * k) as f64;
-            if n_val > 0 {
-                let v = val_mse(&p);
-                if v < best_val {
-                    best_val = v;
-                    best_p.copy_from_slice(&p);
-                    best_epoch = epoch;
-                    best_train = train_mse;
-                    fails = 0;
-                } else {
-                    fails += 1;
-                }
-            } else {
-                best_p.copy_from_slice(&p);
-                best_epoch = epoch;
-                best_train = train_mse;
-            }
+            let scale = 1.0 / (rows * k) as f64;
+            let n_chunks = rows.div_ceil(CHUNK);
+            let (xb, tb, arch) = (&xb, &tb, &arch);
+            works[..n_chunks].par_iter_mut().enumerate().for_each(|(c, ws)| {
+                let r0 = c * CHUNK;
+                let m = CHUNK.min(rows - r0);
+                ws.sse = loss_grad(arch, p, &xb[r0 * d..], &tb[r0 * k..], m, scale, ws);
+            });
+            sum_chunks(grad, works[..n_chunks].iter().map(|ws| (&ws.grad[..], ws.sse)))
         };
+        let epoch_loop = EpochLoop {
+            adam: &self.adam,
+            seed: self.seed,
+            epochs: self.epochs,
+            patience: self.patience,
+            train_items: n_train,
+            batch: bs,
+            train_values: n_train * k,
+            val_values: n_val * k,
+        };
+        let (best_p, report) = epoch_loop.run(
+            self.init(&arch),
+            &arch.decay_mask(),
+            batch_grad,
+            |p| sse_all(&arch, p, x_train, t_train, n_train),
+            |p| sse_all(&arch, p, x_val, t_val, n_val),
+        );
         let layers = (0..arch.n_layers())
             .map(|l| {
                 let (din, dout) = (arch.sizes[l], arch.sizes[l + 1]);
@@ -674,13 +747,7 @@ impl MlpParams {
             input_scaling,
             target_scaling,
             layers,
-            report: AdamReport {
-                epochs: epoch,
-                best_epoch,
-                stop,
-                train_mse: best_train,
-                val_mse: (n_val > 0).then_some(best_val),
-            },
+            report,
         })
     }
 }
@@ -841,6 +908,61 @@ mod tests {
         let decayed = MlpParams { adam: AdamConfig { weight_decay: 10.0, ..Default::default() }, ..base.clone() };
         let norm = |m: &Mlp| m.layers.iter().flat_map(|l| &l.weights).map(|v| v * v).sum::<f64>();
         assert!(norm(&decayed.fit(&x, &y).unwrap()) < 0.5 * norm(&base.fit(&x, &y).unwrap()));
+    }
+
+    /// One parameter p, training loss (p − 1)², validation loss (p − ½)²:
+    /// Adam walks p from 0 towards 1, so the validation loss falls until p
+    /// passes ½ and rises after; the loop must keep the epoch nearest ½ and
+    /// stop exactly `patience` epochs later.
+    #[test]
+    fn epoch_loop_keeps_the_best_validation_epoch_and_stops_after_patience() {
+        let adam = AdamConfig { learning_rate: 0.05, ..Default::default() };
+        let lp = EpochLoop { adam: &adam, seed: 3, epochs: 100, patience: 4, train_items: 1, batch: 1, train_values: 1, val_values: 1 };
+        let grad_of = |p: &[f64], _: &[usize], g: &mut [f64]| {
+            g[0] = 2.0 * (p[0] - 1.0);
+            (p[0] - 1.0).powi(2)
+        };
+        // trace[e] = p before epoch e + 1's step = p after epoch e.
+        let mut trace = Vec::new();
+        let recording = |p: &[f64], items: &[usize], g: &mut [f64]| {
+            trace.push(p[0]);
+            grad_of(p, items, g)
+        };
+        let (best, report) = lp.run(vec![0.0], &[true], recording, |p| (p[0] - 1.0).powi(2), |p| (p[0] - 0.5).powi(2));
+        assert_eq!(report.stop, AdamStop::EarlyStop);
+        assert_eq!(report.epochs, report.best_epoch + 4);
+        let nearest = (0..report.epochs).min_by(|&a, &b| (trace[a] - 0.5).abs().total_cmp(&(trace[b] - 0.5).abs()));
+        assert_eq!(Some(report.best_epoch), nearest);
+        assert_eq!(best[0], trace[report.best_epoch]);
+        assert_eq!(report.val_mse, Some((best[0] - 0.5).powi(2)));
+        assert!(best[0] > 0.4 && best[0] < 0.6, "{}", best[0]);
+
+        // Without validation: every epoch runs and the last parameters stay;
+        // the kept training loss is the one measured during epoch 7, at p
+        // after six plain Adam steps.
+        let lp = EpochLoop { val_values: 0, epochs: 7, ..lp };
+        let (last, report) = lp.run(vec![0.0], &[true], grad_of, |p| (p[0] - 1.0).powi(2), |_| unreachable!());
+        assert_eq!((report.stop, report.epochs, report.best_epoch, report.val_mse), (AdamStop::EpochCap, 7, 7, None));
+        let mut direct = Adam::new(&adam, 1);
+        let mut p = [0.0_f64];
+        for step in 0..7 {
+            if step == 6 {
+                assert_eq!(report.train_mse, (p[0] - 1.0).powi(2));
+            }
+            let g = [2.0 * (p[0] - 1.0)];
+            direct.step(&mut p, &g, &[true]);
+        }
+        assert_eq!(last[0], p[0]);
+    }
+
+    #[test]
+    fn sum_chunks_adds_in_order_and_an_empty_batch_is_zero() {
+        let mut g = vec![9.0; 2];
+        let parts = [(vec![1.0, 2.0], 0.5), (vec![10.0, 20.0], 0.25)];
+        assert_eq!(sum_chunks(&mut g, parts.iter().map(|(v, s)| (&v[..], *s))), 0.75);
+        assert_eq!(g, [11.0, 22.0]);
+        assert_eq!(sum_chunks(&mut g, std::iter::empty()), 0.0);
+        assert_eq!(g, [0.0, 0.0]);
     }
 
     #[test]

@@ -58,7 +58,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::ModelError;
-use super::mlp::{Adam, AdamConfig, AdamReport, AdamStop, Dense, Standardizer, gemm, glorot, order_seed, shuffle};
+use super::mlp::{AdamConfig, AdamReport, Dense, EpochLoop, Standardizer, gemm, glorot, sum_chunks};
 use super::neural::{SplitMix64, tanh};
 
 /// The blocks' nonlinearity φ.
@@ -530,78 +530,35 @@ impl TcnParams {
             let segs = if u < n_train { &mut train_segs } else { &mut val_segs };
             segments(u, x.nrows(), self.segment_frames, r, segs);
         }
-        let mut p = self.init(&arch);
-        let decay = arch.decay_mask();
-        let mut adam = Adam::new(&self.adam, p.len());
-        let mut rng = SplitMix64::new(order_seed(self.seed));
         let bs = self.batch_segments.min(train_segs.len());
         let mut works: Vec<Work> = (0..bs).map(|_| Work::new(&arch, rows)).collect();
-        let mut grad = vec![0.0; p.len()];
-        let mut order: Vec<usize> = (0..train_segs.len()).collect();
-
-        let val_mse = |p: &[f64]| sse_segments(&arch, p, &xs, &ts, &val_segs, rows) / (val_frames * k) as f64;
-        let mut best_p = p.clone();
-        let mut best_epoch = 0;
-        let mut best_val = if n_val > 0 { val_mse(&p) } else { f64::INFINITY };
-        let mut best_train = sse_segments(&arch, &p, &xs, &ts, &train_segs, rows) / (train_frames * k) as f64;
-        let mut fails = 0;
-        let mut epoch = 0;
-        let stop = loop {
-            if epoch == self.epochs {
-                break AdamStop::EpochCap;
-            }
-            if n_val > 0 && fails >= self.patience {
-                break AdamStop::EarlyStop;
-            }
-            epoch += 1;
-            shuffle(&mut rng, &mut order);
-            let mut epoch_sse = 0.0;
-            for batch in order.chunks(bs) {
-                let core_frames: usize = batch.iter().map(|&i| train_segs[i].core.1 - train_segs[i].core.0).sum();
-                let scale = 1.0 / (core_frames * k) as f64;
-                let (p_ref, arch_ref, segs, xs_ref, ts_ref) = (&p, &arch, &train_segs, &xs, &ts);
-                works[..batch.len()].par_iter_mut().zip(batch).for_each(|(ws, &i)| {
-                    let s = segs[i];
-                    ws.sse = loss_grad(
-                        arch_ref,
-                        p_ref,
-                        &xs_ref[s.utt][s.start * d..],
-                        &ts_ref[s.utt][s.start * k..],
-                        s.len,
-                        s.core,
-                        scale,
-                        ws,
-                    );
-                });
-                grad.copy_from_slice(&works[0].grad);
-                let mut sse = works[0].sse;
-                for ws in &works[1..batch.len()] {
-                    for (g, v) in grad.iter_mut().zip(&ws.grad) {
-                        *g += v;
-                    }
-                    sse += ws.sse;
-                }
-                epoch_sse += sse;
-                adam.step(&mut p, &grad, &decay);
-            }
-            let train_mse = epoch_sse / (train_frames * k) as f64;
-            if n_val > 0 {
-                let v = val_mse(&p);
-                if v < best_val {
-                    best_val = v;
-                    best_p.copy_from_slice(&p);
-                    best_epoch = epoch;
-                    best_train = train_mse;
-                    fails = 0;
-                } else {
-                    fails += 1;
-                }
-            } else {
-                best_p.copy_from_slice(&p);
-                best_epoch = epoch;
-                best_train = train_mse;
-            }
+        let batch_grad = |p: &[f64], batch: &[usize], grad: &mut [f64]| {
+            let core_frames: usize = batch.iter().map(|&i| train_segs[i].core.1 - train_segs[i].core.0).sum();
+            let scale = 1.0 / (core_frames * k) as f64;
+            let (arch, segs, xs, ts) = (&arch, &train_segs, &xs, &ts);
+            works[..batch.len()].par_iter_mut().zip(batch).for_each(|(ws, &i)| {
+                let s = segs[i];
+                ws.sse = loss_grad(arch, p, &xs[s.utt][s.start * d..], &ts[s.utt][s.start * k..], s.len, s.core, scale, ws);
+            });
+            sum_chunks(grad, works[..batch.len()].iter().map(|ws| (&ws.grad[..], ws.sse)))
         };
+        let epoch_loop = EpochLoop {
+            adam: &self.adam,
+            seed: self.seed,
+            epochs: self.epochs,
+            patience: self.patience,
+            train_items: train_segs.len(),
+            batch: bs,
+            train_values: train_frames * k,
+            val_values: if n_val > 0 { val_frames * k } else { 0 },
+        };
+        let (best_p, report) = epoch_loop.run(
+            self.init(&arch),
+            &arch.decay_mask(),
+            batch_grad,
+            |p| sse_segments(&arch, p, &xs, &ts, &train_segs, rows),
+            |p| sse_segments(&arch, p, &xs, &ts, &val_segs, rows),
+        );
         let c = self.channels;
         Ok(Tcn {
             inputs: d,
@@ -632,13 +589,7 @@ impl TcnParams {
                 weights: best_p[arch.w_out()..arch.b_out()].to_vec(),
                 bias: best_p[arch.b_out()..arch.b_out() + k].to_vec(),
             },
-            report: AdamReport {
-                epochs: epoch,
-                best_epoch,
-                stop,
-                train_mse: best_train,
-                val_mse: (n_val > 0).then_some(best_val),
-            },
+            report,
         })
     }
 }
