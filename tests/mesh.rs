@@ -500,7 +500,7 @@ fn landmarks_errors_name_the_file_and_line() {
 
 #[test]
 fn preview_renders_a_face_and_the_cli_writes_png() {
-    let head = gltf::load(&manifest().join("assets/face.glb")).unwrap();
+    let head = gltf::load(&manifest().join("assets/default_face.glb")).unwrap();
     let opts = preview::PreviewOptions { width: 96, height: 96, ..Default::default() };
     let img = preview::render(&head, &opts);
     assert_eq!((img.width, img.height, img.rgb.len()), (96, 96, 96 * 96 * 3));
@@ -509,7 +509,7 @@ fn preview_renders_a_face_and_the_cli_writes_png() {
     assert_ne!(bg, centre, "the head covers the middle of the image");
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("v.png");
-    let glb = manifest().join("assets/face.glb");
+    let glb = manifest().join("assets/default_face.glb");
     let (code, _, err) = common::run_talkface(&[
         "mesh".as_ref(),
         "preview".as_ref(),
@@ -546,23 +546,23 @@ fn preview_renders_a_face_and_the_cli_writes_png() {
 fn procedural_head_is_deterministic_and_matches_the_committed_assets() {
     let assets = manifest().join("assets");
     let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("face.glb");
+    let out = dir.path().join("default_face.glb");
     let (code, _, err) = common::run_talkface(&["mesh".as_ref(), "procedural".as_ref(), "--out".as_ref(), out.as_os_str()]);
     assert_eq!(code, 0, "{err}");
     let generated = std::fs::read(&out).unwrap();
     // Same bytes in this process as in the CLI's, and as committed.
     assert_eq!(procedural::glb_bytes().unwrap(), generated, "generation is not deterministic");
-    let committed = std::fs::read(assets.join("face.glb")).expect("assets/face.glb");
-    assert!(committed == generated, "assets/face.glb differs from `talkface mesh procedural` output: regenerate it");
-    let lm_generated = std::fs::read_to_string(dir.path().join("face.landmarks.toml")).unwrap();
-    let lm_committed = std::fs::read_to_string(assets.join("face.landmarks.toml")).unwrap();
-    assert_eq!(lm_generated, lm_committed, "assets/face.landmarks.toml differs: regenerate it");
+    let committed = std::fs::read(assets.join("default_face.glb")).expect("assets/default_face.glb");
+    assert!(committed == generated, "assets/default_face.glb differs from `talkface mesh procedural` output: regenerate it");
+    let lm_generated = std::fs::read_to_string(dir.path().join("default_face.landmarks.toml")).unwrap();
+    let lm_committed = std::fs::read_to_string(assets.join("default_face.landmarks.toml")).unwrap();
+    assert_eq!(lm_generated, lm_committed, "assets/default_face.landmarks.toml differs: regenerate it");
     assert!(generated.len() < 2_000_000, "{} bytes", generated.len());
 }
 
 #[test]
 fn procedural_head_has_parts_markers_and_working_morphs() {
-    let path = manifest().join("assets/face.glb");
+    let path = manifest().join("assets/default_face.glb");
     let report = gltf_check::check_file(&path).unwrap();
     assert!(report.is_ok(), "{:?}", report.errors);
     let mesh = gltf::load(&path).unwrap();
@@ -577,7 +577,7 @@ fn procedural_head_has_parts_markers_and_working_morphs() {
     let b = mesh.bounds().unwrap();
     assert!(b.max[1] > 0.12 && b.max[1] < 0.17 && b.min[1] < -0.15, "{b:?}");
     assert!(b.max[2] > 0.12 && b.max[2] < 0.145, "nose tip forward: {b:?}");
-    let lm = Landmarks::load(&manifest().join("assets/face.landmarks.toml")).unwrap();
+    let lm = Landmarks::load(&manifest().join("assets/default_face.landmarks.toml")).unwrap();
     assert_eq!(lm.markers.len(), 12);
     lm.check_against(&mesh, 1e-5).unwrap();
     for (name, region, target) in procedural::MARKER_SITES {

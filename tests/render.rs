@@ -104,8 +104,8 @@ fn suite(r: &Renderer, tag: &str, mesh: &CpuMesh, lm: &Landmarks) {
 fn default_face_snapshots() {
     let Some(r) = renderer("default_face_snapshots") else { return };
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let mesh = gltf::load(&root.join("assets/face.glb")).unwrap();
-    let lm = Landmarks::load(&root.join("assets/face.landmarks.toml")).unwrap();
+    let mesh = gltf::load(&root.join("assets/default_face.glb")).unwrap();
+    let lm = Landmarks::load(&root.join("assets/default_face.landmarks.toml")).unwrap();
     suite(&r, "default", &mesh, &lm);
 }
 
@@ -124,8 +124,8 @@ fn snapshot_comparison_catches_changes() {
     // The tolerance accepts the same image and rejects a visible change.
     let Some(r) = renderer("snapshot_comparison_catches_changes") else { return };
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let mesh = gltf::load(&root.join("assets/face.glb")).unwrap();
-    let lm = Landmarks::load(&root.join("assets/face.landmarks.toml")).unwrap();
+    let mesh = gltf::load(&root.join("assets/default_face.glb")).unwrap();
+    let lm = Landmarks::load(&root.join("assets/default_face.landmarks.toml")).unwrap();
     let gpu = r.upload(&mesh, 1, None).unwrap();
     let scene = Scene {
         panes: vec![Pane { pose: MeshPose::Neutral, markers: vec![] }],
@@ -151,8 +151,8 @@ fn gpu_deformation_matches_cpu_deformation() {
     use talkface::mesh::rig::{MarkerLayout, Rig, RigOptions, RigState};
     let Some(r) = renderer("gpu_deformation_matches_cpu_deformation") else { return };
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let mesh = gltf::load(&root.join("assets/face.glb")).unwrap();
-    let lm = Landmarks::load(&root.join("assets/face.landmarks.toml")).unwrap();
+    let mesh = gltf::load(&root.join("assets/default_face.glb")).unwrap();
+    let lm = Landmarks::load(&root.join("assets/default_face.landmarks.toml")).unwrap();
     let names: Vec<String> = lm.markers.iter().map(|m| m.name.clone()).collect();
     let neutral: Vec<[f64; 3]> = lm.markers.iter().map(|m| m.position_m.map(|v| v as f64 * 1000.0)).collect();
     let layout = MarkerLayout::new(names.clone(), (0..names.len()).map(|i| [3 * i, 3 * i + 1, 3 * i + 2]).collect(), 3 * names.len(), Some("mm")).unwrap();

@@ -19,7 +19,7 @@ fn manifest() -> PathBuf {
 
 fn face() -> (CpuMesh, Landmarks) {
     let m = manifest();
-    (gltf::load(&m.join("assets/face.glb")).unwrap(), Landmarks::load(&m.join("assets/face.landmarks.toml")).unwrap())
+    (gltf::load(&m.join("assets/default_face.glb")).unwrap(), Landmarks::load(&m.join("assets/default_face.landmarks.toml")).unwrap())
 }
 
 fn ict(test: &str) -> Option<(CpuMesh, Landmarks)> {
@@ -488,7 +488,7 @@ fn bad_inputs_are_errors_not_panics() {
     let mut odd = names.clone();
     odd[3] = "UL".into();
     let e = Rig::from_landmarks(&synth_layout(&odd), &n, &mesh, &lm).unwrap_err().to_string();
-    assert!(e.contains("`UL`") && e.contains("face.landmarks.toml") && e.contains("upper_lip_center"), "{e}");
+    assert!(e.contains("`UL`") && e.contains("default_face.landmarks.toml") && e.contains("upper_lip_center"), "{e}");
     // A landmarks file for another mesh.
     let mut other = lm.clone();
     other.markers[0].vertex += 1;

@@ -28,7 +28,7 @@ pub enum MeshCommand {
 #[derive(Debug, Args)]
 pub struct ProceduralArgs {
     /// Output GLB (written atomically).
-    #[arg(long, short, value_name = "FILE.glb", default_value = "assets/face.glb")]
+    #[arg(long, short, value_name = "FILE.glb", default_value = "assets/default_face.glb")]
     pub out: PathBuf,
     /// Output landmarks TOML (default: beside --out, FILE.landmarks.toml).
     #[arg(long, value_name = "FILE.toml")]

@@ -1,4 +1,4 @@
-//! The project's default face (`assets/face.glb`, made by
+//! The project's default face (`assets/default_face.glb`, made by
 //! `talkface mesh procedural`), embedded in the binary so that the demo and
 //! the viewer need no file.
 
@@ -8,9 +8,9 @@ use super::landmarks::Landmarks;
 use super::{gltf, CpuMesh, MeshError};
 
 /// The committed GLB, byte for byte.
-pub const GLB: &[u8] = include_bytes!("../../assets/face.glb");
+pub const GLB: &[u8] = include_bytes!("../../assets/default_face.glb");
 /// Its marker sites.
-pub const LANDMARKS: &str = include_str!("../../assets/face.landmarks.toml");
+pub const LANDMARKS: &str = include_str!("../../assets/default_face.landmarks.toml");
 
 /// The name shown for the embedded mesh in messages.
 pub const NAME: &str = "<built-in face>";
@@ -18,7 +18,7 @@ pub const NAME: &str = "<built-in face>";
 /// The default face and its landmarks.
 pub fn load() -> Result<(CpuMesh, Landmarks), MeshError> {
     let mesh = gltf::from_bytes(GLB, None, Path::new(NAME), &gltf::ImportLimits::default())?;
-    let landmarks = Landmarks::parse(LANDMARKS, Path::new("<built-in face.landmarks.toml>"))?;
+    let landmarks = Landmarks::parse(LANDMARKS, Path::new("<built-in default_face.landmarks.toml>"))?;
     Ok((mesh, landmarks))
 }
 

@@ -208,8 +208,8 @@ pub fn generate() -> Head {
         })
         .collect();
     let landmarks = Landmarks {
-        path: "face.landmarks.toml".into(),
-        glb: Some("face.glb".into()),
+        path: "default_face.landmarks.toml".into(),
+        glb: Some("default_face.glb".into()),
         mesh: 0,
         primitive: 0,
         primitive_part: Some("skin".into()),
