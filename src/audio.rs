@@ -30,8 +30,8 @@ impl Signal {
 /// Errors of the audio module; each names the file it is about.
 #[derive(Debug, thiserror::Error)]
 pub enum AudioError {
-    #[error("{path}: cannot open: {source}")]
-    Open { path: PathBuf, source: std::io::Error },
+    #[error("{path}: cannot open: {error}")]
+    Open { path: PathBuf, error: std::io::Error },
     #[error("{path}: not a readable WAV file: {reason}")]
     Format { path: PathBuf, reason: String },
     #[error("{path}: unsupported sample format: {bits}-bit {kind}")]
@@ -59,7 +59,7 @@ pub enum AudioError {
 /// channel out of range, an empty or truncated data chunk are errors.
 pub fn read_wav(path: &Path, channel: usize) -> Result<Signal, AudioError> {
     let file = std::fs::File::open(path)
-        .map_err(|source| AudioError::Open { path: path.to_owned(), source })?;
+        .map_err(|error| AudioError::Open { path: path.to_owned(), error })?;
     read_wav_from(std::io::BufReader::new(file), path, channel)
 }
 
@@ -93,7 +93,7 @@ pub struct WavBlocks<R: Read> {
 
 impl WavBlocks<std::io::BufReader<std::fs::File>> {
     pub fn open(path: &Path, channel: usize) -> Result<Self, AudioError> {
-        let file = std::fs::File::open(path).map_err(|source| AudioError::Open { path: path.to_owned(), source })?;
+        let file = std::fs::File::open(path).map_err(|error| AudioError::Open { path: path.to_owned(), error })?;
         Self::new(std::io::BufReader::new(file), path, channel)
     }
 }

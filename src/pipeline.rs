@@ -31,8 +31,8 @@ use crate::smooth::{SmoothError, ZeroPhaseLowpass};
 pub enum PipelineError {
     #[error(transparent)]
     Corpus(#[from] CorpusError),
-    #[error("{path}: {source}")]
-    Feature { path: std::path::PathBuf, source: FeatureError },
+    #[error("{path}: {error}")]
+    Feature { path: std::path::PathBuf, error: FeatureError },
     #[error(transparent)]
     Model(#[from] ModelError),
     #[error(transparent)]
@@ -79,7 +79,7 @@ pub fn signal_features(signal: &Signal, config: &FeatureConfig) -> Result<Featur
 
 fn load_utterance(corpus: &Corpus, u: &Utterance, config: &FeatureConfig, channel: usize) -> Result<(Features, Track), PipelineError> {
     let signal = corpus.load_audio(u, channel)?;
-    let f = signal_features(&signal, config).map_err(|source| PipelineError::Feature { path: u.audio_path.clone(), source })?;
+    let f = signal_features(&signal, config).map_err(|error| PipelineError::Feature { path: u.audio_path.clone(), error })?;
     let track = corpus.load_track(u)?.resample_at(&f.times_s);
     Ok((f, track))
 }
@@ -87,7 +87,7 @@ fn load_utterance(corpus: &Corpus, u: &Utterance, config: &FeatureConfig, channe
 impl SpeakerData {
     /// Loads every utterance of `speaker` (features computed in parallel).
     pub fn load(corpus: &Corpus, speaker: &str, config: &FeatureConfig, hold_out: HoldOut) -> Result<Self, PipelineError> {
-        config.validate().map_err(|source| PipelineError::Feature { path: corpus.manifest_path.clone(), source })?;
+        config.validate().map_err(|error| PipelineError::Feature { path: corpus.manifest_path.clone(), error })?;
         let roles = corpus.split(hold_out);
         let picked: Vec<(&Utterance, Role)> =
             corpus.utterances.iter().zip(roles).filter(|(u, _)| u.speaker == speaker).collect();

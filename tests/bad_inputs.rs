@@ -32,6 +32,8 @@ fn check<E: Display + Debug>(case: &str, e: E, variant_ok: bool, file: &Path, ar
     let lines: Vec<&str> = stderr.lines().collect();
     assert_eq!(lines.len(), 1, "{case}: not one line on stderr: {stderr:?}");
     assert!(lines[0].contains(&shown), "{case}: stderr does not name {shown}: {stderr}");
+    let parts: Vec<&str> = lines[0].split(": ").collect();
+    assert!(parts.windows(2).all(|w| w[0] != w[1]), "{case}: a cause is printed twice: {stderr}");
     // Shown with --nocapture, to read the messages over.
     eprintln!("{case:<24} {}", lines[0].replace(&shown, "FILE"));
     lines[0].to_string()
@@ -619,4 +621,44 @@ fn landmarks_files() {
     landmarks_case(d, "units", LANDMARKS.replace("\"m\"", "\"furlong\"").as_bytes(), "furlong");
     landmarks_case(d, "image", PNG, "line 1");
     landmarks_case(d, "negative_vertex", LANDMARKS.replace("vertex = 0", "vertex = -1").as_bytes(), "line 7");
+}
+
+/// A file that is not there: each loader's I/O variant, the file named, the
+/// operating system's reason given once (an error that both shows its cause
+/// and returns it as `source()` prints it twice through `{:#}`).
+#[test]
+fn missing_files() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let wav = good_wav(d);
+    let gone = |name: &str| d.join(name);
+    let out = d.join("out.csv");
+    let reason = std::io::Error::from_raw_os_error(2).to_string();
+    let mut lines = Vec::new();
+
+    let p = gone("missing.wav");
+    let e = audio::read_wav(&p, 0).unwrap_err();
+    lines.push(check("missing.wav", &e, matches!(e, AudioError::Open { .. }), &p, &os(&["features", s(&p), "--out", s(&out)])));
+
+    let p = gone("missing.csv");
+    let e = corpus::tracks::read_csv(&p).unwrap_err();
+    lines.push(check("missing.csv", &e, matches!(e, CorpusError::Io { .. }), &p, &os(&["features", s(&wav), "--times", s(&p), "--out", s(&out)])));
+
+    let p = gone("missing.tfmodel");
+    let e = FaceModel::load(&p).unwrap_err();
+    lines.push(check("missing.tfmodel", &e, matches!(e, ModelError::Io { .. }), &p, &os(&["predict", "--model", s(&p), "--audio", s(&wav), "--out", s(&out)])));
+
+    let p = gone("missing.glb");
+    let e = gltf::load(&p).unwrap_err();
+    lines.push(check("missing.glb", &e, matches!(e, MeshError::Io { .. }), &p, &os(&["mesh", "info", s(&p)])));
+
+    let empty = d.join("empty_corpus");
+    std::fs::create_dir(&empty).unwrap();
+    let p = empty.join("corpus.toml");
+    let e = Corpus::open(&empty).unwrap_err();
+    lines.push(check("missing corpus.toml", &e, matches!(e, CorpusError::Io { .. }), &p, &os(&["corpus", s(&empty)])));
+
+    for l in lines {
+        assert_eq!(l.matches(&reason).count(), 1, "the reason `{reason}` is not there exactly once: {l}");
+    }
 }

@@ -32,7 +32,7 @@ pub struct C3dInfo {
 
 /// Reads the 3D points of a C3D file as a [`Track`].
 pub fn read_c3d(path: &Path) -> Result<(Track, C3dInfo), CorpusError> {
-    let bytes = std::fs::read(path).map_err(|source| CorpusError::Io { path: path.to_owned(), source })?;
+    let bytes = std::fs::read(path).map_err(|error| CorpusError::Io { path: path.to_owned(), error })?;
     read_c3d_bytes(&bytes, path)
 }
 

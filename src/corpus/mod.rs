@@ -20,8 +20,8 @@ use crate::audio::{self, AudioError, Signal};
 /// Errors of the corpus module; each names the file (and line where known).
 #[derive(Debug, thiserror::Error)]
 pub enum CorpusError {
-    #[error("{path}: {source}")]
-    Io { path: PathBuf, source: std::io::Error },
+    #[error("{path}: {error}")]
+    Io { path: PathBuf, error: std::io::Error },
     #[error("{path}: {msg}")]
     Toml { path: PathBuf, msg: String },
     #[error("{path}, line {line}: {msg}")]
@@ -154,7 +154,7 @@ impl Corpus {
     pub fn open(dir: &Path) -> Result<Corpus, CorpusError> {
         let manifest_path = dir.join("corpus.toml");
         let bytes = std::fs::read(&manifest_path)
-            .map_err(|source| CorpusError::Io { path: manifest_path.clone(), source })?;
+            .map_err(|error| CorpusError::Io { path: manifest_path.clone(), error })?;
         let text = std::str::from_utf8(&bytes).map_err(|e| CorpusError::Toml {
             path: manifest_path.clone(),
             msg: crate::io::not_utf8_message(&bytes, &e),
@@ -333,7 +333,7 @@ impl Corpus {
             return Ok(self.load_track(u)?.sources.into_iter().map(|s| s.name).collect());
         }
         let path = &u.track_path;
-        let file = std::fs::File::open(path).map_err(|source| CorpusError::Io { path: path.clone(), source })?;
+        let file = std::fs::File::open(path).map_err(|error| CorpusError::Io { path: path.clone(), error })?;
         let mut rdr = csv::ReaderBuilder::new().has_headers(true).from_reader(std::io::BufReader::new(file));
         let headers = rdr
             .headers()

@@ -153,7 +153,7 @@ fn parse_value(field: &str) -> Option<f64> {
 
 /// Reads a FORMAT.md tracks CSV. Errors name the file and the line.
 pub fn read_csv(path: &Path) -> Result<Track, CorpusError> {
-    let file = std::fs::File::open(path).map_err(|source| CorpusError::Io { path: path.to_owned(), source })?;
+    let file = std::fs::File::open(path).map_err(|error| CorpusError::Io { path: path.to_owned(), error })?;
     read_csv_from(std::io::BufReader::new(file), path)
 }
 

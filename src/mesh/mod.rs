@@ -26,8 +26,8 @@ use std::path::PathBuf;
 /// Errors of the mesh module; each names the file (and line where known).
 #[derive(Debug, thiserror::Error)]
 pub enum MeshError {
-    #[error("{path}: {source}")]
-    Io { path: PathBuf, source: std::io::Error },
+    #[error("{path}: {error}")]
+    Io { path: PathBuf, error: std::io::Error },
     /// A glTF / GLB file that cannot be read (syntax, references, bounds, limits).
     #[error("{path}: {msg}")]
     Gltf { path: PathBuf, msg: String },
@@ -49,8 +49,8 @@ pub enum MeshError {
 }
 
 impl MeshError {
-    pub(crate) fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
-        MeshError::Io { path: path.into(), source }
+    pub(crate) fn io(path: impl Into<PathBuf>, error: std::io::Error) -> Self {
+        MeshError::Io { path: path.into(), error }
     }
 }
 

@@ -94,7 +94,7 @@ impl Image {
 
     /// Writes the image as PNG, atomically.
     pub fn write_png(&self, path: &Path) -> Result<(), MeshError> {
-        let bytes = self.to_png().map_err(|e| MeshError::Io { path: path.into(), source: std::io::Error::other(e) })?;
+        let bytes = self.to_png().map_err(|e| MeshError::Io { path: path.into(), error: std::io::Error::other(e) })?;
         crate::io::write_bytes_atomic(path, &bytes).map_err(|e| MeshError::io(path, e))
     }
 }

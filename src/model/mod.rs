@@ -41,8 +41,8 @@ pub enum ModelError {
     Data(String),
     #[error("{path}: {msg}")]
     File { path: PathBuf, msg: String },
-    #[error("{path}: {source}")]
-    Io { path: PathBuf, source: std::io::Error },
+    #[error("{path}: {error}")]
+    Io { path: PathBuf, error: std::io::Error },
 }
 
 /// The estimators a model can hold.
@@ -474,13 +474,13 @@ impl FaceModel {
         let mut text = serde_json::to_string_pretty(self)
             .map_err(|e| ModelError::File { path: path.to_owned(), msg: e.to_string() })?;
         text.push('\n');
-        crate::io::write_bytes_atomic(path, text.as_bytes()).map_err(|source| ModelError::Io { path: path.to_owned(), source })
+        crate::io::write_bytes_atomic(path, text.as_bytes()).map_err(|error| ModelError::Io { path: path.to_owned(), error })
     }
 
     /// Reads a model file, rejecting other formats, other versions and
     /// inconsistent shapes.
     pub fn load(path: &Path) -> Result<FaceModel, ModelError> {
-        let bytes = std::fs::read(path).map_err(|source| ModelError::Io { path: path.to_owned(), source })?;
+        let bytes = std::fs::read(path).map_err(|error| ModelError::Io { path: path.to_owned(), error })?;
         Self::from_json(&bytes, path)
     }
 

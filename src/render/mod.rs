@@ -42,8 +42,8 @@ pub enum RenderError {
     SampleMismatch { target: u32, renderer: u32 },
     #[error("PNG: {0}")]
     Png(String),
-    #[error("{path}: {source}")]
-    Io { path: std::path::PathBuf, source: std::io::Error },
+    #[error("{path}: {error}")]
+    Io { path: std::path::PathBuf, error: std::io::Error },
 }
 
 /// How a marker cloud looks.

@@ -168,12 +168,12 @@ impl Image {
     /// Writes a PNG atomically.
     pub fn write_png(&self, path: &std::path::Path) -> Result<(), RenderError> {
         let bytes = self.to_png()?;
-        crate::io::write_bytes_atomic(path, &bytes).map_err(|source| RenderError::Io { path: path.to_owned(), source })
+        crate::io::write_bytes_atomic(path, &bytes).map_err(|error| RenderError::Io { path: path.to_owned(), error })
     }
 
     /// Reads an RGBA or RGB 8-bit PNG.
     pub fn read_png(path: &std::path::Path) -> Result<Image, RenderError> {
-        let file = std::fs::File::open(path).map_err(|source| RenderError::Io { path: path.to_owned(), source })?;
+        let file = std::fs::File::open(path).map_err(|error| RenderError::Io { path: path.to_owned(), error })?;
         let mut decoder = png::Decoder::new(std::io::BufReader::new(file));
         decoder.set_transformations(png::Transformations::EXPAND);
         let mut reader = decoder.read_info().map_err(|e| RenderError::Png(format!("{}: {e}", path.display())))?;

@@ -128,8 +128,8 @@ pub const MAX_TAKES: usize = 20;
 pub enum SynthError {
     #[error("invalid synth setting: {0}")]
     Params(String),
-    #[error("{path}: {source}")]
-    Io { path: PathBuf, source: std::io::Error },
+    #[error("{path}: {error}")]
+    Io { path: PathBuf, error: std::io::Error },
     #[error("{path}: the folder is not empty; refusing to write the corpus into it (use --force to overwrite)")]
     NotEmpty { path: PathBuf },
     #[error("{path}: exists and is not a folder")]

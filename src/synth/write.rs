@@ -156,7 +156,7 @@ impl SynthCorpus {
 }
 
 fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> SynthError + '_ {
-    move |source| SynthError::Io { path: path.to_owned(), source }
+    move |error| SynthError::Io { path: path.to_owned(), error }
 }
 
 /// Writes `corpus` into `dir` (created when missing). A `dir` that exists

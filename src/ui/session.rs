@@ -97,7 +97,7 @@ impl UtteranceView {
         let mut estimates = Vec::new();
         if let Some(m) = model {
             let f = crate::features::features_of(&audio, &m.features, &FrameTimes::Given(times_s.clone()))
-                .map_err(|source| pipeline::PipelineError::Feature { path: audio_path.to_owned(), source })?;
+                .map_err(|error| pipeline::PipelineError::Feature { path: audio_path.to_owned(), error })?;
             let inputs = DMatrix::from_row_slice(f.frames(), f.dims(), &f.data);
             for est in m.estimators() {
                 let data = pipeline::estimate(m, &inputs, est)?;

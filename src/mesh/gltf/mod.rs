@@ -162,7 +162,7 @@ fn load_buffers(root: &Root, bin: Option<&[u8]>, base_dir: Option<&Path>, path: 
                 let base = base_dir.ok_or_else(|| err(format!("buffer {i}: external uri `{uri}` but no folder to look in")))?;
                 let file = base.join(&rel);
                 read_limited(&file, max_bytes).map_err(|e| match e {
-                    MeshError::Io { source, .. } => err(format!("buffer {i}: cannot read `{}`: {source}", file.display())),
+                    MeshError::Io { error, .. } => err(format!("buffer {i}: cannot read `{}`: {error}", file.display())),
                     other => other,
                 })?
             }
