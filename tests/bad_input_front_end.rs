@@ -6,32 +6,8 @@ mod common;
 use std::ffi::OsStr;
 use std::path::{Path, PathBuf};
 
-/// A canonical 44-byte-header PCM WAV with the given fields and data bytes.
-fn wav_bytes(channels: u16, rate: u32, bits: u16, format_tag: u16, data: &[u8], declared_data_len: Option<u32>) -> Vec<u8> {
-    let block = channels * bits / 8;
-    let mut v = Vec::new();
-    v.extend_from_slice(b"RIFF");
-    v.extend_from_slice(&(36 + data.len() as u32).to_le_bytes());
-    v.extend_from_slice(b"WAVEfmt ");
-    v.extend_from_slice(&16u32.to_le_bytes());
-    v.extend_from_slice(&format_tag.to_le_bytes());
-    v.extend_from_slice(&channels.to_le_bytes());
-    v.extend_from_slice(&rate.to_le_bytes());
-    v.extend_from_slice(&(rate * block as u32).to_le_bytes());
-    v.extend_from_slice(&block.to_le_bytes());
-    v.extend_from_slice(&bits.to_le_bytes());
-    v.extend_from_slice(b"data");
-    v.extend_from_slice(&declared_data_len.unwrap_or(data.len() as u32).to_le_bytes());
-    v.extend_from_slice(data);
-    v
-}
-
 fn pcm16(samples: usize) -> Vec<u8> {
     (0..samples).flat_map(|i| (((i as f64 * 0.1).sin() * 10000.0) as i16).to_le_bytes()).collect()
-}
-
-fn f32_data(values: &[f32]) -> Vec<u8> {
-    values.iter().flat_map(|v| v.to_le_bytes()).collect()
 }
 
 /// Runs `features` on `wav` (plus `extra` args) and checks the failure.
@@ -61,19 +37,19 @@ fn file(dir: &Path, name: &str, bytes: &[u8]) -> PathBuf {
 fn bad_wav_files() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
-    let p = file(d, "empty.wav", &wav_bytes(1, 16000, 16, 1, &[], None));
+    let p = file(d, "empty.wav", &common::wav_bytes(1, 1, 16000, 16, &[], None));
     expect_features_error(&p, &[], &p, &["no audio samples"]);
-    let p = file(d, "short.wav", &wav_bytes(1, 16000, 16, 1, &pcm16(100), None));
+    let p = file(d, "short.wav", &common::wav_bytes(1, 1, 16000, 16, &pcm16(100), None));
     expect_features_error(&p, &[], &p, &["100 samples", "800"]);
-    let p = file(d, "nan.wav", &wav_bytes(1, 16000, 32, 3, &f32_data(&[0.1, f32::NAN, 0.2]), None));
+    let p = file(d, "nan.wav", &common::wav_bytes(3, 1, 16000, 32, &common::f32_data(&[0.1, f32::NAN, 0.2]), None));
     expect_features_error(&p, &[], &p, &["sample 1", "NaN", "finite"]);
-    let p = file(d, "inf.wav", &wav_bytes(1, 16000, 32, 3, &f32_data(&[0.1, 0.0, f32::INFINITY]), None));
+    let p = file(d, "inf.wav", &common::wav_bytes(3, 1, 16000, 32, &common::f32_data(&[0.1, 0.0, f32::INFINITY]), None));
     expect_features_error(&p, &[], &p, &["sample 2", "inf"]);
-    let p = file(d, "zero_rate.wav", &wav_bytes(1, 0, 16, 1, &pcm16(2000), None));
+    let p = file(d, "zero_rate.wav", &common::wav_bytes(1, 1, 0, 16, &pcm16(2000), None));
     expect_features_error(&p, &[], &p, &["sample rate"]);
-    let p = file(d, "mono.wav", &wav_bytes(1, 16000, 16, 1, &pcm16(2000), None));
+    let p = file(d, "mono.wav", &common::wav_bytes(1, 1, 16000, 16, &pcm16(2000), None));
     expect_features_error(&p, &["--channel", "1"], &p, &["channel 1", "1 channel"]);
-    let mut bytes = wav_bytes(1, 16000, 16, 1, &pcm16(2000), None);
+    let mut bytes = common::wav_bytes(1, 1, 16000, 16, &pcm16(2000), None);
     bytes.truncate(44 + 1000);
     let p = file(d, "truncated.wav", &bytes);
     expect_features_error(&p, &[], &p, &["truncated", "2000", "500"]);
@@ -87,7 +63,7 @@ fn bad_wav_files() {
 fn bad_times_csv() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
-    let wav = file(d, "ok.wav", &wav_bytes(1, 16000, 16, 1, &pcm16(4000), None));
+    let wav = file(d, "ok.wav", &common::wav_bytes(1, 1, 16000, 16, &pcm16(4000), None));
     let csv = file(d, "fields.csv", b"time_s,a_x,a_y,a_z\n0,1,2,3\n0.01,1,2\n");
     expect_features_error(&wav, &["--times", csv.to_str().unwrap()], &csv, &["line 3", "3 fields", "4"]);
     let csv = file(d, "order.csv", b"time_s,a\n0,1\n0.02,1\n0.01,1\n");
@@ -112,7 +88,7 @@ fn corpus(dir: &Path, manifest: &str) -> PathBuf {
     std::fs::create_dir_all(dir.join("audio")).unwrap();
     std::fs::create_dir_all(dir.join("tracks")).unwrap();
     for id in ["a1", "a2"] {
-        std::fs::write(dir.join("audio").join(format!("{id}.wav")), wav_bytes(1, 16000, 16, 1, &pcm16(4000), None)).unwrap();
+        std::fs::write(dir.join("audio").join(format!("{id}.wav")), common::wav_bytes(1, 1, 16000, 16, &pcm16(4000), None)).unwrap();
         std::fs::write(dir.join("tracks").join(format!("{id}.csv")), "time_s,UL_x,UL_y,UL_z,jaw\n0,1,2,3,0.5\n0.01,1,2,3,0.6\n").unwrap();
     }
     let p = dir.join("corpus.toml");

@@ -66,26 +66,6 @@ fn with_byte(text: &str, after: &str, byte: u8) -> Vec<u8> {
 
 // ------------------------------------------------------------------ WAV
 
-/// A canonical PCM WAV: fmt fields, the data bytes, and the data length the
-/// header declares (default: the real one).
-fn wav_bytes(format_tag: u16, channels: u16, rate: u32, bits: u16, data: &[u8], declared: Option<u32>) -> Vec<u8> {
-    let block = channels * bits.div_ceil(8);
-    let mut v = b"RIFF".to_vec();
-    v.extend_from_slice(&(36 + data.len() as u32).to_le_bytes());
-    v.extend_from_slice(b"WAVEfmt ");
-    v.extend_from_slice(&16u32.to_le_bytes());
-    v.extend_from_slice(&format_tag.to_le_bytes());
-    v.extend_from_slice(&channels.to_le_bytes());
-    v.extend_from_slice(&rate.to_le_bytes());
-    v.extend_from_slice(&(rate * block as u32).to_le_bytes());
-    v.extend_from_slice(&block.to_le_bytes());
-    v.extend_from_slice(&bits.to_le_bytes());
-    v.extend_from_slice(b"data");
-    v.extend_from_slice(&declared.unwrap_or(data.len() as u32).to_le_bytes());
-    v.extend_from_slice(data);
-    v
-}
-
 /// WAVE_FORMAT_EXTENSIBLE PCM: `valid` bits in containers of `bits`.
 fn wav_extensible(rate: u32, bits: u16, valid: u16, data: &[u8]) -> Vec<u8> {
     let block = bits / 8;
@@ -115,13 +95,9 @@ fn pcm16(samples: usize) -> Vec<u8> {
     (0..samples).flat_map(|i| (((i as f64 * 0.05).sin() * 12000.0) as i16).to_le_bytes()).collect()
 }
 
-fn f32_data(values: &[f32]) -> Vec<u8> {
-    values.iter().flat_map(|v| v.to_le_bytes()).collect()
-}
-
 /// A good 0.25 s 16 kHz WAV for commands that need audio beside the bad file.
 fn good_wav(dir: &Path) -> PathBuf {
-    write(dir, "good.wav", wav_bytes(1, 1, 16000, 16, &pcm16(4000), None))
+    write(dir, "good.wav", common::wav_bytes(1, 1, 16000, 16, &pcm16(4000), None))
 }
 
 fn wav_case(dir: &Path, name: &str, bytes: &[u8], variant: fn(&AudioError) -> bool) -> String {
@@ -137,7 +113,7 @@ fn wav_case(dir: &Path, name: &str, bytes: &[u8], variant: fn(&AudioError) -> bo
 fn wav_files() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
-    let good = wav_bytes(1, 1, 16000, 16, &pcm16(2000), None);
+    let good = common::wav_bytes(1, 1, 16000, 16, &pcm16(2000), None);
 
     // Truncated: the header declares 2000 frames, the file holds 500.
     let l = wav_case(d, "truncated.wav", &good[..44 + 1000], |e| {
@@ -149,27 +125,27 @@ fn wav_files() {
     // Wrong file type: a PNG image.
     wav_case(d, "image.wav", PNG, |e| matches!(e, AudioError::Format { .. }));
     // A header declaring 4 GB of data over 1000 samples.
-    wav_case(d, "huge_declared.wav", &wav_bytes(1, 1, 16000, 16, &pcm16(1000), Some(0xFFFF_FFFE)), |e| {
+    wav_case(d, "huge_declared.wav", &common::wav_bytes(1, 1, 16000, 16, &pcm16(1000), Some(0xFFFF_FFFE)), |e| {
         matches!(e, AudioError::Truncated { declared: 0x7FFF_FFFF, read: 1000, .. })
     });
     // NaN and Inf float samples.
-    let l = wav_case(d, "nan.wav", &wav_bytes(3, 1, 16000, 32, &f32_data(&[0.0, 0.5, f32::NAN, 0.1]), None), |e| {
+    let l = wav_case(d, "nan.wav", &common::wav_bytes(3, 1, 16000, 32, &common::f32_data(&[0.0, 0.5, f32::NAN, 0.1]), None), |e| {
         matches!(e, AudioError::NonFinite { index: 2, value, .. } if value.is_nan())
     });
     assert!(l.contains("sample 2"), "{l}");
-    wav_case(d, "inf.wav", &wav_bytes(3, 1, 16000, 32, &f32_data(&[0.0, f32::NEG_INFINITY]), None), |e| {
+    wav_case(d, "inf.wav", &common::wav_bytes(3, 1, 16000, 32, &common::f32_data(&[0.0, f32::NEG_INFINITY]), None), |e| {
         matches!(e, AudioError::NonFinite { index: 1, value, .. } if *value == f32::NEG_INFINITY)
     });
     // A sample rate of 0 Hz.
-    wav_case(d, "rate0.wav", &wav_bytes(1, 1, 0, 16, &pcm16(2000), None), |e| matches!(e, AudioError::ZeroRate { .. }));
+    wav_case(d, "rate0.wav", &common::wav_bytes(1, 1, 0, 16, &pcm16(2000), None), |e| matches!(e, AudioError::ZeroRate { .. }));
     // 12-bit PCM: as a plain PCM header (not a multiple of 8 bits) and as
     // 12 valid bits in 16-bit containers.
-    wav_case(d, "pcm12.wav", &wav_bytes(1, 1, 16000, 12, &pcm16(2000), None), |e| matches!(e, AudioError::Format { .. }));
+    wav_case(d, "pcm12.wav", &common::wav_bytes(1, 1, 16000, 12, &pcm16(2000), None), |e| matches!(e, AudioError::Format { .. }));
     wav_case(d, "pcm12_in_16.wav", &wav_extensible(16000, 16, 12, &pcm16(2000)), |e| {
         matches!(e, AudioError::Unsupported { bits: 12, kind: "integer", .. })
     });
     // A data chunk with no samples at all.
-    wav_case(d, "empty.wav", &wav_bytes(1, 1, 16000, 16, &[], None), |e| matches!(e, AudioError::Empty { .. }));
+    wav_case(d, "empty.wav", &common::wav_bytes(1, 1, 16000, 16, &[], None), |e| matches!(e, AudioError::Empty { .. }));
     // An empty file.
     wav_case(d, "zero_bytes.wav", b"", |e| matches!(e, AudioError::Format { .. }));
 }
@@ -199,7 +175,7 @@ const TRACK: &str = "time_s,UL_x,UL_y,UL_z\n0,1,2,3\n0.01,1.5,2,3\n0.02,2,2,3\n"
 fn corpus_dir(root: &Path, name: &str, manifest: &[u8]) -> (PathBuf, PathBuf) {
     let d = root.join(name);
     for id in ["a1", "a2"] {
-        write(&d, &format!("audio/{id}.wav"), wav_bytes(1, 1, 16000, 16, &pcm16(800), None));
+        write(&d, &format!("audio/{id}.wav"), common::wav_bytes(1, 1, 16000, 16, &pcm16(800), None));
         write(&d, &format!("tracks/{id}.csv"), TRACK);
     }
     let m = write(&d, "corpus.toml", manifest);
@@ -220,7 +196,7 @@ fn corpus_manifests() {
     Corpus::open(&good).unwrap();
 
     // An id that climbs out of the corpus folder, to files that do exist there.
-    write(r, "outside.wav", wav_bytes(1, 1, 16000, 16, &pcm16(800), None));
+    write(r, "outside.wav", common::wav_bytes(1, 1, 16000, 16, &pcm16(800), None));
     write(r, "outside.csv", TRACK);
     let l = manifest_case(r, "escape", MANIFEST.replace("\"a2\"", "\"../../outside\"").as_bytes(), |e| {
         matches!(e, CorpusError::Manifest { line: 12, .. })

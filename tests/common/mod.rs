@@ -117,3 +117,28 @@ pub fn tiny_corpus(dir: &std::path::Path, speakers: usize, sentences: usize, tak
     }
     std::fs::write(dir.join("corpus.toml"), manifest).unwrap();
 }
+
+/// A canonical PCM WAV: fmt fields, the data bytes, and the data length the
+/// header declares (default: the real one).
+pub fn wav_bytes(format_tag: u16, channels: u16, rate: u32, bits: u16, data: &[u8], declared: Option<u32>) -> Vec<u8> {
+    let block = channels * bits.div_ceil(8);
+    let mut v = b"RIFF".to_vec();
+    v.extend_from_slice(&(36 + data.len() as u32).to_le_bytes());
+    v.extend_from_slice(b"WAVEfmt ");
+    v.extend_from_slice(&16u32.to_le_bytes());
+    v.extend_from_slice(&format_tag.to_le_bytes());
+    v.extend_from_slice(&channels.to_le_bytes());
+    v.extend_from_slice(&rate.to_le_bytes());
+    v.extend_from_slice(&(rate * block as u32).to_le_bytes());
+    v.extend_from_slice(&block.to_le_bytes());
+    v.extend_from_slice(&bits.to_le_bytes());
+    v.extend_from_slice(b"data");
+    v.extend_from_slice(&declared.unwrap_or(data.len() as u32).to_le_bytes());
+    v.extend_from_slice(data);
+    v
+}
+
+/// Little-endian f32 samples (WAVE_FORMAT_IEEE_FLOAT data).
+pub fn f32_data(values: &[f32]) -> Vec<u8> {
+    values.iter().flat_map(|v| v.to_le_bytes()).collect()
+}
