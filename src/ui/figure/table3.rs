@@ -93,11 +93,24 @@ impl Table3Bars {
             }
             let utt = utterance_groups(view);
             let test = test_set.map(|r| test_set_groups(view, r));
+            let gap = ui.spacing().item_spacing;
+            let title_h = ui.text_style_height(&egui::TextStyle::Body) + 8.0;
+            let full_w = ui.available_width();
+            let side_w = ((full_w - gap.x) / 2.0).max(120.0);
+            // Side by side unless the region names would not fit under
+            // half-width charts (egui_plot drops a tick label wider than its
+            // spacing): then one chart above the other, each full width.
+            let stacked = test.as_ref().is_some_and(|(groups, _)| {
+                let fits = |g: &[Group]| axis_labels(ui, g, side_w).is_some();
+                !(fits(&utt) && fits(groups))
+            });
             let panels = 1 + usize::from(test.is_some());
-            let spacing = ui.spacing().item_spacing.x;
-            let width = ((ui.available_width() - spacing * (panels as f32 - 1.0)) / panels as f32).max(120.0);
-            let height = (ui.available_height() - ui.text_style_height(&egui::TextStyle::Body) - 8.0).max(100.0);
-            ui.horizontal_top(|ui| {
+            let (width, height) = if stacked {
+                (full_w.max(120.0), ((ui.available_height() - gap.y) / 2.0 - title_h).max(100.0))
+            } else {
+                (if panels == 2 { side_w } else { full_w.max(120.0) }, (ui.available_height() - title_h).max(100.0))
+            };
+            let utterance_chart = |ui: &mut egui::Ui| {
                 ui.vertical(|ui| {
                     ui.set_width(width);
                     let scored = view.measured.is_some();
@@ -105,6 +118,8 @@ impl Table3Bars {
                     ui.label(RichText::new(title).color(Color32::BLACK));
                     self.chart(ui, "talkface_t3_utt", &utt, &styles, width, height, false);
                 });
+            };
+            let test_chart = |ui: &mut egui::Ui| {
                 if let Some((groups, takes)) = &test {
                     ui.vertical(|ui| {
                         ui.set_width(width);
@@ -112,7 +127,16 @@ impl Table3Bars {
                         self.chart(ui, "talkface_t3_test", groups, &styles, width, height, true);
                     });
                 }
-            });
+            };
+            if stacked {
+                utterance_chart(ui);
+                test_chart(ui);
+            } else {
+                ui.horizontal_top(|ui| {
+                    utterance_chart(ui);
+                    test_chart(ui);
+                });
+            }
         });
     }
 
@@ -120,7 +144,9 @@ impl Table3Bars {
     fn chart(&self, ui: &mut egui::Ui, id: &str, groups: &[Group], styles: &[(&'static str, TraceStyle)], width: f32, height: f32, whiskers: bool) {
         let m = styles.len().max(1);
         let bar_w = 0.8 / m as f64;
-        let names: Vec<String> = groups.iter().map(|g| g.name.clone()).collect();
+        // Names that fit one per tick (split into lines at `_` if need be);
+        // failing that the plain names, some of which egui_plot will drop.
+        let names = axis_labels(ui, groups, width).unwrap_or_else(|| groups.iter().map(|g| g.name.clone()).collect());
         let n = names.len();
         let lo = range_of(groups.iter().flat_map(|g| g.values.iter().flatten().map(|s| s.mean - if whiskers { s.sd } else { 0.0 })))
             .map(|r| *r.start())
@@ -203,5 +229,58 @@ impl Table3Bars {
             })
             .collect();
         resp.response.widget_info(|| egui::WidgetInfo::labeled(egui::Role::Figure, true, summary.join("; ")));
+    }
+}
+
+/// Left of a chart's plot area: the y axis (`y_axis_min_width`) and margins.
+const Y_AXIS_PX: f32 = 44.0;
+
+/// The x tick labels for `groups` on a chart `width` points wide: each name
+/// on one line if every one fits its tick spacing, else each split into
+/// lines at `_`; `None` if even that is too wide (egui_plot would drop the
+/// labels that do not fit, leaving bars without names).
+fn axis_labels(ui: &egui::Ui, groups: &[Group], width: f32) -> Option<Vec<String>> {
+    // The plot spans n units (-0.6 .. n - 0.4); keep a tenth in hand for
+    // the plot's own frame and rounding.
+    let spacing = 0.9 * (width - Y_AXIS_PX) / groups.len().max(1) as f32;
+    let font = egui::TextStyle::Body.resolve(ui.style());
+    let fit = |labels: Vec<String>| {
+        let widest = labels.iter().map(|l| ui.painter().layout_no_wrap(l.clone(), font.clone(), Color32::BLACK).size().x).fold(0.0, f32::max);
+        (widest <= spacing).then_some(labels)
+    };
+    fit(groups.iter().map(|g| g.name.clone()).collect()).or_else(|| fit(groups.iter().map(|g| g.name.replace('_', "\n")).collect()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// As the chart narrows, the labels go from one line each to split at
+    /// `_` to not fitting at all, never back; split labels keep every word.
+    #[test]
+    fn axis_labels_split_then_give_up_as_the_chart_narrows() {
+        let names = ["Global", "chin", "upper_lip", "lower_lip", "lip_corner", "cheek"];
+        let groups: Vec<Group> = names.iter().map(|n| Group { name: (*n).into(), values: Vec::new() }).collect();
+        let ctx = egui::Context::default();
+        let mut stages = Vec::new();
+        let _ = ctx.run_ui(egui::RawInput::default(), |ui| {
+            // egui may run the pass more than once.
+            stages.clear();
+            for width in (100..=2000).rev().step_by(10) {
+                let stage = match axis_labels(ui, &groups, width as f32) {
+                    Some(l) if l.iter().zip(names).all(|(a, b)| a == b) => 0,
+                    Some(l) => {
+                        assert!(l.iter().zip(names).all(|(a, b)| a.replace('\n', "_") == b), "{l:?}");
+                        assert!(l.iter().any(|a| a.contains('\n')), "{l:?}");
+                        1
+                    }
+                    None => 2,
+                };
+                stages.push(stage);
+            }
+        });
+        assert!(stages.windows(2).all(|w| w[0] <= w[1]), "{stages:?}");
+        assert_eq!((stages.first(), stages.last()), (Some(&0), Some(&2)), "{stages:?}");
+        assert!(stages.contains(&1), "{stages:?}");
     }
 }
