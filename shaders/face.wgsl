@@ -1,20 +1,11 @@
 // The lit face: key and fill lights, ambient, a soft Blinn-Phong specular.
-// Positions and normals come per vertex (deformed on the CPU) or, with
-// `deform_on_gpu`, the neutral ones plus a weighted sum of marker
-// displacements read from storage buffers.
-
-// Keep in sync with `FrameUniforms` in src/render/pipelines.rs.
-struct Frame {
-    view_proj: mat4x4<f32>,
-    camera_pos: vec4<f32>,
-    key_dir: vec4<f32>,      // towards the light, w unused
-    key_color: vec4<f32>,
-    fill_dir: vec4<f32>,
-    fill_color: vec4<f32>,
-    ambient: vec4<f32>,
-    // x: line depth offset (clip space), y: marker depth pull (m), z, w unused
-    params: vec4<f32>,
-};
+// Positions and normals come per vertex (deformed on the CPU) or, with GPU
+// deformation, the neutral ones plus a weighted sum of marker displacements
+// read from storage buffers. The module is frame.wgsl + this file + one of
+// face_deform_gpu.wgsl (adapters with vertex-stage storage buffers) or
+// face_deform_cpu.wgsl (the others, GLES 3 among them), which define
+// `deformed()` and the material's storage bindings; src/render/pipelines.rs
+// puts them together.
 
 // Keep in sync with `MaterialUniforms` in src/render/pipelines.rs.
 struct Material {
@@ -25,11 +16,7 @@ struct Material {
     deform: vec4<u32>,
 };
 
-@group(0) @binding(0) var<uniform> frame: Frame;
 @group(1) @binding(0) var<uniform> material: Material;
-// Per vertex: `influences` (marker, weight) pairs; per pane and marker: a displacement (m).
-@group(1) @binding(1) var<storage, read> influence: array<vec2<f32>>;
-@group(1) @binding(2) var<storage, read> displacement: array<vec4<f32>>;
 
 struct VertexIn {
     @builtin(vertex_index) index: u32,
@@ -44,19 +31,6 @@ struct VertexOut {
     @location(1) normal: vec3<f32>,
     @location(2) color: vec4<f32>,
 };
-
-fn deformed(v: VertexIn) -> vec3<f32> {
-    var p = v.position;
-    if (material.params.w > 0.5) {
-        let n = material.deform.y;
-        let base = material.deform.z * material.deform.x;
-        for (var i = 0u; i < n; i = i + 1u) {
-            let iw = influence[v.index * n + i];
-            p = p + iw.y * displacement[base + u32(iw.x)].xyz;
-        }
-    }
-    return p;
-}
 
 @vertex
 fn vs_main(v: VertexIn) -> VertexOut {
@@ -94,7 +68,7 @@ fn fs_main(in: VertexOut, @builtin(front_facing) front: bool) -> @location(0) ve
     let lit = frame.ambient.rgb
         + light(n, view, frame.key_dir.xyz, frame.key_color.rgb, rough, spec)
         + light(n, view, frame.fill_dir.xyz, frame.fill_color.rgb, rough, spec * 0.5);
-    return vec4<f32>(albedo * lit, 1.0);
+    return output(albedo * lit);
 }
 
 // Wireframe: the same vertices drawn as lines, pulled slightly towards the
@@ -114,5 +88,5 @@ fn vs_lines(v: VertexIn) -> VertexOut {
 
 @fragment
 fn fs_lines(in: VertexOut) -> @location(0) vec4<f32> {
-    return vec4<f32>(0.30, 0.25, 0.24, 1.0);
+    return output(vec3<f32>(0.30, 0.25, 0.24));
 }

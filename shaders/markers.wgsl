@@ -1,19 +1,5 @@
 // Marker clouds as instanced camera-facing billboards: a shaded sphere
-// (filled) or a thick ring, coloured by source.
-
-// Keep in sync with `FrameUniforms` in src/render/pipelines.rs.
-struct Frame {
-    view_proj: mat4x4<f32>,
-    camera_pos: vec4<f32>,
-    key_dir: vec4<f32>,
-    key_color: vec4<f32>,
-    fill_dir: vec4<f32>,
-    fill_color: vec4<f32>,
-    ambient: vec4<f32>,
-    params: vec4<f32>,
-};
-
-@group(0) @binding(0) var<uniform> frame: Frame;
+// (filled) or a thick ring, coloured by source. Prepended with frame.wgsl.
 
 struct Instance {
     @location(0) center: vec3<f32>,
@@ -62,10 +48,10 @@ fn fs_main(in: VertexOut) -> @location(0) vec4<f32> {
         if (r2 < 0.36) {
             discard;
         }
-        return vec4<f32>(in.color.rgb, 1.0);
+        return output(in.color.rgb);
     }
     // Sphere shading from the key light's side.
     let n = vec3<f32>(in.uv.x, in.uv.y, sqrt(1.0 - r2));
     let shade = 0.55 + 0.45 * max(dot(n, normalize(vec3<f32>(-0.4, 0.5, 0.8))), 0.0);
-    return vec4<f32>(in.color.rgb * shade + vec3<f32>(0.12) * pow(max(n.z, 0.0), 8.0), 1.0);
+    return output(in.color.rgb * shade + vec3<f32>(0.12) * pow(max(n.z, 0.0), 8.0));
 }

@@ -94,8 +94,16 @@ pub fn run(args: DemoArgs) -> anyhow::Result<ExitCode> {
     // The first held-out take.
     let roles = corpus.split(HoldOut::Largest);
     let (u, _) = corpus.utterances.iter().zip(&roles).find(|(_, r)| **r == Role::Test).context("no held-out take")?;
+    #[cfg(feature = "viewer")]
     let model_path = models_dir.join(format!("{}.tfmodel", u.speaker));
-    let headless = args.headless || !has_display();
+    // Figure 2, the frames and the viewer need a GPU adapter (any: lavapipe,
+    // llvmpipe through GL); without one the demo writes what it can.
+    #[cfg(feature = "viewer")]
+    let gpu = talkface::render::GpuContext::new_headless().map(|_| ());
+    #[cfg(feature = "viewer")]
+    let headless = args.headless || !has_display() || gpu.is_err();
+    #[cfg(not(feature = "viewer"))]
+    let headless = true;
     if !headless {
         #[cfg(feature = "viewer")]
         {
@@ -109,11 +117,14 @@ pub fn run(args: DemoArgs) -> anyhow::Result<ExitCode> {
                 muted: args.muted,
                 bench_frames: None,
             };
-            talkface::ui::run_viewer(options).map_err(anyhow::Error::msg)?;
-            return Ok(ExitCode::SUCCESS);
+            match talkface::ui::run_viewer(options) {
+                Ok(()) => return Ok(ExitCode::SUCCESS),
+                // No window (no adapter, a broken display): the headless
+                // outputs instead, so that the run still shows its results.
+                Err(e) => eprintln!("talkface: warning: {e}; writing the headless outputs instead"),
+            }
         }
-    }
-    if !args.headless {
+    } else if !args.headless && !has_display() {
         println!("\nno display: writing the outputs instead of opening the viewer (--headless)");
     }
     let out = args.out.clone().unwrap_or_else(|| dir.join("headless"));
@@ -132,8 +143,15 @@ pub fn run(args: DemoArgs) -> anyhow::Result<ExitCode> {
         let path = out.join(format!("{}.{}.csv", u.id, est.name()));
         talkface::corpus::tracks::write_matrix_csv(&path, &f.times_s, &model.columns, &x)?;
     }
+    let written = format!("models in {}; Table 3 and the estimates of held-out take {} in {}", models_dir.display(), u.id, out.display());
     #[cfg(feature = "viewer")]
     {
+        // Figure 2 and the frames need a GPU adapter: without one, say what
+        // was written and what to install, in one line, and exit 2.
+        if let Err(e) = gpu {
+            println!("\n{written}");
+            return Err(anyhow::Error::new(e).context("no viewer, Figure 2 or frames"));
+        }
         let fig = out.join(format!("fig2_{}.png", u.id));
         let view = talkface::ui::session::UtteranceView::from_corpus(&corpus, &u.id, Some(model), HoldOut::Largest)?;
         match talkface::ui::figure_png(&view, 1600, 1000) {
@@ -164,6 +182,8 @@ pub fn run(args: DemoArgs) -> anyhow::Result<ExitCode> {
             force: true,
         })?;
     }
-    println!("\nmodels in {}; Table 3, estimates, Figure 2 and frames of held-out take {} in {}", models_dir.display(), u.id, out.display());
+    #[cfg(feature = "viewer")]
+    let written = format!("models in {}; Table 3, estimates, Figure 2 and frames of held-out take {} in {}", models_dir.display(), u.id, out.display());
+    println!("\n{written}");
     Ok(ExitCode::SUCCESS)
 }

@@ -9,6 +9,8 @@ mod features_cmd;
 mod long_bench;
 #[cfg(feature = "viewer")]
 mod figure_cmd;
+#[cfg(feature = "viewer")]
+mod gpu_cmd;
 mod mesh_cmd;
 mod model_cmd;
 #[cfg(feature = "viewer")]
@@ -59,6 +61,9 @@ enum Command {
     /// Draw the paper's Figure 2 of one utterance (waveform, measured and estimated trajectories, r) as a PNG.
     #[cfg(feature = "viewer")]
     Figure(figure_cmd::FigureArgs),
+    /// List the GPU adapters wgpu offers here, what each can do, and the one talkface renders on.
+    #[cfg(feature = "viewer")]
+    Gpu(gpu_cmd::GpuArgs),
     /// Check a corpus (FORMAT.md layout) and print what it holds and its split.
     Corpus(corpus_cmd::CorpusArgs),
     /// Feature sets x estimators x context sizes under the paper's protocol: one table, JSON and a bar chart.
@@ -115,9 +120,22 @@ pub fn run() -> anyhow::Result<ExitCode> {
         Command::View(args) => view_cmd::run(args),
         #[cfg(feature = "viewer")]
         Command::Figure(args) => figure_cmd::run(args),
+        #[cfg(feature = "viewer")]
+        Command::Gpu(args) => gpu_cmd::run(args),
         Command::Synth(args) => synth_cmd::run(args),
         Command::Study(args) => study_cmd::run(args),
         Command::Mesh(args) => mesh_cmd::run(args),
         Command::Bench(args) => bench::run(args),
     }
+}
+
+/// The `log` backend: env_logger, `RUST_LOG` as usual, default level warn,
+/// so that the warnings of wgpu, eframe and rfd reach the terminal. winit's
+/// X11 warnings about a virtual display (Xvfb: "XRandR reported that the
+/// display's 0mm in size", "error setting XSETTINGS") are only shown from
+/// `RUST_LOG=winit=warn` on: they say nothing about talkface. eframe's
+/// "Exiting because of error" is off too: `view` prints that error itself.
+pub fn init_logging() {
+    let env = env_logger::Env::default().default_filter_or("warn,winit::platform_impl::linux::x11=error,eframe::native::run=off");
+    let _ = env_logger::Builder::from_env(env).format_timestamp(None).format_target(true).try_init();
 }

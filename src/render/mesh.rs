@@ -36,7 +36,8 @@ pub use crate::mesh::deform::Influences as GpuInfluences;
 /// A mesh on the GPU, with `panes` independent poses.
 pub struct GpuMesh {
     pub(crate) primitives: Vec<GpuPrimitive>,
-    pub(crate) displacement: wgpu::Buffer,
+    /// Marker displacements of every pane (where the adapter has vertex-stage storage buffers).
+    pub(crate) displacement: Option<wgpu::Buffer>,
     pub(crate) markers_per_pane: usize,
     pub panes: usize,
     pub(crate) neutral: Vec<(Vec<[f32; 3]>, Vec<[f32; 3]>)>,
@@ -59,21 +60,26 @@ impl GpuMesh {
     /// deformation tables too.
     pub(crate) fn new(ctx: &GpuContext, pipelines: &Pipelines, mesh: &CpuMesh, panes: usize, influences: Option<&GpuInfluences>) -> Result<Self, RenderError> {
         mesh.validate().map_err(|e| RenderError::Mesh(e.to_string()))?;
+        if influences.is_some() && !pipelines.vertex_storage {
+            return Err(RenderError::Unsupported(format!(
+                "GPU deformation needs storage buffers in the vertex stage, which {} does not offer: use the CPU deformation",
+                ctx.caps.adapter
+            )));
+        }
+        ctx.scoped("upload the mesh", || Self::create(ctx, pipelines, mesh, panes, influences))?
+    }
+
+    fn create(ctx: &GpuContext, pipelines: &Pipelines, mesh: &CpuMesh, panes: usize, influences: Option<&GpuInfluences>) -> Result<Self, RenderError> {
         let panes = panes.max(1);
         let device = &ctx.device;
         let markers_per_pane = influences.map(|i| i.markers).unwrap_or(1).max(1);
-        let displacement = device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("talkface marker displacements"),
-            size: (panes * markers_per_pane * 16) as u64,
-            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
+        let storage = |label: &str, size: usize, usage| {
+            device.create_buffer(&wgpu::BufferDescriptor { label: Some(label), size: size as u64, usage, mapped_at_creation: false })
+        };
+        let displacement = pipelines.vertex_storage.then(|| {
+            storage("talkface marker displacements", panes * markers_per_pane * 16, wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST)
         });
-        let dummy = device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("talkface no influences"),
-            size: 16,
-            usage: wgpu::BufferUsages::STORAGE,
-            mapped_at_creation: false,
-        });
+        let dummy = pipelines.vertex_storage.then(|| storage("talkface no influences", 16, wgpu::BufferUsages::STORAGE));
         let mut primitives = Vec::new();
         let mut neutral = Vec::new();
         for (pi, p) in mesh.primitives.iter().enumerate() {
@@ -136,14 +142,15 @@ impl GpuMesh {
                     contents: bytemuck::bytes_of(&mat),
                     usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
                 });
+                let mut entries = vec![wgpu::BindGroupEntry { binding: 0, resource: material_buf.as_entire_binding() }];
+                if let (Some(dummy), Some(displacement)) = (&dummy, &displacement) {
+                    entries.push(wgpu::BindGroupEntry { binding: 1, resource: influence.as_ref().unwrap_or(dummy).as_entire_binding() });
+                    entries.push(wgpu::BindGroupEntry { binding: 2, resource: displacement.as_entire_binding() });
+                }
                 let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
                     label: Some(&format!("talkface material bind group {} pane {pane}", p.name)),
                     layout: &pipelines.material_layout,
-                    entries: &[
-                        wgpu::BindGroupEntry { binding: 0, resource: material_buf.as_entire_binding() },
-                        wgpu::BindGroupEntry { binding: 1, resource: influence.as_ref().unwrap_or(&dummy).as_entire_binding() },
-                        wgpu::BindGroupEntry { binding: 2, resource: displacement.as_entire_binding() },
-                    ],
+                    entries: &entries,
                 });
                 slots.push(Slot { positions, normals, material: material_buf, bind_group });
             }

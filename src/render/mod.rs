@@ -9,7 +9,7 @@
 //! "thick" line), linear = medium gray spheres; further estimators get
 //! distinct hues ([`Palette::for_source`]).
 
-mod context;
+pub mod context;
 mod mesh;
 mod pipelines;
 mod target;
@@ -17,19 +17,26 @@ mod target;
 use glam::{Mat4, Vec3};
 use wgpu::util::DeviceExt;
 
-pub use context::GpuContext;
+pub use context::{one_line, scoped_on, ColorPath, ErrorLog, GpuCaps, GpuContext};
 pub use mesh::{GpuInfluences, GpuMesh};
 pub use pipelines::{FrameUniforms, MarkerInstance, MaterialUniforms};
-pub use target::{Image, OffscreenTarget, COLOR_FORMAT, DEPTH_FORMAT, SAMPLES};
+pub use target::{read_texture_rgba, Image, OffscreenTarget, COLOR_FORMAT, DEPTH_FORMAT, SAMPLES};
 
 use crate::mesh::CpuMesh;
 
 #[derive(Debug, thiserror::Error)]
 pub enum RenderError {
-    #[error("no GPU adapter (install a Vulkan driver; on Debian `mesa-vulkan-drivers` gives lavapipe): {0}")]
-    NoAdapter(String),
-    #[error("cannot open the GPU device: {0}")]
+    #[error("no GPU adapter ({reason}): {advice}")]
+    NoAdapter { reason: String, advice: String },
+    #[error("cannot open the GPU device {0}")]
     Device(String),
+    /// wgpu reported an error (validation, out of memory, internal) while
+    /// doing `what`; caught by an error scope instead of panicking.
+    #[error("the GPU failed to {what}: {detail} (try another backend with WGPU_BACKEND=vulkan or WGPU_BACKEND=gl, or report it with `talkface gpu`'s output)")]
+    Gpu { what: String, detail: String },
+    /// Something this adapter cannot do.
+    #[error("{0}")]
+    Unsupported(String),
     #[error("render target {width}×{height} is empty or too large")]
     Size { width: u32, height: u32 },
     #[error("cannot read the image back: {0}")]
@@ -183,6 +190,13 @@ pub struct Scene {
     pub background: [f32; 3],
 }
 
+/// Linear light to the sRGB transfer curve (IEC 61966-2-1), as
+/// `srgb_encode` in shaders/frame.wgsl.
+pub fn srgb_encode(linear: f64) -> f64 {
+    let x = linear.clamp(0.0, 1.0);
+    if x <= 0.0031308 { 12.92 * x } else { 1.055 * x.powf(1.0 / 2.4) - 0.055 }
+}
+
 /// Pipelines and per-frame buffers on one device.
 pub struct Renderer {
     pub ctx: GpuContext,
@@ -192,24 +206,41 @@ pub struct Renderer {
 }
 
 impl Renderer {
-    /// Pipelines for targets of `samples` (1 or 4) samples per pixel.
+    /// Pipelines for targets of `samples` (1 or 4) samples per pixel, or
+    /// fewer where the adapter cannot multisample ([`Renderer::samples`]
+    /// tells what was granted).
     pub fn new(ctx: GpuContext, samples: u32) -> Result<Self, RenderError> {
         if samples != 1 && samples != 4 {
             return Err(RenderError::Samples(samples));
         }
-        let pipelines = pipelines::Pipelines::new(&ctx.device, samples);
-        let frame_buf = ctx.device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("talkface frame uniforms"),
-            size: std::mem::size_of::<FrameUniforms>() as u64,
-            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
-        let frame_group = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("talkface frame bind group"),
-            layout: &pipelines.frame_layout,
-            entries: &[wgpu::BindGroupEntry { binding: 0, resource: frame_buf.as_entire_binding() }],
-        });
+        let samples = samples.min(ctx.caps.max_samples);
+        let (pipelines, frame_buf, frame_group) = ctx.scoped("create the render pipelines", || {
+            let pipelines = pipelines::Pipelines::new(&ctx.device, samples, &ctx.caps);
+            let frame_buf = ctx.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("talkface frame uniforms"),
+                size: std::mem::size_of::<FrameUniforms>() as u64,
+                usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            });
+            let frame_group = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("talkface frame bind group"),
+                layout: &pipelines.frame_layout,
+                entries: &[wgpu::BindGroupEntry { binding: 0, resource: frame_buf.as_entire_binding() }],
+            });
+            (pipelines, frame_buf, frame_group)
+        })?;
         Ok(Self { ctx, pipelines, frame_buf, frame_group })
+    }
+
+    /// What the device can do (and so which paths this renderer takes).
+    pub fn caps(&self) -> &GpuCaps {
+        &self.ctx.caps
+    }
+
+    /// True when meshes may be uploaded with influences and drawn with
+    /// [`MeshPose::Gpu`] on this device.
+    pub fn gpu_deformation(&self) -> bool {
+        self.pipelines.vertex_storage
     }
 
     /// A headless renderer on the first adapter, for `samples` per pixel.
@@ -272,7 +303,9 @@ impl Renderer {
                 }
             }
         }
-        q.write_buffer(&mesh.displacement, 0, bytemuck::cast_slice(&displacements));
+        if let Some(buf) = &mesh.displacement {
+            q.write_buffer(buf, 0, bytemuck::cast_slice(&displacements));
+        }
         Ok(())
     }
 
@@ -281,6 +314,10 @@ impl Renderer {
         if target.samples != self.pipelines.samples {
             return Err(RenderError::SampleMismatch { target: target.samples, renderer: self.pipelines.samples });
         }
+        self.ctx.scoped("draw the frame", || self.encode_and_submit(mesh, scene, target))?
+    }
+
+    fn encode_and_submit(&self, mesh: Option<&GpuMesh>, scene: &Scene, target: &OffscreenTarget) -> Result<(), RenderError> {
         let panes = scene.panes.len().max(1);
         if let Some(m) = mesh {
             if m.panes < scene.panes.len() {
@@ -299,7 +336,7 @@ impl Renderer {
             fill_dir: [0.7, 0.1, 0.5, 0.0],
             fill_color: [0.30, 0.33, 0.38, 0.0],
             ambient: [0.16, 0.16, 0.18, 0.0],
-            params: [2e-5, 0.001, 0.0, 0.0],
+            params: [2e-5, 0.001, if self.pipelines.color == ColorPath::ShaderEncoded { 1.0 } else { 0.0 }, 0.0],
         };
         self.ctx.queue.write_buffer(&self.frame_buf, 0, bytemuck::bytes_of(&uniforms));
         // Marker instances of every pane, with each pane's range.
@@ -332,10 +369,13 @@ impl Renderer {
         });
         let mut encoder = self.ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("talkface frame") });
         {
-            let bg = scene.background;
+            // The clear colour is linear light; a target the shaders encode
+            // for gets it encoded here, as the shaders do (frame.wgsl).
+            let encode = self.pipelines.color == ColorPath::ShaderEncoded;
+            let bg = scene.background.map(|c| if encode { srgb_encode(c as f64) } else { c as f64 });
             let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
                 label: Some("talkface face pass"),
-                color_attachments: &[Some(target.color_attachment(wgpu::Color { r: bg[0] as f64, g: bg[1] as f64, b: bg[2] as f64, a: 1.0 }))],
+                color_attachments: &[Some(target.color_attachment(wgpu::Color { r: bg[0], g: bg[1], b: bg[2], a: 1.0 }))],
                 depth_stencil_attachment: Some(target.depth_attachment()),
                 timestamp_writes: None,
                 occlusion_query_set: None,

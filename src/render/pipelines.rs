@@ -1,12 +1,15 @@
 //! Uniform layouts and the three pipelines: lit face triangles, wireframe
-//! lines, marker billboards. WGSL lives in `shaders/`.
+//! lines, marker billboards. WGSL lives in `shaders/`; each module is put
+//! together here from `frame.wgsl` (shared uniforms and colour output) and
+//! the pipeline's own file, and the face's from one of two deformation
+//! parts, chosen by what the adapter can do ([`GpuCaps`]).
 
 use bytemuck::{Pod, Zeroable};
 
-use super::target::{COLOR_FORMAT, DEPTH_FORMAT};
+use super::context::{ColorPath, GpuCaps};
+use super::target::DEPTH_FORMAT;
 
-/// Per-frame constants. Keep in sync with `Frame` in shaders/face.wgsl and
-/// shaders/markers.wgsl.
+/// Per-frame constants. Keep in sync with `Frame` in shaders/frame.wgsl.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Pod, Zeroable)]
 pub struct FrameUniforms {
@@ -17,7 +20,8 @@ pub struct FrameUniforms {
     pub fill_dir: [f32; 4],
     pub fill_color: [f32; 4],
     pub ambient: [f32; 4],
-    /// x: wireframe depth pull (clip space), y: marker pull towards the camera (m).
+    /// x: wireframe depth pull (clip space), y: marker pull towards the camera (m),
+    /// z: 1 = the shaders encode sRGB ([`ColorPath::ShaderEncoded`]).
     pub params: [f32; 4],
 }
 
@@ -45,11 +49,26 @@ pub struct MarkerInstance {
 
 pub(crate) struct Pipelines {
     pub samples: u32,
+    /// The material layout has the GPU deformation's storage bindings.
+    pub vertex_storage: bool,
+    pub color: ColorPath,
     pub frame_layout: wgpu::BindGroupLayout,
     pub material_layout: wgpu::BindGroupLayout,
     pub face: wgpu::RenderPipeline,
     pub lines: wgpu::RenderPipeline,
     pub markers: wgpu::RenderPipeline,
+}
+
+const FRAME_WGSL: &str = include_str!("../../shaders/frame.wgsl");
+
+/// The face module's WGSL: frame.wgsl, face.wgsl and a deformation part.
+pub(crate) fn face_source(vertex_storage: bool) -> String {
+    let deform = if vertex_storage {
+        include_str!("../../shaders/face_deform_gpu.wgsl")
+    } else {
+        include_str!("../../shaders/face_deform_cpu.wgsl")
+    };
+    format!("{FRAME_WGSL}\n{}\n{deform}", include_str!("../../shaders/face.wgsl"))
 }
 
 fn vertex_buffers() -> [Option<wgpu::VertexBufferLayout<'static>>; 3] {
@@ -64,14 +83,15 @@ fn vertex_buffers() -> [Option<wgpu::VertexBufferLayout<'static>>; 3] {
 }
 
 impl Pipelines {
-    pub fn new(device: &wgpu::Device, samples: u32) -> Self {
+    pub fn new(device: &wgpu::Device, samples: u32, caps: &GpuCaps) -> Self {
+        let vertex_storage = caps.vertex_storage;
         let face_module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
-            label: Some("talkface face.wgsl"),
-            source: wgpu::ShaderSource::Wgsl(include_str!("../../shaders/face.wgsl").into()),
+            label: Some(if vertex_storage { "talkface face.wgsl + face_deform_gpu.wgsl" } else { "talkface face.wgsl + face_deform_cpu.wgsl" }),
+            source: wgpu::ShaderSource::Wgsl(face_source(vertex_storage).into()),
         });
         let marker_module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some("talkface markers.wgsl"),
-            source: wgpu::ShaderSource::Wgsl(include_str!("../../shaders/markers.wgsl").into()),
+            source: wgpu::ShaderSource::Wgsl(format!("{FRAME_WGSL}\n{}", include_str!("../../shaders/markers.wgsl")).into()),
         });
         let uniform = |binding, visibility| wgpu::BindGroupLayoutEntry {
             binding,
@@ -93,9 +113,10 @@ impl Pipelines {
             label: Some("talkface frame layout"),
             entries: &[uniform(0, wgpu::ShaderStages::VERTEX_FRAGMENT)],
         });
+        let material_entries = [uniform(0, wgpu::ShaderStages::VERTEX_FRAGMENT), storage(1), storage(2)];
         let material_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("talkface material layout"),
-            entries: &[uniform(0, wgpu::ShaderStages::VERTEX_FRAGMENT), storage(1), storage(2)],
+            entries: if vertex_storage { &material_entries[..] } else { &material_entries[..1] },
         });
         let face_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: Some("talkface face pipeline layout"),
@@ -116,7 +137,7 @@ impl Pipelines {
         };
         let multisample = wgpu::MultisampleState { count: samples, mask: !0, alpha_to_coverage_enabled: false };
         let color = [Some(wgpu::ColorTargetState {
-            format: COLOR_FORMAT,
+            format: caps.color.format(),
             blend: None,
             write_mask: wgpu::ColorWrites::ALL,
         })];
@@ -173,6 +194,6 @@ impl Pipelines {
             multiview_mask: None,
             cache: None,
         });
-        Self { samples, frame_layout, material_layout, face, lines, markers }
+        Self { samples, vertex_storage, color: caps.color, frame_layout, material_layout, face, lines, markers }
     }
 }

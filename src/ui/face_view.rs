@@ -25,7 +25,11 @@ struct Rigged {
 
 pub struct FaceView {
     render_state: Option<egui_wgpu::RenderState>,
+    /// eframe's device with its capabilities (None: no wgpu render state).
+    gpu: Option<GpuContext>,
     renderer: Option<Renderer>,
+    /// Why there is no renderer (shown in the pane instead of the face).
+    renderer_error: Option<String>,
     export_renderer: Option<Renderer>,
     mesh: CpuMesh,
     landmarks: Option<Landmarks>,
@@ -45,8 +49,10 @@ pub struct FaceView {
     drawn: Option<String>,
 }
 
-fn context_of(rs: &egui_wgpu::RenderState) -> GpuContext {
-    GpuContext { instance: rs.instance.clone(), adapter: rs.adapter.clone(), device: rs.device.clone(), queue: rs.queue.clone() }
+/// eframe's device as a [`GpuContext`]: its capabilities read, and wgpu
+/// errors outside an error scope recorded and logged instead of panicking.
+pub fn context_of(rs: &egui_wgpu::RenderState) -> GpuContext {
+    GpuContext::from_parts(rs.instance.clone(), rs.adapter.clone(), rs.device.clone(), rs.queue.clone())
 }
 
 /// The sources that have trajectories in `view`, in the order `wanted`.
@@ -71,15 +77,26 @@ fn source_data<'a>(view: &'a UtteranceView, name: &str) -> Option<&'a DMatrix<f6
 impl FaceView {
     /// A face view on eframe's wgpu device (None: no GPU, the view says so).
     pub fn new(render_state: Option<egui_wgpu::RenderState>, mesh: CpuMesh, landmarks: Option<Landmarks>, mesh_name: &str) -> Self {
-        let software = render_state.as_ref().is_some_and(|rs| rs.adapter.get_info().device_type == wgpu::DeviceType::Cpu);
-        let renderer = render_state.as_ref().and_then(|rs| {
-            let ctx = context_of(rs);
-            let samples = if software { 1 } else { 4 };
-            Renderer::new(ctx, samples).ok()
-        });
+        let gpu = render_state.as_ref().map(context_of);
+        let (renderer, renderer_error) = match &gpu {
+            None => (None, Some("no GPU: the viewer runs without wgpu, so the face cannot be drawn".to_string())),
+            Some(ctx) => {
+                // Interactive frames on a software rasteriser go without MSAA.
+                let samples = if ctx.caps.software { 1 } else { 4 };
+                match Renderer::new(ctx.clone(), samples) {
+                    Ok(r) => (Some(r), None),
+                    Err(e) => {
+                        log::error!("face view: {e}");
+                        (None, Some(e.to_string()))
+                    }
+                }
+            }
+        };
         Self {
             render_state,
+            gpu,
             renderer,
+            renderer_error,
             export_renderer: None,
             mesh,
             landmarks,
@@ -113,7 +130,7 @@ impl FaceView {
         if self.rigged.as_ref().is_some_and(|r| r.key == key && r.gpu.panes >= panes) {
             return Ok(());
         }
-        let renderer = self.renderer.as_ref().ok_or("no GPU: the face view needs wgpu")?;
+        let renderer = self.renderer.as_ref().ok_or_else(|| self.renderer_error.clone().unwrap_or_else(|| "no GPU".into()))?;
         let (layout, neutral) = match model.filter(|m| m.columns == view.columns) {
             Some(m) => {
                 let layout = MarkerLayout::from_model(m).map_err(|e| e.to_string())?;
@@ -248,7 +265,7 @@ impl FaceView {
         }
         let t0 = std::time::Instant::now();
         let scene = self.scene(view, state, frame)?;
-        let renderer = self.renderer.as_ref().ok_or("no GPU")?;
+        let renderer = self.renderer.as_ref().ok_or_else(|| self.renderer_error.clone().unwrap_or_else(|| "no GPU".into()))?;
         let rs = self.render_state.as_ref().ok_or("no GPU")?;
         let resize = self.target.as_ref().is_none_or(|t| t.width != w || t.height != h);
         if resize {
@@ -282,8 +299,8 @@ impl FaceView {
         self.ensure_rig(view, model, panes)?;
         let scene = self.scene(view, state, frame)?;
         if self.export_renderer.is_none() {
-            let rs = self.render_state.as_ref().ok_or("no GPU")?;
-            self.export_renderer = Some(Renderer::new(context_of(rs), 4).map_err(|e| e.to_string())?);
+            let gpu = self.gpu.as_ref().ok_or("no GPU")?;
+            self.export_renderer = Some(Renderer::new(gpu.clone(), 4).map_err(|e| e.to_string())?);
         }
         let r = self.export_renderer.as_ref().expect("just made");
         let rigged = self.rigged.as_ref().ok_or("not rigged")?;

@@ -37,8 +37,14 @@ pub fn run_viewer(options: ViewerOptions) -> Result<(), String> {
         viewport: egui::ViewportBuilder::default().with_title("talkface").with_inner_size([1440.0, 900.0]).with_drag_and_drop(true),
         ..Default::default()
     };
-    eframe::run_native("talkface", native, Box::new(move |cc| Ok(Box::new(TalkfaceApp::new(cc, options)))))
-        .map_err(|e| format!("cannot open the viewer window: {e}"))
+    eframe::run_native("talkface", native, Box::new(move |cc| Ok(Box::new(TalkfaceApp::new(cc, options))))).map_err(|e| {
+        // eframe's "Failed to create surface for any enabled backend: {}"
+        // says nothing of why: with no adapter at all, say what to install.
+        match (&e, crate::render::GpuContext::new_headless()) {
+            (eframe::Error::Wgpu(_), Err(no_gpu)) => format!("cannot open the viewer window: {no_gpu}"),
+            _ => format!("cannot open the viewer window: {e}"),
+        }
+    })
 }
 
 /// Figure 2 of `view` drawn headless at `width` × `height` pixels.

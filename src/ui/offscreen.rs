@@ -69,11 +69,13 @@ pub fn render_ui_on(
     };
     input.viewports.entry(egui::ViewportId::ROOT).or_default().native_pixels_per_point = Some(pixels_per_point);
 
-    let mut renderer = egui_wgpu::Renderer::new(
-        device,
-        EGUI_FORMAT,
-        egui_wgpu::RendererOptions { msaa_samples: 1, depth_stencil_format: None, dithering: false, predictable_texture_filtering: false },
-    );
+    let mut renderer = crate::render::scoped_on(device, None, "set up egui's renderer", || {
+        egui_wgpu::Renderer::new(
+            device,
+            EGUI_FORMAT,
+            egui_wgpu::RendererOptions { msaa_samples: 1, depth_stencil_format: None, dithering: false, predictable_texture_filtering: false },
+        )
+    })?;
     let mut frees = Vec::new();
     let mut output = None;
     for pass in 0..3 {
@@ -100,39 +102,44 @@ pub fn render_ui_on(
     let primitives = egui_ctx.tessellate(output.shapes, ppp);
     let screen = egui_wgpu::ScreenDescriptor { size_in_pixels: [width, height], pixels_per_point: ppp };
 
-    let texture = device.create_texture(&wgpu::TextureDescriptor {
-        label: Some("talkface egui offscreen"),
-        size: wgpu::Extent3d { width, height, depth_or_array_layers: 1 },
-        mip_level_count: 1,
-        sample_count: 1,
-        dimension: wgpu::TextureDimension::D2,
-        format: EGUI_FORMAT,
-        usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
-        view_formats: &[],
-    });
-    let view = texture.create_view(&wgpu::TextureViewDescriptor::default());
-    let mut encoder = device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("talkface egui offscreen") });
-    let user_buffers = renderer.update_buffers(device, queue, &mut encoder, &primitives, &screen);
-    {
-        let mut pass = encoder
-            .begin_render_pass(&wgpu::RenderPassDescriptor {
-                label: Some("talkface egui offscreen pass"),
-                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-                    view: &view,
-                    depth_slice: None,
-                    resolve_target: None,
-                    ops: wgpu::Operations { load: wgpu::LoadOp::Clear(wgpu::Color::WHITE), store: wgpu::StoreOp::Store },
-                })],
-                depth_stencil_attachment: None,
-                timestamp_writes: None,
-                occlusion_query_set: None,
-                multiview_mask: None,
-            })
-            .forget_lifetime();
-        renderer.render(&mut pass, &primitives, &screen);
-    }
-    queue.submit(user_buffers.into_iter().chain(std::iter::once(encoder.finish())));
-    let mut image = read_texture(device, queue, &texture, width, height)?;
+    // Resource creation and the submit inside error scopes: a device that
+    // cannot do something is an error, not wgpu's default panic.
+    let texture = crate::render::scoped_on(device, None, "draw the figure", || {
+        let texture = device.create_texture(&wgpu::TextureDescriptor {
+            label: Some("talkface egui offscreen"),
+            size: wgpu::Extent3d { width, height, depth_or_array_layers: 1 },
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format: EGUI_FORMAT,
+            usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
+            view_formats: &[],
+        });
+        let view = texture.create_view(&wgpu::TextureViewDescriptor { label: Some("talkface egui offscreen view"), ..Default::default() });
+        let mut encoder = device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("talkface egui offscreen") });
+        let user_buffers = renderer.update_buffers(device, queue, &mut encoder, &primitives, &screen);
+        {
+            let mut pass = encoder
+                .begin_render_pass(&wgpu::RenderPassDescriptor {
+                    label: Some("talkface egui offscreen pass"),
+                    color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                        view: &view,
+                        depth_slice: None,
+                        resolve_target: None,
+                        ops: wgpu::Operations { load: wgpu::LoadOp::Clear(wgpu::Color::WHITE), store: wgpu::StoreOp::Store },
+                    })],
+                    depth_stencil_attachment: None,
+                    timestamp_writes: None,
+                    occlusion_query_set: None,
+                    multiview_mask: None,
+                })
+                .forget_lifetime();
+            renderer.render(&mut pass, &primitives, &screen);
+        }
+        queue.submit(user_buffers.into_iter().chain(std::iter::once(encoder.finish())));
+        texture
+    })?;
+    let mut image = crate::render::read_texture_rgba(device, queue, None, &texture, width, height)?;
     for id in frees {
         renderer.free_texture(&id);
     }
@@ -142,42 +149,3 @@ pub fn render_ui_on(
     Ok(image)
 }
 
-/// Copies a single-sample RGBA8 texture back: rows top to bottom.
-fn read_texture(device: &wgpu::Device, queue: &wgpu::Queue, texture: &wgpu::Texture, width: u32, height: u32) -> Result<Image, RenderError> {
-    let row = width as usize * 4;
-    let align = wgpu::COPY_BYTES_PER_ROW_ALIGNMENT as usize;
-    let padded = row.div_ceil(align) * align;
-    let buffer = device.create_buffer(&wgpu::BufferDescriptor {
-        label: Some("talkface egui readback"),
-        size: (padded * height as usize) as u64,
-        usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
-        mapped_at_creation: false,
-    });
-    let mut encoder = device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("talkface egui readback") });
-    encoder.copy_texture_to_buffer(
-        wgpu::TexelCopyTextureInfo { texture, mip_level: 0, origin: wgpu::Origin3d::ZERO, aspect: wgpu::TextureAspect::All },
-        wgpu::TexelCopyBufferInfo {
-            buffer: &buffer,
-            layout: wgpu::TexelCopyBufferLayout { offset: 0, bytes_per_row: Some(padded as u32), rows_per_image: Some(height) },
-        },
-        wgpu::Extent3d { width, height, depth_or_array_layers: 1 },
-    );
-    queue.submit([encoder.finish()]);
-    let slice = buffer.slice(..);
-    let (tx, rx) = std::sync::mpsc::channel();
-    slice.map_async(wgpu::MapMode::Read, move |r| {
-        let _ = tx.send(r);
-    });
-    device.poll(wgpu::PollType::wait_indefinitely()).map_err(|e| RenderError::Readback(e.to_string()))?;
-    rx.recv()
-        .map_err(|e| RenderError::Readback(e.to_string()))?
-        .map_err(|e| RenderError::Readback(e.to_string()))?;
-    let data = slice.get_mapped_range().map_err(|e| RenderError::Readback(format!("{e:?}")))?;
-    let mut rgba = Vec::with_capacity(row * height as usize);
-    for y in 0..height as usize {
-        rgba.extend_from_slice(&data[y * padded..y * padded + row]);
-    }
-    drop(data);
-    buffer.unmap();
-    Ok(Image { width, height, rgba })
-}
