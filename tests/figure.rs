@@ -193,9 +193,15 @@ fn offscreen_egui_keeps_srgb_colours() {
 }
 
 /// kittest's per-pixel threshold, with a few pixels of slack for other
-/// lavapipe builds (a real change moves thousands).
+/// lavapipe builds (a real change moves thousands). The goldens are
+/// lavapipe (Vulkan) renders; on llvmpipe through wgpu's GL backend
+/// (`WGPU_BACKEND=gl`, CI's second pass) the edges of egui's filled
+/// rectangles rasterise a little differently: table3_bars measured 240
+/// pixels off by 0.6–3 (kittest's difference scale), none by more, so the
+/// GL pass compares at a threshold of 3.
 fn snapshot_options() -> egui_kittest::SnapshotOptions {
-    egui_kittest::SnapshotOptions::new().max_failed_pixels(24)
+    let options = egui_kittest::SnapshotOptions::new().max_failed_pixels(24);
+    if common::gl_backend() { options.threshold(3.0) } else { options }
 }
 
 struct PanelState {

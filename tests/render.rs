@@ -1,6 +1,9 @@
-//! Snapshot tests of the GPU renderer (headless; lavapipe in CI): neutral
+//! Snapshot tests of the GPU renderer (headless; lavapipe in CI, and a second
+//! pass on llvmpipe through wgpu's GL backend with `WGPU_BACKEND=gl`): neutral
 //! face, a jaw-open frame, measured | neural | linear side by side, markers
-//! alone, wireframe — on the project's default face and on the ICT face.
+//! alone, wireframe — on the project's default face and on the ICT face; and
+//! the paths a lesser adapter takes (sRGB encoded in the shader, no GPU
+//! deformation, no MSAA) against the same goldens.
 #![cfg(feature = "viewer")]
 
 mod common;
@@ -10,7 +13,7 @@ mod snapshot;
 use std::path::Path;
 
 use talkface::mesh::{gltf, landmarks::Landmarks, CpuMesh};
-use talkface::render::{Camera, MarkerCloud, MeshPose, Palette, Pane, Renderer, Scene};
+use talkface::render::{Camera, ColorPath, GpuContext, MarkerCloud, MeshPose, Palette, Pane, RenderError, Renderer, Scene};
 
 /// A renderer on a software adapter, or None (skipped) when there is none.
 /// `TALKFACE_REQUIRE_RENDER=1` (set by .ci/run) turns a missing adapter into a failure.
@@ -186,4 +189,100 @@ fn gpu_deformation_matches_cpu_deformation() {
     let (mean, _, _) = snapshot::compare(&cpu_img, &gpu_img).unwrap();
     let (moved, _, _) = snapshot::compare(&cpu_img, &neutral_img).unwrap();
     assert!(mean < 0.6 && moved > 3.0 * mean, "cpu vs gpu {mean}, cpu vs neutral {moved}");
+}
+
+/// The paths of an adapter without view formats or vertex-stage storage
+/// buffers (GLES 3, WebGL 2), forced on whatever adapter is here: the same
+/// goldens within the same tolerance, and GPU deformation refused with a
+/// clear error instead of a wgpu panic.
+#[test]
+fn downlevel_paths_match_the_goldens() {
+    let Some(probe) = renderer("downlevel_paths_match_the_goldens") else { return };
+    drop(probe);
+    let mut ctx = GpuContext::new_headless().unwrap();
+    ctx.caps.color = ColorPath::ShaderEncoded;
+    ctx.caps.vertex_storage = false;
+    let r = Renderer::new(ctx, 4).unwrap();
+    assert!(!r.gpu_deformation());
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let mesh = gltf::load(&root.join("assets/default_face.glb")).unwrap();
+    let lm = Landmarks::load(&root.join("assets/default_face.landmarks.toml")).unwrap();
+    suite(&r, "default", &mesh, &lm);
+
+    use talkface::mesh::deform::{DeformOptions, Deformer};
+    use talkface::mesh::rig::{MarkerLayout, Rig, RigOptions};
+    let names: Vec<String> = lm.markers.iter().map(|m| m.name.clone()).collect();
+    let neutral: Vec<[f64; 3]> = lm.markers.iter().map(|m| m.position_m.map(|v| v as f64 * 1000.0)).collect();
+    let layout = MarkerLayout::new(names.clone(), (0..names.len()).map(|i| [3 * i, 3 * i + 1, 3 * i + 2]).collect(), 3 * names.len(), Some("mm")).unwrap();
+    let rig = Rig::new(&layout, &neutral, &mesh, Some(&lm), &RigOptions::default()).unwrap();
+    let deformer = Deformer::new(&mesh, &rig, &DeformOptions::default()).unwrap();
+    match r.upload(&mesh, 1, Some(&deformer.gpu_influences(8))) {
+        Err(RenderError::Unsupported(m)) => assert!(m.contains("CPU deformation"), "{m}"),
+        Err(e) => panic!("GPU deformation without vertex storage: {e}"),
+        Ok(_) => panic!("GPU deformation accepted without vertex-stage storage buffers"),
+    }
+}
+
+/// An adapter without 4x MSAA gets a 1-sample renderer that still draws.
+#[test]
+fn no_msaa_adapter_renders_single_sampled() {
+    let Some(probe) = renderer("no_msaa_adapter_renders_single_sampled") else { return };
+    drop(probe);
+    let mut ctx = GpuContext::new_headless().unwrap();
+    ctx.caps.max_samples = 1;
+    let r = Renderer::new(ctx, 4).unwrap();
+    assert_eq!(r.samples(), 1);
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let mesh = gltf::load(&root.join("assets/default_face.glb")).unwrap();
+    let lm = Landmarks::load(&root.join("assets/default_face.landmarks.toml")).unwrap();
+    let gpu = r.upload(&mesh, 1, None).unwrap();
+    let scene = Scene {
+        panes: vec![Pane { pose: MeshPose::Neutral, markers: vec![] }],
+        camera: Camera::framing_face(&mesh, &sites(&mesh, &lm)),
+        show_mesh: true,
+        show_wireframe: false,
+        show_markers: true,
+        background: [0.92, 0.92, 0.92],
+    };
+    let img = r.render_image(Some(&gpu), &scene, &r.target(360, 400).unwrap()).unwrap();
+    let golden = talkface::render::Image::read_png(&root.join("tests/snapshots/default_neutral.png")).unwrap();
+    // Without MSAA only the edges change: far below the difference of an
+    // open jaw (snapshot_comparison_catches_changes), above zero.
+    let (mean, _, _) = snapshot::compare(&img, &golden).unwrap();
+    assert!(mean < 3.0, "1-sample render differs from the 4x golden by {mean}");
+}
+
+/// wgpu's errors come back as values: inside an error scope as
+/// RenderError::Gpu naming what was being done, outside one recorded by the
+/// context's handler instead of wgpu's default panic.
+#[test]
+fn wgpu_errors_are_errors_not_panics() {
+    let Some(r) = renderer("wgpu_errors_are_errors_not_panics") else { return };
+    let ctx = &r.ctx;
+    let bad = || {
+        ctx.device.create_texture(&wgpu::TextureDescriptor {
+            label: Some("talkface test: 3 samples is invalid"),
+            size: wgpu::Extent3d { width: 4, height: 4, depth_or_array_layers: 1 },
+            mip_level_count: 1,
+            sample_count: 3,
+            dimension: wgpu::TextureDimension::D2,
+            format: wgpu::TextureFormat::Rgba8Unorm,
+            usage: wgpu::TextureUsages::RENDER_ATTACHMENT,
+            view_formats: &[],
+        })
+    };
+    match ctx.scoped("make a test texture", bad) {
+        Err(RenderError::Gpu { what, detail }) => {
+            assert_eq!(what, "make a test texture");
+            assert!(!detail.contains('\n') && detail.contains("sample"), "{detail}");
+        }
+        Err(e) => panic!("{e}"),
+        Ok(_) => panic!("an invalid texture was accepted"),
+    }
+    // Outside a scope: recorded, not a panic; the next scoped call reports it.
+    let _ = bad();
+    let _ = ctx.device.poll(wgpu::PollType::wait_indefinitely());
+    let err = ctx.scoped("do nothing", || ()).unwrap_err().to_string();
+    assert!(err.contains("sample"), "{err}");
+    assert!(ctx.scoped("do nothing", || ()).is_ok(), "the recorded error was reported twice");
 }

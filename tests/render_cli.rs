@@ -130,3 +130,60 @@ fn bad_render_inputs() {
     let (code, _, _) = run(&["render".as_ref(), "--size".as_ref(), "1x1".as_ref(), "--tracks".as_ref(), holes.as_os_str(), "--out".as_ref(), out.as_os_str()]);
     assert_eq!(code, 2);
 }
+
+/// Runs talkface with no adapter at all (Vulkan only, and no Vulkan driver).
+fn run_without_adapter(args: &[&OsStr]) -> (i32, String, String) {
+    let out = common::talkface()
+        .args(args)
+        .env("WGPU_BACKEND", "vulkan")
+        .env("VK_ICD_FILENAMES", "/nonexistent")
+        .env_remove("DISPLAY")
+        .env_remove("WAYLAND_DISPLAY")
+        .output()
+        .expect("run talkface");
+    (out.status.code().unwrap_or(-1), String::from_utf8_lossy(&out.stdout).into_owned(), String::from_utf8_lossy(&out.stderr).into_owned())
+}
+
+/// The stderr of a command that found no adapter: one line that says what
+/// to install, no panic.
+fn assert_no_adapter_line(what: &str, code: i32, err: &str) {
+    assert_eq!(code, 2, "{what}: exit status {code}: {err}");
+    assert!(!err.contains("panicked"), "{what}: {err}");
+    let lines: Vec<&str> = err.lines().filter(|l| !l.trim().is_empty()).collect();
+    assert_eq!(lines.len(), 1, "{what}: not one line: {err}");
+    assert!(lines[0].starts_with("talkface: error: ") && lines[0].contains("no GPU adapter"), "{what}: {err}");
+    assert!(lines[0].contains("mesa-vulkan-drivers") && lines[0].contains("WGPU_BACKEND=vulkan"), "{what}: says nothing of what to install: {err}");
+}
+
+#[test]
+fn no_adapter_is_one_line_and_exit_2() {
+    let dir = tempfile::tempdir().unwrap();
+    let (c, m) = setup(dir.path());
+    let id = "spk1_s01_t3";
+    let wav = c.join(format!("audio/{id}.wav"));
+    let png = dir.path().join("x.png");
+    let cases: Vec<(&str, Vec<&OsStr>)> = vec![
+        ("render", vec!["render".as_ref(), "--model".as_ref(), m.as_os_str(), "--audio".as_ref(), wav.as_os_str(), "--out".as_ref(), png.as_os_str()]),
+        (
+            "figure",
+            vec!["figure".as_ref(), "--corpus".as_ref(), c.as_os_str(), "--utterance".as_ref(), id.as_ref(), "--model".as_ref(), m.as_os_str(), "--out".as_ref(), png.as_os_str()],
+        ),
+        ("gpu", vec!["gpu".as_ref()]),
+        ("bench render", vec!["bench".as_ref(), "render".as_ref(), "--frames".as_ref(), "1".as_ref()]),
+    ];
+    for (what, args) in cases {
+        let (code, _, err) = run_without_adapter(&args);
+        assert_no_adapter_line(what, code, &err);
+        assert!(!png.exists(), "{what} wrote an image without an adapter");
+    }
+    // The demo writes what needs no GPU (models, Table 3, estimates) first.
+    let demo = dir.path().join("demo");
+    let (code, out, err) = run_without_adapter(&["demo".as_ref(), "--dir".as_ref(), demo.as_os_str()]);
+    assert_no_adapter_line("demo", code, &err);
+    assert!(out.contains("Table 3 and the estimates"), "{out}");
+    for f in ["headless/table3.txt", "headless/table3.json", "models/spk1.tfmodel"] {
+        assert!(demo.join(f).is_file(), "demo without an adapter did not write {f}");
+    }
+    let estimates = std::fs::read_dir(demo.join("headless")).unwrap().filter(|e| e.as_ref().unwrap().path().extension().is_some_and(|x| x == "csv")).count();
+    assert!(estimates >= 2, "demo wrote {estimates} estimate CSVs");
+}

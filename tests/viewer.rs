@@ -4,6 +4,8 @@
 //! utterance, step frames.
 #![cfg(feature = "viewer")]
 
+mod common;
+
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
@@ -74,7 +76,17 @@ fn app_snapshot_mid_utterance() {
     // allowed to differ: lavapipe builds of other Mesa versions round the
     // faces' and plot lines' antialiased edges differently; a real change
     // (a panel missing, another frame, another layout) moves far more.
-    h.snapshot_options("viewer_mid_utterance", &egui_kittest::SnapshotOptions::new().max_failed_pixels(1000));
+    //
+    // On llvmpipe through wgpu's GL backend (CI's second pass) the faces
+    // shade a little differently from lavapipe's: measured on the three face
+    // panes, a mean absolute difference of 0.4–1.7 levels of 255, with
+    // 0.3–1.9% of their pixels off by more than 5% (kittest's perceptual
+    // threshold counts 18,689 pixels at 0.6); the rest of the window is the
+    // same. So that pass has its own golden, at the same tolerance; that GL
+    // draws the faces as lavapipe does is tested on raw renders
+    // (tests/render.rs, within the golden-image tolerance).
+    let name = if common::gl_backend() { "viewer_mid_utterance_gl" } else { "viewer_mid_utterance" };
+    h.snapshot_options(name, &egui_kittest::SnapshotOptions::new().max_failed_pixels(1000));
 }
 
 #[test]
@@ -185,4 +197,31 @@ fn panes_can_show_any_trained_estimator() {
     for e in ["neural", "linear", "ridge", "mlp", "tcn"] {
         assert!(h.query_all_by_label_contains(&format!("{e} r = ")).count() > 0, "Figure 2 has no `{e} r =` label");
     }
+}
+
+/// A face view that cannot be drawn (here: eframe without wgpu, so no
+/// device at all) says why in its pane, and the rest of the app works: the
+/// Figure 2 plots with their r, Table 3, playing.
+#[test]
+fn a_face_view_that_cannot_draw_says_why_and_the_rest_works() {
+    let dir = tempfile::tempdir().unwrap();
+    let (c, m) = setup(dir.path());
+    let options = ViewerOptions {
+        corpus: Some(c.clone()),
+        utterance: Some("spk1_s01_t3".into()),
+        models: vec![m.clone()],
+        muted: true,
+        ..Default::default()
+    };
+    let mut h = Harness::builder().with_size(egui::vec2(1280.0, 800.0)).build_eframe(move |cc| TalkfaceApp::new(cc, options));
+    h.state_mut().clock_mut().freeze(Instant::now());
+    h.run();
+    assert!(h.query_by_label_contains("face view: no GPU").is_some(), "the face pane does not say why it is empty");
+    assert!(h.query_all_by_label_contains("neural r =").count() >= 3, "Figure 2 lost its r labels");
+    assert!(h.query_all_by_label_contains("Table 3").next().is_some(), "no Table 3 panel");
+    h.get_by_label("Play").click();
+    h.run_steps(2);
+    h.state_mut().clock_mut().advance_frozen(Duration::from_millis(250));
+    h.run_steps(2);
+    assert!((h.state().position() - 0.25).abs() < 1e-6, "position {}", h.state().position());
 }

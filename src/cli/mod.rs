@@ -135,7 +135,36 @@ pub fn run() -> anyhow::Result<ExitCode> {
 /// display's 0mm in size", "error setting XSETTINGS") are only shown from
 /// `RUST_LOG=winit=warn` on: they say nothing about talkface. eframe's
 /// "Exiting because of error" is off too: `view` prints that error itself.
+/// rfd's warnings and errors also go to the viewer, which shows them
+/// (`talkface::ui::notices`): a failed file dialog is otherwise silent.
 pub fn init_logging() {
     let env = env_logger::Env::default().default_filter_or("warn,winit::platform_impl::linux::x11=error,eframe::native::run=off");
-    let _ = env_logger::Builder::from_env(env).format_timestamp(None).format_target(true).try_init();
+    let logger = env_logger::Builder::from_env(env).format_timestamp(None).format_target(true).build();
+    let max = logger.filter().max(log::LevelFilter::Warn);
+    if log::set_boxed_logger(Box::new(Tee(logger))).is_ok() {
+        log::set_max_level(max);
+    }
+}
+
+/// env_logger, plus the records the viewer shows.
+struct Tee(env_logger::Logger);
+
+impl log::Log for Tee {
+    fn enabled(&self, metadata: &log::Metadata<'_>) -> bool {
+        self.0.enabled(metadata) || metadata.level() <= log::Level::Warn
+    }
+
+    fn log(&self, record: &log::Record<'_>) {
+        if self.0.matches(record) {
+            self.0.log(record);
+        }
+        #[cfg(feature = "viewer")]
+        if record.level() <= log::Level::Warn && talkface::ui::notices::wanted(record.target()) {
+            talkface::ui::notices::record(record.target(), record.args().to_string());
+        }
+    }
+
+    fn flush(&self) {
+        self.0.flush();
+    }
 }

@@ -70,7 +70,8 @@ pub fn bench_render(mesh_path: Option<&Path>, frames: usize) -> anyhow::Result<(
         if samples == 1 {
             println!("adapter: {}", renderer.ctx.adapter_name());
         }
-        let gpu_mesh = renderer.upload(&mesh, 1, Some(&influences))?;
+        let gpu_deform = renderer.gpu_deformation();
+        let gpu_mesh = renderer.upload(&mesh, 1, gpu_deform.then_some(&influences))?;
         let target = renderer.target(1280, 720)?;
         let camera = Camera::framing_face(&mesh, &rig.sites_m());
         let scene_of = |pose: MeshPose, markers: Vec<[f32; 3]>| Scene {
@@ -105,6 +106,16 @@ pub fn bench_render(mesh_path: Option<&Path>, frames: usize) -> anyhow::Result<(
             wait(&renderer)?;
         }
         let cpu = t0.elapsed().as_secs_f64() / frames as f64;
+        if !gpu_deform {
+            println!(
+                "{}x MSAA: CPU deformation {:6.2} ms/frame ({:5.1} frames/s; deform+normals {:.2} ms)   GPU deformation: unavailable on this adapter",
+                renderer.samples(),
+                cpu * 1e3,
+                1.0 / cpu,
+                cpu_deform / frames as f64 * 1e3
+            );
+            continue;
+        }
         // GPU deformation.
         let mut t0 = Instant::now();
         for (k, row) in rows.iter().enumerate() {
@@ -118,7 +129,8 @@ pub fn bench_render(mesh_path: Option<&Path>, frames: usize) -> anyhow::Result<(
         }
         let gpu = t0.elapsed().as_secs_f64() / frames as f64;
         println!(
-            "{samples}x MSAA: CPU deformation {:6.2} ms/frame ({:5.1} frames/s; deform+normals {:.2} ms)   GPU deformation {:6.2} ms/frame ({:5.1} frames/s)   faster: {}",
+            "{}x MSAA: CPU deformation {:6.2} ms/frame ({:5.1} frames/s; deform+normals {:.2} ms)   GPU deformation {:6.2} ms/frame ({:5.1} frames/s)   faster: {}",
+            renderer.samples(),
             cpu * 1e3,
             1.0 / cpu,
             cpu_deform / frames as f64 * 1e3,

@@ -7,6 +7,7 @@
 pub mod clock;
 pub mod face_view;
 pub mod figure;
+pub mod notices;
 pub mod offscreen;
 pub mod panes;
 pub mod playback;

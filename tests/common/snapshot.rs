@@ -79,6 +79,7 @@ pub fn check(name: &str, image: &Image) {
                     diff.display()
                 );
             }
+            eprintln!("{name}: mean {mean:.3}, p99.5 {p995} (tolerance {MEAN_TOL}, {P995_TOL})");
             let _ = std::fs::remove_file(&new);
             let _ = std::fs::remove_file(&diff);
         }
