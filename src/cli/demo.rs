@@ -116,6 +116,8 @@ pub fn run(args: DemoArgs) -> anyhow::Result<ExitCode> {
                 mesh: None,
                 muted: args.muted,
                 bench_frames: None,
+                window_size: None,
+                hide: Default::default(),
             };
             match talkface::ui::run_viewer(options) {
                 Ok(()) => return Ok(ExitCode::SUCCESS),

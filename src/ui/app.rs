@@ -27,6 +27,37 @@ pub struct ViewerOptions {
     pub muted: bool,
     /// Measure: play, time this many frames, print the frame times and close.
     pub bench_frames: Option<usize>,
+    /// Inner size of the window in points (default 1440 × 900).
+    pub window_size: Option<[f32; 2]>,
+    /// Panels left out of this run (not saved): for a face-only window, or
+    /// to measure what each panel costs (`view --hide`).
+    pub hide: Hidden,
+}
+
+/// Panels a run leaves out.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Hidden {
+    pub faces: bool,
+    pub plots: bool,
+    pub table: bool,
+    pub browser: bool,
+}
+
+impl Hidden {
+    /// "faces,plots,table,browser" (any of them).
+    pub fn parse(text: &str) -> Result<Hidden, String> {
+        let mut h = Hidden::default();
+        for part in text.split(',').map(str::trim).filter(|p| !p.is_empty()) {
+            match part {
+                "faces" => h.faces = true,
+                "plots" => h.plots = true,
+                "table" => h.table = true,
+                "browser" => h.browser = true,
+                other => return Err(format!("--hide {other}: expected faces, plots, table or browser")),
+            }
+        }
+        Ok(h)
+    }
 }
 
 /// The utterance browser: speakers → sentences → takes, train or test.
@@ -157,6 +188,7 @@ pub struct TalkfaceApp {
     render_state: Option<egui_wgpu::RenderState>,
     bench: Option<(usize, Vec<std::time::Instant>)>,
     bench_frames: Option<usize>,
+    hide: Hidden,
 }
 
 impl TalkfaceApp {
@@ -186,7 +218,13 @@ impl TalkfaceApp {
             render_state,
             bench: options.bench_frames.map(|n| (n, Vec::with_capacity(n + 1))),
             bench_frames: options.bench_frames,
+            hide: options.hide,
         };
+        // eframe restores the saved window geometry whatever the builder
+        // says: a size asked for on the command line is set once more here.
+        if let Some([w, h]) = options.window_size {
+            cc.egui_ctx.send_viewport_cmd(egui::ViewportCommand::InnerSize(egui::vec2(w, h)));
+        }
         if let Some(reason) = &app.playback.muted_reason {
             app.status = reason.clone();
         }
@@ -657,7 +695,7 @@ impl eframe::App for TalkfaceApp {
         for a in actions {
             self.apply(a);
         }
-        if self.state.show_browser {
+        if self.state.show_browser && !self.hide.browser {
             let mut pick = None;
             if let Some(corpus) = &self.corpus {
                 let current = self.view.as_ref().map(|v| v.id.clone());
@@ -670,7 +708,7 @@ impl eframe::App for TalkfaceApp {
                 self.report(r);
             }
         }
-        if self.state.show_table {
+        if self.state.show_table && !self.hide.table {
             if let Some(view) = &self.view {
                 let test = self.test_set.as_ref().map(|(_, r)| r.as_slice());
                 egui::Panel::right("table3").resizable(true).default_size(460.0).show(ui, |ui| {
@@ -699,11 +737,13 @@ impl eframe::App for TalkfaceApp {
             let mi = self.view.as_ref().and_then(|v| self.model_index_for(v.speaker.as_deref()));
             let model = mi.map(|i| &self.models[i].1);
             let frame = self.view.as_ref().map(|v| v.frame_at(t)).unwrap_or(0);
-            ui.allocate_ui(egui::vec2(ui.available_width(), face_h), |ui| {
-                self.face.ui(ui, &mut self.state, self.view.as_ref(), model, frame);
-            });
-            ui.separator();
-            if let Some(view) = &self.view {
+            if !self.hide.faces {
+                ui.allocate_ui(egui::vec2(ui.available_width(), face_h), |ui| {
+                    self.face.ui(ui, &mut self.state, self.view.as_ref(), model, frame);
+                });
+                ui.separator();
+            }
+            if let Some(view) = self.view.as_ref().filter(|_| !self.hide.plots) {
                 seek = self.figure.ui(ui, view, t);
             }
         });

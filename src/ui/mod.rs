@@ -17,7 +17,7 @@ pub mod study_chart;
 pub mod waveform;
 pub mod app;
 
-pub use app::{TalkfaceApp, ViewerOptions};
+pub use app::{Hidden, TalkfaceApp, ViewerOptions};
 
 /// Figure 2 of the current utterance as an image (for the viewer's export),
 /// drawn on eframe's device.
@@ -35,7 +35,12 @@ pub fn figure_export(
 pub fn run_viewer(options: ViewerOptions) -> Result<(), String> {
     let native = eframe::NativeOptions {
         renderer: eframe::Renderer::Wgpu,
-        viewport: egui::ViewportBuilder::default().with_title("talkface").with_inner_size([1440.0, 900.0]).with_drag_and_drop(true),
+        viewport: egui::ViewportBuilder::default()
+            .with_title("talkface")
+            .with_inner_size(options.window_size.unwrap_or([1440.0, 900.0]))
+            .with_drag_and_drop(true),
+        // A measuring run does not save its window geometry.
+        persist_window: options.window_size.is_none() && options.bench_frames.is_none(),
         ..Default::default()
     };
     eframe::run_native("talkface", native, Box::new(move |cc| Ok(Box::new(TalkfaceApp::new(cc, options))))).map_err(|e| {
