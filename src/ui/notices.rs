@@ -18,7 +18,12 @@ pub fn record(target: &str, text: String) {
     if let Ok(mut v) = NOTICES.lock() {
         if v.len() < 32 {
             let what = if target.starts_with("rfd") { "file dialog" } else { target };
-            v.push(format!("{what}: {text} (drop the file on the window, or name it on the command line)"));
+            let why = if text.contains("zenity") && text.contains("No such file") {
+                " (no XDG desktop portal and no zenity: install one, e.g. `zenity`)"
+            } else {
+                ""
+            };
+            v.push(format!("{what}: {text}{why}; drop the file on the window, or name it on the command line"));
         }
     }
 }
