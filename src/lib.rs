@@ -25,6 +25,7 @@ pub mod pipeline;
 #[cfg(feature = "viewer")]
 pub mod render;
 pub mod smooth;
+pub mod stats;
 pub mod study;
 pub mod synth;
 #[cfg(feature = "viewer")]

@@ -24,7 +24,7 @@ use crate::audio::Signal;
 use crate::corpus::{Corpus, CorpusError, HoldOut, Role, Track, Utterance};
 use crate::eval::{self, EstimatorResult, Report};
 use crate::features::{self, FeatureConfig, FeatureError, Features, FrameTimes};
-use crate::model::{Estimator, FaceModel, ModelError, Progress, RegionInfo, Sequence, Smoothing, SourceInfo, TrainParams, TrainSet};
+use crate::model::{Estimator, FaceModel, ModelError, Progress, RegionInfo, Sequence, Smoothing, SourceInfo, TakeFrames, TrainParams, TrainSet};
 use crate::smooth::{SmoothError, ZeroPhaseLowpass};
 
 #[derive(Debug, thiserror::Error)]
@@ -45,6 +45,8 @@ pub enum PipelineError {
 #[derive(Debug, Clone)]
 pub struct UtteranceData {
     pub id: String,
+    pub sentence: String,
+    pub take: u32,
     pub role: Role,
     pub times_s: Vec<f64>,
     /// frames × feature dims.
@@ -169,6 +171,8 @@ impl SpeakerData {
             .zip(loaded)
             .map(|((u, role), (f, t))| UtteranceData {
                 id: u.id.clone(),
+                sentence: u.sentence.clone(),
+                take: u.take,
                 role: *role,
                 inputs: to_matrix(&f),
                 measured: DMatrix::from_fn(t.frames(), keep.len(), |r, j| t.row(r)[keep[j]]),
@@ -202,14 +206,18 @@ impl SpeakerData {
         let c = self.columns.len();
         let mut rows_in = Vec::new();
         let mut rows_out = Vec::new();
+        let mut takes = Vec::new();
         for u in &train {
+            let mut frames = 0;
             for r in 0..u.measured.nrows() {
                 let row = u.measured.row(r);
                 if row.iter().all(|v| v.is_finite()) {
                     rows_in.extend(u.inputs.row(r).iter().copied());
                     rows_out.extend(row.iter().copied());
+                    frames += 1;
                 }
             }
+            takes.push(TakeFrames { id: u.id.clone(), sentence: u.sentence.clone(), take: u.take, frames });
         }
         let n = rows_out.len() / c;
         if n == 0 {
@@ -229,6 +237,7 @@ impl SpeakerData {
             inputs: DMatrix::from_row_slice(n, d, &rows_in),
             targets: DMatrix::from_row_slice(n, c, &rows_out),
             utterances: train.iter().map(|u| u.id.clone()).collect(),
+            takes,
             sequences: train
                 .iter()
                 .map(|u| Sequence { id: u.id.clone(), inputs: u.inputs.clone(), targets: u.measured.clone() })

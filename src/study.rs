@@ -124,11 +124,15 @@ pub fn run(
             }
             let set = data.train_set()?;
             let pca = params.pca.fit(&set.targets).map_err(|e| speaker_error(&speaker, e))?;
+            let split = params.split_of(&set).map_err(|e| speaker_error(&speaker, e))?;
+            if let Some(note) = &split.note {
+                warnings.push(format!("speaker {speaker}: {note}"));
+            }
             for &(est, k) in &combos {
                 let p = TrainParams { context: k, ..params.clone() };
                 let t0 = Instant::now();
                 let context = if est == Estimator::Tcn { (p.tcn_params().receptive_field() - 1) / 2 } else { k };
-                let fitted = match p.fit_estimator(est, &set, &pca, progress) {
+                let fitted = match p.fit_estimator(est, &set, &pca, &split, progress) {
                     Ok(f) => f,
                     // Too little data for this estimator: a row without
                     // scores, and the grid goes on.

@@ -237,6 +237,7 @@ pub fn paper_size_set(frames: usize) -> anyhow::Result<talkface::model::TrainSet
         inputs,
         targets,
         utterances: vec!["bench".into()],
+        takes: vec![talkface::model::TakeFrames { id: "bench".into(), sentence: "bench".into(), take: 1, frames: n }],
     })
 }
 
@@ -268,6 +269,7 @@ fn bench_model(frames: usize, epochs: usize, repeat: usize, no_reference: bool) 
     );
     let mut matched = paper.clone();
     matched.neural.val_fraction = 0.0;
+    matched.split.fraction = 0.0;
     matched.neural.epochs = epochs;
     matched.neural.min_grad = 0.0;
     let (matched_secs, matched_model) = time_fit(&matched)?;

@@ -12,7 +12,7 @@ use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 use talkface::corpus::{Corpus, HoldOut};
 use talkface::features::{FeatureConfig, FrameTimes};
 use talkface::model::neural::TrainReport;
-use talkface::model::{Estimator, FaceModel, LinearParams, NeuralParams, PcaParams, Progress, Smoothing, TrainParams};
+use talkface::model::{Estimator, FaceModel, LinearParams, NeuralParams, PcaParams, Progress, Smoothing, SplitParams, TrainParams, ValSplit};
 use talkface::pipeline::{self, SpeakerData};
 
 /// Default context ±k of the ridge map and the MLP (frames).
@@ -50,9 +50,18 @@ pub struct TrainArgs {
     /// Epochs without a better validation error before stopping.
     #[arg(long, default_value_t = 6)]
     pub max_fail: usize,
-    /// Fraction of the training frames (the last, contiguous) for early stopping; 0 = none.
+    /// Fraction of the training frames held back for early stopping and the
+    /// ridge penalty; 0 = none.
     #[arg(long, default_value_t = 0.15, value_name = "FRACTION")]
     pub val_fraction: f64,
+    /// Which training frames validate: blocks (evenly spaced blocks within
+    /// every training take), takes (one training take of each sentence
+    /// with 3 or more) or tail (the last frames, contiguous: the old way).
+    #[arg(long, value_enum, default_value_t = ValSplit::Blocks, value_name = "METHOD")]
+    pub val_split: ValSplit,
+    /// Length of a validation block of `--val-split blocks` (seconds).
+    #[arg(long, default_value_t = 1.0, value_name = "SECS")]
+    pub val_block_secs: f64,
     /// Seed of the nets' initial weights.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
@@ -124,6 +133,7 @@ impl TrainArgs {
                 seed: self.seed,
             },
             smoothing: Smoothing { cutoff_hz: (!self.no_smooth).then_some(self.smooth_hz), order: self.smooth_order },
+            split: SplitParams { method: self.val_split, fraction: self.val_fraction, block_secs: self.val_block_secs },
             extra: {
                 let mut e: Vec<Estimator> = self.estimators.iter().copied().filter(|e| !Estimator::PAPER.contains(e)).collect();
                 e.sort();
@@ -136,12 +146,14 @@ impl TrainArgs {
                 layers: self.mlp_layers,
                 width: self.mlp_width,
                 seed: self.seed,
+                val_fraction: self.val_fraction,
                 ..Default::default()
             }),
             tcn: self.estimators.contains(&Estimator::Tcn).then(|| talkface::model::tcn::TcnParams {
                 channels: self.tcn_channels,
                 blocks: self.tcn_blocks,
                 seed: self.seed,
+                val_fraction: self.val_fraction,
                 ..Default::default()
             }),
         }

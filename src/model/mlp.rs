@@ -22,9 +22,10 @@
 //!   SplitMix64 stream), optional decoupled weight decay
 //!   (AdamW: w ← w − lr · λ · w after each step, weights only, not biases).
 //!   At most `epochs` (default 200) epochs.
-//! * **Early stopping.** The validation block is the last `val_fraction`
-//!   (default 0.15, rounded up) of the frames, contiguous (whole utterances
-//!   at the end of the training set), as for the paper's nets. After every
+//! * **Early stopping.** The validation frames are those of the training
+//!   set's split ([`super::split`], as for the paper's nets:
+//!   [`MlpParams::fit_split`]); [`MlpParams::fit`] alone holds back the
+//!   last `val_fraction` (default 0.15, rounded up), contiguous. After every
 //!   epoch its MSE is measured; training stops after `patience` (default 10)
 //!   epochs in a row without a new best, and the best epoch's weights are
 //!   kept (epoch 0 = the initial weights). With `val_fraction` 0 it runs
@@ -670,13 +671,19 @@ impl MlpParams {
         p
     }
 
-    /// Trains on `inputs` (frames × features) → `targets` (frames × K).
+    /// Trains on `inputs` (frames × features) → `targets` (frames × K),
+    /// validating on the last `val_fraction` of the frames.
     pub fn fit(&self, inputs: &DMatrix<f64>, targets: &DMatrix<f64>) -> Result<Mlp, ModelError> {
+        self.fit_split(inputs, targets, &super::split::Split::tail(inputs.nrows(), self.val_fraction).val)
+    }
+
+    /// [`MlpParams::fit`] validating on the frames where `val` is true.
+    pub fn fit_split(&self, inputs: &DMatrix<f64>, targets: &DMatrix<f64>, val: &[bool]) -> Result<Mlp, ModelError> {
         self.check()?;
         let (n, d) = inputs.shape();
         let k = targets.ncols();
-        if targets.nrows() != n {
-            return Err(ModelError::Data(format!("{n} feature frames but {} target frames", targets.nrows())));
+        if targets.nrows() != n || val.len() != n {
+            return Err(ModelError::Data(format!("{n} feature frames but {} target frames and {} split entries", targets.nrows(), val.len())));
         }
         if d == 0 || k == 0 {
             return Err(ModelError::Data(format!("{d} inputs and {k} outputs: both must be >= 1")));
@@ -684,17 +691,19 @@ impl MlpParams {
         if inputs.iter().chain(targets.iter()).any(|v| !v.is_finite()) {
             return Err(ModelError::Data("NaN or Inf in the training data".into()));
         }
-        let n_val = if self.val_fraction > 0.0 { ((n as f64) * self.val_fraction).ceil() as usize } else { 0 };
-        let n_train = n.saturating_sub(n_val);
+        let n_val = val.iter().filter(|v| **v).count();
+        let n_train = n - n_val;
         if n_train < 2 {
             return Err(ModelError::Data(format!("{n_train} training frames (after {n_val} for validation): need at least 2")));
         }
-        let input_scaling = Standardizer::fit(&[&inputs.rows(0, n_train).into_owned()]);
-        let target_scaling = Standardizer::fit_common(&[&targets.rows(0, n_train).into_owned()]);
-        let xs = input_scaling.apply_row_major(inputs);
-        let ts = target_scaling.apply_row_major(targets);
-        let (x_train, x_val) = xs.split_at(n_train * d);
-        let (t_train, t_val) = ts.split_at(n_train * k);
+        use super::split::select_rows;
+        let (in_train, in_val) = (select_rows(inputs, val, false), select_rows(inputs, val, true));
+        let (out_train, out_val) = (select_rows(targets, val, false), select_rows(targets, val, true));
+        let input_scaling = Standardizer::fit(&[&in_train]);
+        let target_scaling = Standardizer::fit_common(&[&out_train]);
+        let (x_train, x_val) = (input_scaling.apply_row_major(&in_train), input_scaling.apply_row_major(&in_val));
+        let (t_train, t_val) = (target_scaling.apply_row_major(&out_train), target_scaling.apply_row_major(&out_val));
+        let (x_train, x_val, t_train, t_val) = (&x_train[..], &x_val[..], &t_train[..], &t_val[..]);
 
         let arch = self.arch(d, k);
         let bs = self.batch_size.min(n_train);

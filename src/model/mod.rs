@@ -19,6 +19,7 @@ pub mod mlp;
 pub mod neural;
 pub mod pca;
 pub mod ridge;
+pub mod split;
 pub mod tcn;
 
 use std::path::{Path, PathBuf};
@@ -31,6 +32,7 @@ use crate::features::context;
 pub use linear::{Linear, LinearParams};
 pub use neural::{Neural, NeuralParams, Progress, Quiet};
 pub use pca::{Pca, PcaParams};
+pub use split::{Split, SplitParams, TakeFrames, ValSplit};
 
 /// Errors of the model module.
 #[derive(Debug, thiserror::Error)]
@@ -123,6 +125,9 @@ pub struct TrainSet {
     pub targets: DMatrix<f64>,
     /// Ids of the utterances the frames come from, in order.
     pub utterances: Vec<String>,
+    /// The training takes in order, with their sentence and the number of
+    /// their frames in `inputs`/`targets` (what the validation split needs).
+    pub takes: Vec<TakeFrames>,
     /// The training utterances whole (every frame, targets NaN where not
     /// measured): what the context and sequence estimators train on.
     pub sequences: Vec<Sequence>,
@@ -171,12 +176,16 @@ impl Default for Smoothing {
 }
 
 /// Everything training needs to know.
-#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct TrainParams {
     pub pca: PcaParams,
     pub linear: LinearParams,
     pub neural: NeuralParams,
     pub smoothing: Smoothing,
+    /// Which training frames validate (early stopping, the ridge penalty).
+    /// Model files from before this setting were trained with the tail.
+    #[serde(default = "SplitParams::legacy")]
+    pub split: SplitParams,
     /// Estimators trained beyond the paper's two (none: the paper).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub extra: Vec<Estimator>,
@@ -189,6 +198,23 @@ pub struct TrainParams {
     pub mlp: Option<mlp::MlpParams>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub tcn: Option<tcn::TcnParams>,
+}
+
+impl Default for TrainParams {
+    fn default() -> Self {
+        Self {
+            pca: Default::default(),
+            linear: Default::default(),
+            neural: Default::default(),
+            smoothing: Default::default(),
+            split: SplitParams::default(),
+            extra: Vec::new(),
+            context: 0,
+            ridge: None,
+            mlp: None,
+            tcn: None,
+        }
+    }
 }
 
 fn is_zero(v: &usize) -> bool {
@@ -225,6 +251,7 @@ impl TrainParams {
         self.pca.check()?;
         self.linear.check()?;
         self.neural.check()?;
+        self.split.check()?;
         if let Some(e) = self.extra.iter().find(|e| Estimator::PAPER.contains(e)) {
             return Err(ModelError::Params(format!("`{}` is one of the paper's estimators, always trained", e.name())));
         }
@@ -255,51 +282,72 @@ impl TrainParams {
         self.tcn.clone().unwrap_or_else(|| tcn::TcnParams { seed: self.neural.seed, ..Default::default() })
     }
 
+    /// The validation split of `data`'s training frames.
+    pub fn split_of(&self, data: &TrainSet) -> Result<Split, ModelError> {
+        let split = self.split.split(&data.takes, data.features.frame_rate_hz);
+        if split.val.len() != data.inputs.nrows() {
+            return Err(ModelError::Data(format!(
+                "the training set lists {} frames in its takes but holds {}",
+                split.val.len(),
+                data.inputs.nrows()
+            )));
+        }
+        Ok(split)
+    }
+
     /// Fits one estimator on `data`'s training frames (coefficients of
-    /// `pca`). The paper's two use the complete frames; the ridge map and
-    /// the MLP the complete frames of each utterance stacked with ±`context`
-    /// frames; the TCN each utterance's runs of complete frames.
-    pub fn fit_estimator(&self, est: Estimator, data: &TrainSet, pca: &Pca, progress: &dyn Progress) -> Result<Fitted, ModelError> {
+    /// `pca`), validating on the frames `split` holds back. The paper's two
+    /// use the complete frames; the ridge map and the MLP the complete
+    /// frames of each utterance stacked with ±`context` frames; the TCN
+    /// each utterance's runs of complete frames, cut where the split
+    /// changes.
+    pub fn fit_estimator(&self, est: Estimator, data: &TrainSet, pca: &Pca, split: &Split, progress: &dyn Progress) -> Result<Fitted, ModelError> {
+        let val = &split.val;
         match est {
             Estimator::Linear => Ok(Fitted::Linear(self.linear.fit(&data.inputs, &pca.project(&data.targets))?)),
-            Estimator::Neural => Ok(Fitted::Neural(self.neural.fit(&data.inputs, &pca.project(&data.targets), progress)?)),
+            Estimator::Neural => Ok(Fitted::Neural(self.neural.fit_split(&data.inputs, &pca.project(&data.targets), val, progress)?)),
             Estimator::Ridge | Estimator::Mlp => {
                 let (x, y) = self.context_rows(data, pca)?;
                 if est == Estimator::Ridge {
-                    Ok(Fitted::Ridge(self.ridge_params().fit(&x, &y)?.0))
+                    Ok(Fitted::Ridge(self.ridge_params().fit_split(&x, &y, val)?.0))
                 } else {
-                    Ok(Fitted::Mlp(self.mlp_params().fit(&x, &y)?))
+                    Ok(Fitted::Mlp(self.mlp_params().fit_split(&x, &y, val)?))
                 }
             }
             Estimator::Tcn => {
-                let (mut xs, mut ys) = (Vec::new(), Vec::new());
-                for s in &data.sequences {
-                    for (start, len) in complete_runs(&s.targets) {
-                        xs.push(s.inputs.rows(start, len).into_owned());
-                        ys.push(pca.project(&s.targets.rows(start, len).into_owned()));
-                    }
-                }
-                if xs.is_empty() {
-                    return Err(ModelError::Data("the TCN needs whole training utterances (none given)".into()));
-                }
-                // The TCN validates on whole utterances (the last ones): with
-                // a single one, its last part becomes the validation sequence.
-                let val = self.tcn_params().val_fraction;
-                if xs.len() == 1 && val > 0.0 {
-                    let (x, y) = (xs.pop().unwrap(), ys.pop().unwrap());
-                    let n = x.nrows();
-                    let cut = n - ((n as f64 * val).ceil() as usize).clamp(1, n.saturating_sub(1).max(1));
-                    if cut == 0 || cut >= n {
-                        return Err(ModelError::Data(format!("{n} training frames are too few for the TCN")));
-                    }
-                    xs.push(x.rows(0, cut).into_owned());
-                    ys.push(y.rows(0, cut).into_owned());
-                    xs.push(x.rows(cut, n - cut).into_owned());
-                    ys.push(y.rows(cut, n - cut).into_owned());
-                }
-                Ok(Fitted::Tcn(self.tcn_params().fit(&xs, &ys)?))
+                let (xs, ys, flags) = self.tcn_sequences(data, pca, val)?;
+                Ok(Fitted::Tcn(self.tcn_params().fit_split(&xs, &ys, &flags)?))
             }
         }
+    }
+
+    /// The TCN's sequences: each training utterance's runs of complete
+    /// frames, cut where the split changes, with their validation flags.
+    #[allow(clippy::type_complexity)]
+    fn tcn_sequences(&self, data: &TrainSet, pca: &Pca, val: &[bool]) -> Result<(Vec<DMatrix<f64>>, Vec<DMatrix<f64>>, Vec<bool>), ModelError> {
+        let (mut xs, mut ys, mut flags) = (Vec::new(), Vec::new(), Vec::new());
+        let mut at = 0;
+        for s in &data.sequences {
+            for (start, len) in complete_runs(&s.targets) {
+                let mut i = 0;
+                while i < len {
+                    let flag = val.get(at + i).copied().unwrap_or(false);
+                    let run = val[at + i..at + len].iter().take_while(|v| **v == flag).count().max(1);
+                    xs.push(s.inputs.rows(start + i, run).into_owned());
+                    ys.push(pca.project(&s.targets.rows(start + i, run).into_owned()));
+                    flags.push(flag);
+                    i += run;
+                }
+                at += len;
+            }
+        }
+        if at != val.len() {
+            return Err(ModelError::Data(format!("the TCN's sequences hold {at} complete frames, the split {}", val.len())));
+        }
+        if xs.is_empty() {
+            return Err(ModelError::Data("the TCN needs whole training utterances (none given)".into()));
+        }
+        Ok((xs, ys, flags))
     }
 
     /// The complete frames of every training utterance, each stacked with
@@ -338,21 +386,22 @@ impl TrainParams {
         }
         let pca = self.pca.fit(&data.targets)?;
         let coefs = pca.project(&data.targets);
+        let split = self.split_of(data)?;
         let linear = self.linear.fit(&data.inputs, &coefs)?;
-        let neural = self.neural.fit(&data.inputs, &coefs, progress)?;
+        let neural = self.neural.fit_split(&data.inputs, &coefs, &split.val, progress)?;
         let (mut ridge, mut mlp, mut tcn) = (None, None, None);
         let mut extra = self.extra.clone();
         extra.sort();
         extra.dedup();
         for est in extra {
-            match self.fit_estimator(est, data, &pca, progress)? {
+            match self.fit_estimator(est, data, &pca, &split, progress)? {
                 Fitted::Ridge(l) => ridge = Some(l),
                 Fitted::Mlp(m) => mlp = Some(m),
                 Fitted::Tcn(t) => tcn = Some(t),
                 Fitted::Linear(_) | Fitted::Neural(_) => unreachable!("checked: extra holds no paper estimator"),
             }
         }
-        let val_frames = if self.neural.val_fraction > 0.0 { ((n as f64) * self.neural.val_fraction).ceil() as usize } else { 0 };
+        let val_frames = split.val_frames();
         Ok(FaceModel {
             format: FORMAT.into(),
             version: VERSION,
@@ -364,7 +413,7 @@ impl TrainParams {
             sources: data.sources.clone(),
             regions: data.regions.clone(),
             params: self.clone(),
-            training: TrainingInfo { utterances: data.utterances.clone(), frames: n, val_frames },
+            training: TrainingInfo { utterances: data.utterances.clone(), frames: n, val_frames, val_split: Some(split.method) },
             pca,
             linear,
             neural,
@@ -380,8 +429,12 @@ impl TrainParams {
 pub struct TrainingInfo {
     pub utterances: Vec<String>,
     pub frames: usize,
-    /// Of `frames`, the last `val_frames` were the nets' validation block.
+    /// Of `frames`, how many validated (early stopping, the ridge penalty).
     pub val_frames: usize,
+    /// The split that chose them (None: a file from before the setting,
+    /// whose validation frames were the last ones).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub val_split: Option<ValSplit>,
 }
 
 /// The `format` field of every model file.

@@ -18,9 +18,11 @@
 //!   2‖Jᵀr‖ falls below 1e-7, or after `max_fail` (default 6) epochs in a row
 //!   without a new best MSE on the validation block; the weights of the best
 //!   validation epoch are kept.
-//! * Validation block: the last `val_fraction` (default 0.15) of the
-//!   training frames, contiguous (whole utterances at the end of the
-//!   training set, so that no validation frame has a training neighbour).
+//! * Validation frames: a mask over the training frames from
+//!   [`super::split`] ([`NeuralParams::fit_split`]; `TrainParams::fit`
+//!   passes its split, evenly spaced 1 s blocks by default). [`NeuralParams::fit`]
+//!   alone holds back the last `val_fraction` of the frames, contiguous.
+//!   The input and target scalings are fitted on the training frames.
 
 use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
@@ -175,17 +177,23 @@ impl NeuralParams {
     }
 
     /// Trains one net per column of `p` on features `f` (frames × inputs),
-    /// the K nets in parallel.
+    /// the K nets in parallel, validating on the last `val_fraction` of the
+    /// frames.
     pub fn fit(&self, f: &DMatrix<f64>, p: &DMatrix<f64>, progress: &dyn Progress) -> Result<Neural, ModelError> {
+        self.fit_split(f, p, &super::split::Split::tail(f.nrows(), self.val_fraction).val, progress)
+    }
+
+    /// [`NeuralParams::fit`] validating on the frames where `val` is true.
+    pub fn fit_split(&self, f: &DMatrix<f64>, p: &DMatrix<f64>, val: &[bool], progress: &dyn Progress) -> Result<Neural, ModelError> {
         self.check()?;
         let (n, d) = f.shape();
-        if p.nrows() != n {
-            return Err(ModelError::Data(format!("{n} feature frames but {} target frames", p.nrows())));
+        if p.nrows() != n || val.len() != n {
+            return Err(ModelError::Data(format!("{n} feature frames but {} target frames and {} split entries", p.nrows(), val.len())));
         }
         if f.iter().chain(p.iter()).any(|v| !v.is_finite()) {
             return Err(ModelError::Data("NaN or Inf in the training data".into()));
         }
-        let n_val = if self.val_fraction > 0.0 { ((n as f64) * self.val_fraction).ceil() as usize } else { 0 };
+        let n_val = val.iter().filter(|v| **v).count();
         let n_train = n - n_val;
         let weights = self.weights_per_net(d);
         if n_train < weights {
@@ -193,17 +201,19 @@ impl NeuralParams {
                 "{n_train} training frames (after {n_val} for validation) for nets of {weights} weights each"
             )));
         }
-        let input_scaling = MinMax::fit(&f.rows(0, n_train).into_owned());
-        let target_scaling = MinMax::fit(&p.rows(0, n_train).into_owned());
-        let fs = input_scaling.apply(f);
-        let ps = target_scaling.apply(p);
-        let (f_train, f_val) = (fs.rows(0, n_train).into_owned(), fs.rows(n_train, n_val).into_owned());
+        use super::split::select_rows;
+        let (f_train, f_val) = (select_rows(f, val, false), select_rows(f, val, true));
+        let (p_train, p_val) = (select_rows(p, val, false), select_rows(p, val, true));
+        let input_scaling = MinMax::fit(&f_train);
+        let target_scaling = MinMax::fit(&p_train);
+        let (f_train, f_val) = (input_scaling.apply(&f_train), input_scaling.apply(&f_val));
+        let (p_train, p_val) = (target_scaling.apply(&p_train), target_scaling.apply(&p_val));
         use rayon::prelude::*;
         let nets: Vec<Net> = (0..p.ncols())
             .into_par_iter()
             .map(|k| {
-                let t_train = ps.view((0, k), (n_train, 1)).column(0).into_owned();
-                let t_val = ps.view((n_train, k), (n_val, 1)).column(0).into_owned();
+                let t_train = p_train.column(k).into_owned();
+                let t_val = p_val.column(k).into_owned();
                 let net = self.train_one(k, &f_train, &t_train, &f_val, &t_val, progress);
                 progress.done(k, &net.report);
                 net

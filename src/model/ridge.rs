@@ -5,10 +5,10 @@
 //! penalty means the same whatever the features' units; the penalty is
 //! λ = α · n for n training frames, so α is on the scale of the inputs'
 //! correlation matrix. α is picked from [`RidgeParams::alphas`] by the mean
-//! squared error on a contiguous validation block (the last
-//! `val_fraction` of the training frames, as for the nets), fitting on the
-//! frames before it; the map is then refitted on every training frame with
-//! that α. Held-out takes are never seen. The standardisation is folded
+//! squared error on the validation frames of the training set's split
+//! ([`super::split`], as for the nets; [`RidgeParams::fit`] alone uses the
+//! last `val_fraction` of the frames, contiguous), fitting on the others;
+//! the map is then refitted on every training frame with that α. Held-out takes are never seen. The standardisation is folded
 //! into the weights, so the result is a plain affine [`Linear`] map (its
 //! `ridge` field holds the λ used, in standardised units).
 
@@ -121,29 +121,38 @@ impl RidgeParams {
         Ok(())
     }
 
-    /// Fits the map from `f` (frames × inputs) to `p` (frames × outputs).
+    /// Fits the map from `f` (frames × inputs) to `p` (frames × outputs),
+    /// picking α on the last `val_fraction` of the frames.
     pub fn fit(&self, f: &DMatrix<f64>, p: &DMatrix<f64>) -> Result<(Linear, RidgeReport), ModelError> {
         self.check()?;
+        self.fit_split(f, p, &super::split::Split::tail(f.nrows(), self.val_fraction).val)
+    }
+
+    /// [`RidgeParams::fit`] picking α on the frames where `val` is true.
+    pub fn fit_split(&self, f: &DMatrix<f64>, p: &DMatrix<f64>, val: &[bool]) -> Result<(Linear, RidgeReport), ModelError> {
+        if self.alphas.is_empty() || self.alphas.iter().any(|a| !(a.is_finite() && *a > 0.0)) {
+            return Err(ModelError::Params("ridge: the candidate alphas must be positive and finite (at least one)".into()));
+        }
         let n = f.nrows();
-        if p.nrows() != n {
-            return Err(ModelError::Data(format!("{n} feature frames but {} target frames", p.nrows())));
+        if p.nrows() != n || val.len() != n {
+            return Err(ModelError::Data(format!("{n} feature frames but {} target frames and {} split entries", p.nrows(), val.len())));
         }
         if f.iter().chain(p.iter()).any(|v| !v.is_finite()) {
             return Err(ModelError::Data("NaN or Inf in the training data".into()));
         }
-        let val = ((n as f64) * self.val_fraction).ceil() as usize;
-        let fit_rows = n.saturating_sub(val);
-        if fit_rows < 2 || val < 1 {
-            return Err(ModelError::Data(format!("{n} training frames are too few for the ridge map's validation block")));
+        let n_val = val.iter().filter(|v| **v).count();
+        if n - n_val < 2 || n_val < 1 {
+            return Err(ModelError::Data(format!("{n} training frames ({n_val} for validation) are too few for the ridge map's validation")));
         }
-        let head = Solver::new(&f.rows(0, fit_rows).into_owned(), &p.rows(0, fit_rows).into_owned());
-        let fv = f.rows(fit_rows, val).into_owned();
-        let pv = p.rows(fit_rows, val);
+        use super::split::select_rows;
+        let head = Solver::new(&select_rows(f, val, false), &select_rows(p, val, false));
+        let fv = select_rows(f, val, true);
+        let pv = select_rows(p, val, true);
         let mut val_mse = Vec::with_capacity(self.alphas.len());
         let mut best = (f64::INFINITY, self.alphas[0]);
         for &alpha in &self.alphas {
             let pred = head.linear(alpha).predict(&fv);
-            let mse = (&pred - pv).iter().map(|e| e * e).sum::<f64>() / pred.len() as f64;
+            let mse = (&pred - &pv).iter().map(|e| e * e).sum::<f64>() / pred.len() as f64;
             val_mse.push(mse);
             if mse <= best.0 {
                 best = (mse, alpha);

@@ -42,8 +42,12 @@
 //! for the MLP) segments in an order shuffled every epoch; its loss is the
 //! MSE over its core frames.
 //!
-//! Validation: the last `val_fraction` (default 0.15, rounded up) of the
-//! utterances, whole. After every epoch their MSE is measured; training
+//! Validation: the sequences flagged in [`TcnParams::fit_split`] (the
+//! training set's split, [`super::split`]: `TrainParams` cuts each
+//! utterance's runs of measured frames where the split changes);
+//! [`TcnParams::fit`] alone holds back the last `val_fraction` (default
+//! 0.15, rounded up) of the utterances, whole. After every epoch their MSE
+//! is measured; training
 //! stops after `patience` (default 10) epochs without a new best or at the
 //! epoch cap (default 200), keeping the best epoch's weights (epoch 0 = the
 //! initial weights). With `val_fraction` 0 the last weights are kept.
@@ -475,12 +479,25 @@ impl TcnParams {
     }
 
     /// Trains on utterances: `inputs[i]` (frames × dims) → `targets[i]`
-    /// (frames × K), the same frame count within each pair.
+    /// (frames × K), the same frame count within each pair; the last
+    /// `val_fraction` of the utterances validate.
     pub fn fit(&self, inputs: &[DMatrix<f64>], targets: &[DMatrix<f64>]) -> Result<Tcn, ModelError> {
+        let n_utt = inputs.len();
+        let n_val = if self.val_fraction > 0.0 { ((n_utt as f64) * self.val_fraction).ceil() as usize } else { 0 };
+        if n_utt > 0 && n_val >= n_utt {
+            return Err(ModelError::Data(format!("{n_utt} utterances: validation fraction {} leaves none to train on", self.val_fraction)));
+        }
+        let val: Vec<bool> = (0..n_utt).map(|i| i >= n_utt - n_val.min(n_utt)).collect();
+        self.fit_split(inputs, targets, &val)
+    }
+
+    /// Trains on the sequences where `val` is false, validating on the
+    /// others.
+    pub fn fit_split(&self, inputs: &[DMatrix<f64>], targets: &[DMatrix<f64>], val: &[bool]) -> Result<Tcn, ModelError> {
         self.check()?;
         let data = |m: String| Err(ModelError::Data(m));
-        if inputs.len() != targets.len() {
-            return data(format!("{} input utterances but {} target utterances", inputs.len(), targets.len()));
+        if inputs.len() != targets.len() || val.len() != inputs.len() {
+            return data(format!("{} input utterances but {} target utterances and {} split entries", inputs.len(), targets.len(), val.len()));
         }
         if inputs.is_empty() {
             return data("no utterances to train on".into());
@@ -500,22 +517,14 @@ impl TcnParams {
                 return data(format!("utterance {i}: NaN or Inf in the training data"));
             }
         }
-        let n_utt = inputs.len();
-        let n_val = if self.val_fraction > 0.0 { ((n_utt as f64) * self.val_fraction).ceil() as usize } else { 0 };
-        if n_val >= n_utt {
-            return data(format!(
-                "{n_utt} utterances: validation fraction {} leaves none to train on",
-                self.val_fraction
-            ));
-        }
-        let n_train = n_utt - n_val;
-        let train_frames: usize = inputs[..n_train].iter().map(|x| x.nrows()).sum();
-        let val_frames: usize = inputs[n_train..].iter().map(|x| x.nrows()).sum();
+        let n_val = val.iter().filter(|v| **v).count();
+        let train_frames: usize = inputs.iter().zip(val).filter(|(_, v)| !**v).map(|(x, _)| x.nrows()).sum();
+        let val_frames: usize = inputs.iter().zip(val).filter(|(_, v)| **v).map(|(x, _)| x.nrows()).sum();
         if train_frames < 2 || (n_val > 0 && val_frames == 0) {
             return data(format!("{train_frames} training frames and {val_frames} validation frames"));
         }
-        let xr: Vec<&DMatrix<f64>> = inputs[..n_train].iter().collect();
-        let tr: Vec<&DMatrix<f64>> = targets[..n_train].iter().collect();
+        let xr: Vec<&DMatrix<f64>> = inputs.iter().zip(val).filter(|(_, v)| !**v).map(|(x, _)| x).collect();
+        let tr: Vec<&DMatrix<f64>> = targets.iter().zip(val).filter(|(_, v)| !**v).map(|(t, _)| t).collect();
         let input_scaling = Standardizer::fit(&xr);
         let target_scaling = Standardizer::fit_common(&tr);
         let xs: Vec<Vec<f64>> = inputs.iter().map(|x| input_scaling.apply_row_major(x)).collect();
@@ -527,7 +536,7 @@ impl TcnParams {
         let mut train_segs = Vec::new();
         let mut val_segs = Vec::new();
         for (u, x) in inputs.iter().enumerate() {
-            let segs = if u < n_train { &mut train_segs } else { &mut val_segs };
+            let segs = if !val[u] { &mut train_segs } else { &mut val_segs };
             segments(u, x.nrows(), self.segment_frames, r, segs);
         }
         let bs = self.batch_segments.min(train_segs.len());

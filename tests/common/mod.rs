@@ -37,7 +37,6 @@ pub fn python_reference(test: &str) -> bool {
     ok
 }
 
-/// The talkface binary built for this test run.
 /// True when the tests run on wgpu's GL backend (`WGPU_BACKEND=gl`, CI's
 /// second pass of the GPU tests), whose rasterisation of egui's shapes
 /// differs from the lavapipe goldens by a few levels at edges.
@@ -45,6 +44,7 @@ pub fn gl_backend() -> bool {
     std::env::var("WGPU_BACKEND").is_ok_and(|b| b.eq_ignore_ascii_case("gl") || b.eq_ignore_ascii_case("gles"))
 }
 
+/// The talkface binary built for this test run.
 pub fn talkface() -> std::process::Command {
     std::process::Command::new(env!("CARGO_BIN_EXE_talkface"))
 }
