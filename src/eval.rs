@@ -136,6 +136,57 @@ impl EstimatorResult {
 pub struct Report {
     pub corpus: String,
     pub results: Vec<EstimatorResult>,
+    /// The folds of a cross-validation (`eval --folds`), whose held-out
+    /// takes `results` pools; empty for the paper's single split.
+    pub folds: Vec<FoldDetail>,
+}
+
+/// One fold of a cross-validation: which takes it held out and how each
+/// estimator scored on them.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FoldDetail {
+    pub speaker: String,
+    /// From 1.
+    pub fold: usize,
+    pub held_out: Vec<String>,
+    pub results: Vec<EstimatorResult>,
+}
+
+/// A paired comparison of two estimators of one speaker (or of every
+/// speaker pooled, `speaker` = "all") over the held-out takes both scored.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Comparison {
+    pub speaker: String,
+    /// a − b.
+    pub a: Estimator,
+    pub b: Estimator,
+    /// None with no take scored by both.
+    pub stats: Option<crate::stats::Paired>,
+}
+
+/// The per-take global r that `a` and `b` both have, paired by take id.
+pub fn paired_globals(a: &EstimatorResult, b: &EstimatorResult) -> (Vec<f64>, Vec<f64>) {
+    let mut out = (Vec::new(), Vec::new());
+    for ua in &a.utterances {
+        if let (Some(ga), Some(gb)) = (ua.global, b.utterances.iter().find(|ub| ub.id == ua.id).and_then(|ub| ub.global)) {
+            out.0.push(ga);
+            out.1.push(gb);
+        }
+    }
+    out
+}
+
+/// "+0.085 [+0.061, +0.109], p = 0.0078 (n = 8)" or "—".
+pub fn comparison_cell(s: &Option<crate::stats::Paired>) -> String {
+    match s {
+        Some(p) => format!("{:+.3} [{:+.3}, {:+.3}], p = {} (n = {})", p.mean_diff, p.ci95[0], p.ci95[1], format_p(p.wilcoxon_p), p.n),
+        None => "—".into(),
+    }
+}
+
+/// A p-value with 2 significant digits (3 decimals from 0.01 up).
+pub fn format_p(p: f64) -> String {
+    if p >= 0.01 { format!("{p:.3}") } else { format!("{p:.2e}") }
 }
 
 /// A table cell: `mean (s.d.)` or — when there is nothing to score.
@@ -171,6 +222,75 @@ pub fn format_table(rows: &[Vec<String>], left: usize) -> String {
 }
 
 impl Report {
+    pub fn new(corpus: &str, results: Vec<EstimatorResult>) -> Report {
+        Report { corpus: corpus.to_string(), results, folds: Vec::new() }
+    }
+
+    /// Neural − linear for each speaker, and (beyond the paper) every
+    /// other estimator − neural; pooled over speakers too when there are
+    /// several.
+    pub fn comparisons(&self) -> Vec<Comparison> {
+        let mut speakers: Vec<&str> = Vec::new();
+        for r in &self.results {
+            if !speakers.contains(&r.speaker.as_str()) {
+                speakers.push(&r.speaker);
+            }
+        }
+        let mut out = Vec::new();
+        let mut pooled: Vec<(Estimator, Estimator, Vec<f64>, Vec<f64>)> = Vec::new();
+        for sp in &speakers {
+            let of = |e: Estimator| self.results.iter().find(|r| &r.speaker == sp && r.estimator == e);
+            let mut pairs = vec![(Estimator::Neural, Estimator::Linear)];
+            for r in self.results.iter().filter(|r| &r.speaker == sp && !Estimator::PAPER.contains(&r.estimator)) {
+                pairs.push((r.estimator, Estimator::Neural));
+            }
+            for (a, b) in pairs {
+                let (Some(ra), Some(rb)) = (of(a), of(b)) else { continue };
+                let (va, vb) = paired_globals(ra, rb);
+                out.push(Comparison { speaker: sp.to_string(), a, b, stats: crate::stats::paired(&va, &vb) });
+                match pooled.iter_mut().find(|p| p.0 == a && p.1 == b) {
+                    Some(p) => {
+                        p.2.extend(va);
+                        p.3.extend(vb);
+                    }
+                    None => pooled.push((a, b, va, vb)),
+                }
+            }
+        }
+        if speakers.len() > 1 {
+            for (a, b, va, vb) in pooled {
+                out.push(Comparison { speaker: "all".into(), a, b, stats: crate::stats::paired(&va, &vb) });
+            }
+        }
+        out
+    }
+
+    /// The comparisons as text lines under Table 3.
+    pub fn comparisons_table(&self) -> String {
+        let comps = self.comparisons();
+        if comps.is_empty() {
+            return String::new();
+        }
+        let mut rows = vec![vec!["speaker".to_string(), "comparison".into(), "takes".into(), "mean diff".into(), "95% CI (bootstrap)".into(), "Wilcoxon p".into()]];
+        for c in &comps {
+            let name = format!("{} − {}", c.a.name(), c.b.name());
+            match &c.stats {
+                Some(p) => rows.push(vec![
+                    c.speaker.clone(),
+                    name,
+                    p.n.to_string(),
+                    format!("{:+.3}", p.mean_diff),
+                    format!("[{:+.3}, {:+.3}]", p.ci95[0], p.ci95[1]),
+                    format_p(p.wilcoxon_p),
+                ]),
+                None => rows.push(vec![c.speaker.clone(), name, "0".into(), "—".into(), "—".into(), "—".into()]),
+            }
+        }
+        let mut out = String::from("\nPaired over the held-out takes (global r per take; a − b):\n");
+        out.push_str(&format_table(&rows, 2));
+        out
+    }
+
     /// The regions of every result, in order of first appearance.
     pub fn region_names(&self) -> Vec<String> {
         let mut regions: Vec<String> = Vec::new();
@@ -203,8 +323,15 @@ impl Report {
             }
             rows.push(row);
         }
-        let mut out = format!("Pearson r, mean (s.d.) over held-out takes — corpus {}\n", self.corpus);
+        let over = if self.folds.is_empty() {
+            "held-out takes".to_string()
+        } else {
+            let speakers = self.folds.iter().map(|f| &f.speaker).collect::<std::collections::BTreeSet<_>>().len();
+            format!("the held-out takes of {} folds (cross-validation by take, {} speaker(s))", self.folds.len(), speakers)
+        };
+        let mut out = format!("Pearson r, mean (s.d.) over {over} — corpus {}\n", self.corpus);
         out.push_str(&format_table(&rows, 2));
+        out.push_str(&self.comparisons_table());
         out
     }
 
@@ -245,7 +372,41 @@ impl Report {
                 })
             })
             .collect();
-        json!({"corpus": self.corpus, "results": results})
+        let paired = |p: &Option<crate::stats::Paired>| match p {
+            Some(p) => json!({"n": p.n, "mean_diff": p.mean_diff, "ci95": p.ci95, "wilcoxon_p": p.wilcoxon_p}),
+            None => json!({"n": 0, "mean_diff": Value::Null, "ci95": Value::Null, "wilcoxon_p": Value::Null}),
+        };
+        let comparisons: Vec<Value> = self
+            .comparisons()
+            .iter()
+            .map(|c| {
+                let mut v = paired(&c.stats);
+                v["speaker"] = json!(c.speaker);
+                v["a"] = json!(c.a.name());
+                v["b"] = json!(c.b.name());
+                v
+            })
+            .collect();
+        let mut out = json!({"corpus": self.corpus, "results": results, "comparisons": comparisons});
+        if !self.folds.is_empty() {
+            let folds: Vec<Value> = self
+                .folds
+                .iter()
+                .map(|f| {
+                    let res: Vec<Value> = f
+                        .results
+                        .iter()
+                        .map(|r| {
+                            let per_take: Vec<Value> = r.utterances.iter().map(|u| json!({"id": u.id, "global": u.global})).collect();
+                            json!({"estimator": r.estimator.name(), "k": r.k, "variance_explained": r.variance_explained, "global": summary(&r.global), "utterances": per_take})
+                        })
+                        .collect();
+                    json!({"speaker": f.speaker, "fold": f.fold, "held_out": f.held_out, "results": res})
+                })
+                .collect();
+            out["folds"] = json!(folds);
+        }
+        out
     }
 }
 
@@ -288,7 +449,7 @@ mod tests {
         let r = EstimatorResult::new("S", Estimator::Linear, 2, 0.99, &regions, vec![s.clone(), s]);
         assert_eq!(r.global.unwrap().n, 2);
         assert!(r.regions[1].1.is_none());
-        let report = Report { corpus: "c".into(), results: vec![r] };
+        let report = Report::new("c", vec![r]);
         assert!(report.table().contains("1.000 (0.000)"));
         let j = report.json();
         assert_eq!(j["results"][0]["regions"]["b"]["mean"], serde_json::Value::Null);

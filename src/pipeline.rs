@@ -21,8 +21,8 @@ use nalgebra::DMatrix;
 use rayon::prelude::*;
 
 use crate::audio::Signal;
-use crate::corpus::{Corpus, CorpusError, HoldOut, Role, Track, Utterance};
-use crate::eval::{self, EstimatorResult, Report};
+use crate::corpus::{Corpus, CorpusError, Folds, HoldOut, Role, Track, Utterance};
+use crate::eval::{self, EstimatorResult, FoldDetail, Report, UtteranceScore};
 use crate::features::{self, FeatureConfig, FeatureError, Features, FrameTimes};
 use crate::model::{Estimator, FaceModel, ModelError, Progress, RegionInfo, Sequence, Smoothing, SourceInfo, TakeFrames, TrainParams, TrainSet};
 use crate::smooth::{SmoothError, ZeroPhaseLowpass};
@@ -87,10 +87,16 @@ fn load_utterance(corpus: &Corpus, u: &Utterance, config: &FeatureConfig, channe
 }
 
 impl SpeakerData {
-    /// Loads every utterance of `speaker` (features computed in parallel).
+    /// Loads every utterance of `speaker` (features computed in parallel),
+    /// train and test as `hold_out` says.
     pub fn load(corpus: &Corpus, speaker: &str, config: &FeatureConfig, hold_out: HoldOut) -> Result<Self, PipelineError> {
+        Self::load_with_roles(corpus, speaker, config, corpus.split(hold_out))
+    }
+
+    /// [`SpeakerData::load`] with the role of every corpus utterance given
+    /// (a cross-validation fold, [`Corpus::fold_roles`]).
+    pub fn load_with_roles(corpus: &Corpus, speaker: &str, config: &FeatureConfig, roles: Vec<Role>) -> Result<Self, PipelineError> {
         config.validate().map_err(|error| PipelineError::Feature { path: corpus.manifest_path.clone(), error })?;
-        let roles = corpus.split(hold_out);
         let picked: Vec<(&Utterance, Role)> =
             corpus.utterances.iter().zip(roles).filter(|(u, _)| u.speaker == speaker).collect();
         if picked.is_empty() {
@@ -297,7 +303,9 @@ pub fn experiment(
     let mut warnings = Vec::new();
     let mut results = Vec::new();
     let mut models = Vec::new();
-    for speaker in corpus.speakers() {
+    let speakers = corpus.speakers();
+    for (si, speaker) in speakers.iter().cloned().enumerate() {
+        progress.stage(&format!("speaker {speaker}"), si, speakers.len());
         let has_test = corpus.utterances.iter().zip(&roles).any(|(u, r)| u.speaker == speaker && *r == Role::Test);
         if !has_test {
             warnings.push(format!("speaker {speaker}: no held-out take (every sentence has one take): skipped"));
@@ -318,7 +326,94 @@ pub fn experiment(
             corpus.manifest_path.display()
         )));
     }
-    Ok((Report { corpus: corpus.name.clone(), results }, models, warnings))
+    Ok((Report::new(&corpus.name, results), models, warnings))
+}
+
+/// Cross-validation by take: per speaker, per fold ([`Corpus::fold_roles`]),
+/// train on the speaker's other takes and score the fold's; the report
+/// pools every fold's held-out takes (each take scored once), with the
+/// per-fold detail in [`Report::folds`]. `progress` is told each fold as a
+/// stage.
+pub fn cross_validate(
+    corpus: &Corpus,
+    params: &TrainParams,
+    config: &FeatureConfig,
+    folds: Folds,
+    progress: &dyn Progress,
+) -> Result<(Report, Vec<String>), PipelineError> {
+    params.check()?;
+    let mut warnings = Vec::new();
+    if corpus.has_manifest_split() {
+        warnings.push(format!("{}: the manifest's train/test split is ignored: every take is held out in one fold", corpus.manifest_path.display()));
+    }
+    let mut details = Vec::new();
+    let mut results = Vec::new();
+    let speakers = corpus.speakers();
+    for (si, speaker) in speakers.iter().cloned().enumerate() {
+        let fold_roles = corpus.fold_roles(&speaker, folds);
+        let n_folds = fold_roles.len();
+        let mut speaker_folds: Vec<FoldDetail> = Vec::new();
+        for (f, roles) in fold_roles.into_iter().enumerate() {
+            progress.stage(&format!("speaker {speaker} ({}/{}), fold {}/{n_folds}", si + 1, speakers.len(), f + 1), f, n_folds);
+            let trains = corpus.utterances.iter().zip(&roles).filter(|(u, r)| u.speaker == speaker && **r == Role::Train).count();
+            if trains == 0 {
+                warnings.push(format!("speaker {speaker}: a single take, nothing to train on without it: not cross-validated"));
+                continue;
+            }
+            let data = SpeakerData::load_with_roles(corpus, &speaker, config, roles)?;
+            let held_out: Vec<String> = data.test_utterances().map(|u| u.id.clone()).collect();
+            let set = match data.train_set() {
+                Ok(s) => s,
+                Err(e) => {
+                    warnings.push(format!("speaker {speaker}, fold {}: {e}: not scored", f + 1));
+                    continue;
+                }
+            };
+            for w in &data.warnings {
+                if !warnings.contains(w) {
+                    warnings.push(w.clone());
+                }
+            }
+            let model = params.fit(&set, progress).map_err(|e| match e {
+                ModelError::Data(m) => PipelineError::Data(format!("speaker {speaker}, fold {}: {m}", f + 1)),
+                other => other.into(),
+            })?;
+            speaker_folds.push(FoldDetail { speaker: speaker.clone(), fold: f + 1, held_out, results: score(&model, &data)? });
+        }
+        results.extend(pool_folds(&speaker, &speaker_folds));
+        details.extend(speaker_folds);
+    }
+    if results.is_empty() {
+        return Err(PipelineError::Data(format!("{}: no fold could be trained and scored", corpus.manifest_path.display())));
+    }
+    Ok((Report { corpus: corpus.name.clone(), results, folds: details }, warnings))
+}
+
+/// One result per estimator over every fold's held-out takes of a speaker:
+/// regions by name as in the first fold, K the most common over folds.
+fn pool_folds(speaker: &str, folds: &[FoldDetail]) -> Vec<EstimatorResult> {
+    let Some(first) = folds.first() else { return Vec::new() };
+    let mut out = Vec::new();
+    for r0 in &first.results {
+        let regions: Vec<RegionInfo> = r0.regions.iter().map(|(n, _)| RegionInfo { name: n.clone(), columns: Vec::new() }).collect();
+        let mut ks: Vec<usize> = Vec::new();
+        let mut var = 0.0;
+        let mut scores: Vec<UtteranceScore> = Vec::new();
+        for f in folds {
+            let Some(r) = f.results.iter().find(|r| r.estimator == r0.estimator) else { continue };
+            ks.push(r.k);
+            var += r.variance_explained;
+            for u in &r.utterances {
+                let mut u = u.clone();
+                u.regions = regions.iter().map(|reg| (reg.name.clone(), u.regions.iter().find(|(n, _)| n == &reg.name).and_then(|(_, v)| *v))).collect();
+                scores.push(u);
+            }
+        }
+        ks.sort_unstable();
+        let k = ks.iter().copied().max_by_key(|k| (ks.iter().filter(|x| *x == k).count(), std::cmp::Reverse(*k))).unwrap_or(r0.k);
+        out.push(EstimatorResult::new(speaker, r0.estimator, k, var / ks.len().max(1) as f64, &regions, scores));
+    }
+    out
 }
 
 /// Scores a trained model on the corpus's test takes of its speaker.
@@ -351,5 +446,5 @@ pub fn evaluate_model(model: &FaceModel, model_path: &Path, corpus: &Corpus, hol
     data.columns = model.columns.clone();
     data.regions = model.regions.clone();
     let results = score(model, &data)?;
-    Ok((Report { corpus: corpus.name.clone(), results }, data.warnings))
+    Ok((Report::new(&corpus.name, results), data.warnings))
 }

@@ -128,7 +128,8 @@ pub fn run(
             if let Some(note) = &split.note {
                 warnings.push(format!("speaker {speaker}: {note}"));
             }
-            for &(est, k) in &combos {
+            for (ci, &(est, k)) in combos.iter().enumerate() {
+                progress.stage(&format!("speaker {speaker}, {label}: {} ±{k}", est.name()), ci, combos.len());
                 let p = TrainParams { context: k, ..params.clone() };
                 let t0 = Instant::now();
                 let context = if est == Estimator::Tcn { (p.tcn_params().receptive_field() - 1) / 2 } else { k };
@@ -186,7 +187,7 @@ fn speaker_error(speaker: &str, e: ModelError) -> PipelineError {
 
 impl Study {
     fn report(&self) -> Report {
-        Report { corpus: self.corpus.clone(), results: self.rows.iter().map(|r| r.result.clone()).collect() }
+        Report::new(&self.corpus, self.rows.iter().map(|r| r.result.clone()).collect())
     }
 
     /// The best row by mean global r (the first of equals).

@@ -85,6 +85,9 @@ pub enum BenchWhat {
         #[arg(long)]
         keep: Option<std::path::PathBuf>,
     },
+    /// Which validation split serves the nets best, judged on training takes
+    /// only (inner cross-validation; the test takes are dropped).
+    ValSplit(super::split_bench::SplitBenchArgs),
     /// (bench long's baseline child: whole file in memory.)
     #[command(hide = true)]
     LongBatchChild { audio: std::path::PathBuf },
@@ -106,6 +109,7 @@ pub fn run(args: BenchArgs) -> anyhow::Result<ExitCode> {
         BenchWhat::Playback { secs } => bench_playback(secs),
         BenchWhat::Long { minutes, keep } => super::long_bench::bench_long(minutes, keep.as_deref()),
         BenchWhat::LongBatchChild { audio } => super::long_bench::batch_child(&audio),
+        BenchWhat::ValSplit(args) => super::split_bench::run(args),
     }
 }
 

@@ -19,6 +19,7 @@ mod render_bench;
 mod render_cmd;
 #[cfg(feature = "viewer")]
 mod view_cmd;
+mod split_bench;
 mod study_cmd;
 mod synth_cmd;
 
@@ -99,11 +100,15 @@ pub fn run() -> anyhow::Result<ExitCode> {
     // train and eval put one feature frame on each face frame (the corpus
     // rate) unless --rate is given explicitly.
     if let Some((_, sub)) = matches.subcommand() {
-        let given = sub.try_get_raw("frame_rate_hz").is_ok() && sub.value_source("frame_rate_hz") == Some(ValueSource::CommandLine);
+        let given_in = |m: &clap::ArgMatches| m.try_get_raw("frame_rate_hz").is_ok() && m.value_source("frame_rate_hz") == Some(ValueSource::CommandLine);
+        let given = given_in(sub);
         match &mut cli.command {
             Command::Train(a) => a.train.rate_given = given,
             Command::Eval(a) => a.train.rate_given = given,
             Command::Study(a) => a.train.rate_given = given,
+            Command::Bench(bench::BenchArgs { what: bench::BenchWhat::ValSplit(a) }) => {
+                a.train.rate_given = sub.subcommand().is_some_and(|(_, m)| given_in(m));
+            }
             _ => {}
         }
     }

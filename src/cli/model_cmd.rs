@@ -9,7 +9,7 @@ use anyhow::Context;
 use clap::Args;
 use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 
-use talkface::corpus::{Corpus, HoldOut};
+use talkface::corpus::{Corpus, Folds, HoldOut};
 use talkface::features::{FeatureConfig, FrameTimes};
 use talkface::model::neural::TrainReport;
 use talkface::model::{Estimator, FaceModel, LinearParams, NeuralParams, PcaParams, Progress, Smoothing, SplitParams, TrainParams, ValSplit};
@@ -51,13 +51,15 @@ pub struct TrainArgs {
     #[arg(long, default_value_t = 6)]
     pub max_fail: usize,
     /// Fraction of the training frames held back for early stopping and the
-    /// ridge penalty; 0 = none.
+    /// ridge penalty by blocks and tail (takes hold back whole takes); 0 =
+    /// no validation at all.
     #[arg(long, default_value_t = 0.15, value_name = "FRACTION")]
     pub val_fraction: f64,
-    /// Which training frames validate: blocks (evenly spaced blocks within
-    /// every training take), takes (one training take of each sentence
-    /// with 3 or more) or tail (the last frames, contiguous: the old way).
-    #[arg(long, value_enum, default_value_t = ValSplit::Blocks, value_name = "METHOD")]
+    /// Which training frames validate: takes (one training take of each
+    /// sentence with 3 or more; blocks where none has), blocks (evenly
+    /// spaced blocks within every training take) or tail (the last frames,
+    /// contiguous: the old way).
+    #[arg(long, value_enum, default_value_t = ValSplit::Takes, value_name = "METHOD")]
     pub val_split: ValSplit,
     /// Length of a validation block of `--val-split blocks` (seconds).
     #[arg(long, default_value_t = 1.0, value_name = "SECS")]
@@ -160,10 +162,14 @@ impl TrainArgs {
     }
 }
 
-/// One progress bar per net on a terminal; nothing otherwise.
+/// On a terminal: a bar for the stages of a long run (speakers, folds,
+/// study rows), one per LM net, and one per Adam-trained estimator (MLP,
+/// TCN); nothing otherwise.
 pub struct Bars {
     multi: Option<MultiProgress>,
     bars: Mutex<Vec<Option<ProgressBar>>>,
+    stage: Mutex<Option<ProgressBar>>,
+    adam: Mutex<Vec<(String, ProgressBar)>>,
     label: String,
     epochs: usize,
 }
@@ -171,7 +177,14 @@ pub struct Bars {
 impl Bars {
     pub fn new(label: &str, epochs: usize) -> Self {
         let multi = std::io::stderr().is_terminal().then(MultiProgress::new);
-        Self { multi, bars: Mutex::new(Vec::new()), label: label.to_string(), epochs }
+        Self { multi, bars: Mutex::new(Vec::new()), stage: Mutex::new(None), adam: Mutex::new(Vec::new()), label: label.to_string(), epochs }
+    }
+
+    fn styled(&self, len: u64, template: &str) -> Option<ProgressBar> {
+        let multi = self.multi.as_ref()?;
+        let b = multi.add(ProgressBar::new(len));
+        b.set_style(ProgressStyle::with_template(template).unwrap().progress_chars("=> "));
+        Some(b)
     }
 
     fn bar(&self, net: usize) -> Option<ProgressBar> {
@@ -198,6 +211,37 @@ impl Bars {
 }
 
 impl Progress for Bars {
+    fn stage(&self, what: &str, done: usize, total: usize) {
+        let mut stage = self.stage.lock().unwrap();
+        if stage.is_none() {
+            *stage = self.styled(total as u64, "{prefix} [{bar:30}] {pos:>3}/{len} {msg} ({elapsed})");
+        }
+        if let Some(b) = stage.as_ref() {
+            b.set_prefix(self.label.clone());
+            b.set_length(total as u64);
+            b.set_position(done as u64);
+            b.set_message(what.to_string());
+        }
+    }
+
+    fn adam_epoch(&self, label: &str, epoch: usize, max: usize, train_mse: f64, val_mse: Option<f64>) {
+        let mut adam = self.adam.lock().unwrap();
+        if !adam.iter().any(|(l, _)| l == label) {
+            let Some(b) = self.styled(max as u64, "{prefix} [{bar:30}] {pos:>3}/{len} {msg}") else { return };
+            b.set_prefix(format!("{} {label:>6}", self.label));
+            adam.push((label.to_string(), b));
+        }
+        let (_, b) = adam.iter().find(|(l, _)| l == label).expect("just added");
+        if epoch == 1 {
+            b.reset();
+        }
+        b.set_position(epoch as u64);
+        b.set_message(match val_mse {
+            Some(v) => format!("train mse {train_mse:.3e} val {v:.3e}"),
+            None => format!("train mse {train_mse:.3e}"),
+        });
+    }
+
     fn epoch(&self, net: usize, epoch: usize, train_mse: f64, mu: f64) {
         if let Some(b) = self.bar(net) {
             b.set_position(epoch as u64);
@@ -288,6 +332,12 @@ pub struct EvalCmd {
     /// Replace the JSON file if it exists.
     #[arg(long)]
     pub force: bool,
+    /// Cross-validation by take instead of the paper's single split: K
+    /// folds of takes (take i of a speaker's s-th sentence in fold
+    /// (i + s) mod K), or `all` (each take held out in turn). Every take
+    /// is scored once; Table 3 pools the folds.
+    #[arg(long, value_name = "K|all", conflicts_with = "model")]
+    pub folds: Option<Folds>,
     #[command(flatten)]
     pub train: TrainArgs,
 }
@@ -322,10 +372,15 @@ pub fn eval(args: EvalCmd) -> anyhow::Result<ExitCode> {
         }
         None => {
             let params = args.train.params();
-            let bars = Bars::new("train", params.neural.epochs);
-            let (report, _, warnings) =
-                pipeline::experiment(&corpus, &params, &args.train.features_for(&corpus), args.train.test_take, &bars)?;
-            (report, warnings)
+            let bars = Bars::new("eval", params.neural.epochs);
+            let config = args.train.features_for(&corpus);
+            match args.folds {
+                Some(folds) => pipeline::cross_validate(&corpus, &params, &config, folds, &bars)?,
+                None => {
+                    let (report, _, warnings) = pipeline::experiment(&corpus, &params, &config, args.train.test_take, &bars)?;
+                    (report, warnings)
+                }
+            }
         }
     };
     warn_all(&warnings);

@@ -8,7 +8,7 @@ use anyhow::Context;
 use clap::Args;
 
 use talkface::corpus::Corpus;
-use talkface::model::{Estimator, Quiet};
+use talkface::model::Estimator;
 use talkface::study::{self, StudyGrid};
 
 use super::model_cmd::TrainArgs;
@@ -64,7 +64,8 @@ pub fn run(args: StudyArgs) -> anyhow::Result<ExitCode> {
     eprintln!("study: {} feature sets x {} estimator/context pairs per speaker", grid.feature_sets.len(), grid.combos().len());
     let mut done = 0;
     let t0 = std::time::Instant::now();
-    let (result, warnings) = study::run(&corpus, &base, &params, &grid, args.train.test_take, &Quiet, &mut |row| {
+    let bars = super::model_cmd::Bars::new("study", params.neural.epochs);
+    let (result, warnings) = study::run(&corpus, &base, &params, &grid, args.train.test_take, &bars, &mut |row| {
         done += 1;
         eprintln!(
             "  [{done}/{combos} of speaker {}] {} {} ±{}: global r {} ({:.1} s)",

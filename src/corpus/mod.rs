@@ -118,6 +118,32 @@ impl std::str::FromStr for HoldOut {
     }
 }
 
+/// Cross-validation by take (`eval --folds`): every take of a speaker is
+/// held out in exactly one fold, and the models of each fold train on the
+/// speaker's other takes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Folds {
+    /// k folds: take i (in take order) of the s-th sentence of a speaker
+    /// goes to fold (i + s) mod k, so that a fold holds about one take of
+    /// each sentence and folds stay balanced when sentences have one take.
+    K(usize),
+    /// Each take on its own (leave one take out).
+    All,
+}
+
+impl std::str::FromStr for Folds {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "all" | "takes" => Ok(Self::All),
+            n => match n.parse::<usize>() {
+                Ok(k) if k >= 2 => Ok(Self::K(k)),
+                _ => Err(format!("`{s}`: expected a number of folds (2 or more) or `all` (leave one take out)")),
+            },
+        }
+    }
+}
+
 /// An opened, validated corpus.
 #[derive(Debug, Clone)]
 pub struct Corpus {
@@ -390,6 +416,49 @@ impl Corpus {
                 };
                 if u.take == held { Role::Test } else { Role::Train }
             })
+            .collect()
+    }
+
+    /// The roles of every utterance (same order as `utterances`) in each
+    /// cross-validation fold of `speaker`: test = the fold's takes of that
+    /// speaker, train = the speaker's other takes; other speakers' takes
+    /// are train (they are not loaded for this speaker). A manifest
+    /// `split` is ignored. Folds without a test take are left out.
+    pub fn fold_roles(&self, speaker: &str, folds: Folds) -> Vec<Vec<Role>> {
+        let mine: Vec<usize> = (0..self.utterances.len()).filter(|&i| self.utterances[i].speaker == speaker).collect();
+        let mut sentences: Vec<&str> = Vec::new();
+        for &i in &mine {
+            if !sentences.contains(&self.utterances[i].sentence.as_str()) {
+                sentences.push(&self.utterances[i].sentence);
+            }
+        }
+        // The fold of each of the speaker's utterances.
+        let mut fold_of = vec![0usize; self.utterances.len()];
+        let k = match folds {
+            Folds::All => {
+                for (f, &i) in mine.iter().enumerate() {
+                    fold_of[i] = f;
+                }
+                mine.len()
+            }
+            Folds::K(k) => {
+                for (si, sentence) in sentences.iter().enumerate() {
+                    let mut takes: Vec<usize> = mine.iter().copied().filter(|&i| self.utterances[i].sentence == *sentence).collect();
+                    takes.sort_by_key(|&i| (self.utterances[i].take, i));
+                    for (pos, &i) in takes.iter().enumerate() {
+                        fold_of[i] = (pos + si) % k;
+                    }
+                }
+                k
+            }
+        };
+        (0..k)
+            .map(|f| {
+                (0..self.utterances.len())
+                    .map(|i| if self.utterances[i].speaker == speaker && fold_of[i] == f { Role::Test } else { Role::Train })
+                    .collect::<Vec<Role>>()
+            })
+            .filter(|roles| roles.contains(&Role::Test))
             .collect()
     }
 

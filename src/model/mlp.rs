@@ -349,13 +349,28 @@ impl EpochLoop<'_> {
     /// minibatch `items` (its loss a mean over the batch) into `grad` and
     /// returns the batch's sum of squared errors; `train_sse(p)` and
     /// `val_sse(p)` score the whole training side and the validation block.
+    #[cfg(test)]
     pub(crate) fn run(
+        &self,
+        params: Vec<f64>,
+        decay: &[bool],
+        batch_grad: impl FnMut(&[f64], &[usize], &mut [f64]) -> f64,
+        train_sse: impl Fn(&[f64]) -> f64,
+        val_sse: impl Fn(&[f64]) -> f64,
+    ) -> (Vec<f64>, AdamReport) {
+        self.run_with(params, decay, batch_grad, train_sse, val_sse, |_, _, _| {})
+    }
+
+    /// [`EpochLoop::run`], telling `on_epoch` (epoch, training MSE,
+    /// validation MSE) after every epoch.
+    pub(crate) fn run_with(
         &self,
         mut params: Vec<f64>,
         decay: &[bool],
         mut batch_grad: impl FnMut(&[f64], &[usize], &mut [f64]) -> f64,
         train_sse: impl Fn(&[f64]) -> f64,
         val_sse: impl Fn(&[f64]) -> f64,
+        mut on_epoch: impl FnMut(usize, f64, Option<f64>),
     ) -> (Vec<f64>, AdamReport) {
         let has_val = self.val_values > 0;
         let val_mse = |p: &[f64]| val_sse(p) / self.val_values as f64;
@@ -386,6 +401,7 @@ impl EpochLoop<'_> {
             let train_mse = epoch_sse / self.train_values as f64;
             if has_val {
                 let v = val_mse(&params);
+                on_epoch(epoch, train_mse, Some(v));
                 if v < best_val {
                     best_val = v;
                     best_p.copy_from_slice(&params);
@@ -396,6 +412,7 @@ impl EpochLoop<'_> {
                     fails += 1;
                 }
             } else {
+                on_epoch(epoch, train_mse, None);
                 best_p.copy_from_slice(&params);
                 best_epoch = epoch;
                 best_train = train_mse;
@@ -674,11 +691,12 @@ impl MlpParams {
     /// Trains on `inputs` (frames × features) → `targets` (frames × K),
     /// validating on the last `val_fraction` of the frames.
     pub fn fit(&self, inputs: &DMatrix<f64>, targets: &DMatrix<f64>) -> Result<Mlp, ModelError> {
-        self.fit_split(inputs, targets, &super::split::Split::tail(inputs.nrows(), self.val_fraction).val)
+        self.fit_split(inputs, targets, &super::split::Split::tail(inputs.nrows(), self.val_fraction).val, &super::Quiet)
     }
 
-    /// [`MlpParams::fit`] validating on the frames where `val` is true.
-    pub fn fit_split(&self, inputs: &DMatrix<f64>, targets: &DMatrix<f64>, val: &[bool]) -> Result<Mlp, ModelError> {
+    /// [`MlpParams::fit`] validating on the frames where `val` is true,
+    /// telling `progress` each epoch.
+    pub fn fit_split(&self, inputs: &DMatrix<f64>, targets: &DMatrix<f64>, val: &[bool], progress: &dyn super::Progress) -> Result<Mlp, ModelError> {
         self.check()?;
         let (n, d) = inputs.shape();
         let k = targets.ncols();
@@ -736,12 +754,13 @@ impl MlpParams {
             train_values: n_train * k,
             val_values: n_val * k,
         };
-        let (best_p, report) = epoch_loop.run(
+        let (best_p, report) = epoch_loop.run_with(
             self.init(&arch),
             &arch.decay_mask(),
             batch_grad,
             |p| sse_all(&arch, p, x_train, t_train, n_train),
             |p| sse_all(&arch, p, x_val, t_val, n_val),
+            |e, t, v| progress.adam_epoch("mlp", e, self.epochs, t, v),
         );
         let layers = (0..arch.n_layers())
             .map(|l| {

@@ -311,12 +311,12 @@ impl TrainParams {
                 if est == Estimator::Ridge {
                     Ok(Fitted::Ridge(self.ridge_params().fit_split(&x, &y, val)?.0))
                 } else {
-                    Ok(Fitted::Mlp(self.mlp_params().fit_split(&x, &y, val)?))
+                    Ok(Fitted::Mlp(self.mlp_params().fit_split(&x, &y, val, progress)?))
                 }
             }
             Estimator::Tcn => {
                 let (xs, ys, flags) = self.tcn_sequences(data, pca, val)?;
-                Ok(Fitted::Tcn(self.tcn_params().fit_split(&xs, &ys, &flags)?))
+                Ok(Fitted::Tcn(self.tcn_params().fit_split(&xs, &ys, &flags, progress)?))
             }
         }
     }

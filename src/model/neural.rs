@@ -80,6 +80,11 @@ pub enum StopReason {
 pub trait Progress: Sync {
     fn epoch(&self, net: usize, epoch: usize, train_mse: f64, mu: f64);
     fn done(&self, net: usize, report: &TrainReport);
+    /// A stage of a long run (a speaker, a fold, a study row) begins:
+    /// `done` of `total` stages are finished.
+    fn stage(&self, _what: &str, _done: usize, _total: usize) {}
+    /// An epoch of an Adam-trained estimator (`label`: mlp, tcn) ended.
+    fn adam_epoch(&self, _label: &str, _epoch: usize, _max: usize, _train_mse: f64, _val_mse: Option<f64>) {}
 }
 
 /// No display.

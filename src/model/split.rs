@@ -3,23 +3,26 @@
 //! penalty. Held-out (test) takes are never part of it: it divides the
 //! training takes only.
 //!
-//! * [`ValSplit::Blocks`] (default): blocks of [`SplitParams::block_secs`]
-//!   (1 s) cut within each training take, a fraction
-//!   [`SplitParams::fraction`] (0.15) of the frames taken as evenly spaced
-//!   blocks through the whole training set. Every take, so every sentence,
-//!   keeps most of its frames in training.
-//! * [`ValSplit::Takes`]: for each sentence with 3 or more training takes,
-//!   the one with the largest take number (the same rule as the test split);
-//!   sentences with fewer keep all theirs. With no such sentence it falls
-//!   back to blocks (and says so).
+//! * [`ValSplit::Takes`] (default): for each sentence with 3 or more
+//!   training takes, the one with the largest take number (the same rule
+//!   as the test split); sentences with fewer keep all theirs. With no such
+//!   sentence it falls back to blocks (and says so).
+//! * [`ValSplit::Blocks`]: blocks of [`SplitParams::block_secs`] (1 s) cut
+//!   within each training take, a fraction [`SplitParams::fraction`]
+//!   (0.15) of the frames taken as evenly spaced blocks through the whole
+//!   training set. Every take, so every sentence, keeps most of its frames
+//!   in training.
 //! * [`ValSplit::Tail`]: the last `fraction` of the training frames,
 //!   contiguous: what talkface did before (and what model files without a
 //!   `split` field were trained with). In a corpus ordered by sentence these
 //!   are the last sentences' training takes, so the estimators never train
 //!   on those sentences while their held-out takes are still scored.
 //!
-//! The default was chosen on the training takes of the shared corpora only
-//! (`talkface bench val-split`, README).
+//! The default was chosen on the training takes of the shared corpora and
+//! the synthetic one only (`talkface bench val-split`: the test takes
+//! dropped, 4-fold cross-validation over the training takes, seeds 1–3;
+//! README): takes beat the tail on every corpus with 3 or more training
+//! takes a sentence and matched or beat blocks.
 
 use serde::{Deserialize, Serialize};
 
@@ -30,9 +33,10 @@ use super::ModelError;
 #[serde(rename_all = "lowercase")]
 pub enum ValSplit {
     /// Evenly spaced blocks within every training take.
-    #[default]
     Blocks,
-    /// One training take of each sentence that has 3 or more.
+    /// One training take of each sentence that has 3 or more (blocks where
+    /// none has).
+    #[default]
     Takes,
     /// The last frames, contiguous (before this setting existed).
     Tail,
@@ -62,7 +66,7 @@ pub struct SplitParams {
 
 impl Default for SplitParams {
     fn default() -> Self {
-        Self { method: ValSplit::Blocks, fraction: 0.15, block_secs: 1.0 }
+        Self { method: ValSplit::Takes, fraction: 0.15, block_secs: 1.0 }
     }
 }
 

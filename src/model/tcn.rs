@@ -488,12 +488,12 @@ impl TcnParams {
             return Err(ModelError::Data(format!("{n_utt} utterances: validation fraction {} leaves none to train on", self.val_fraction)));
         }
         let val: Vec<bool> = (0..n_utt).map(|i| i >= n_utt - n_val.min(n_utt)).collect();
-        self.fit_split(inputs, targets, &val)
+        self.fit_split(inputs, targets, &val, &super::Quiet)
     }
 
     /// Trains on the sequences where `val` is false, validating on the
-    /// others.
-    pub fn fit_split(&self, inputs: &[DMatrix<f64>], targets: &[DMatrix<f64>], val: &[bool]) -> Result<Tcn, ModelError> {
+    /// others, telling `progress` each epoch.
+    pub fn fit_split(&self, inputs: &[DMatrix<f64>], targets: &[DMatrix<f64>], val: &[bool], progress: &dyn super::Progress) -> Result<Tcn, ModelError> {
         self.check()?;
         let data = |m: String| Err(ModelError::Data(m));
         if inputs.len() != targets.len() || val.len() != inputs.len() {
@@ -561,12 +561,13 @@ impl TcnParams {
             train_values: train_frames * k,
             val_values: if n_val > 0 { val_frames * k } else { 0 },
         };
-        let (best_p, report) = epoch_loop.run(
+        let (best_p, report) = epoch_loop.run_with(
             self.init(&arch),
             &arch.decay_mask(),
             batch_grad,
             |p| sse_segments(&arch, p, &xs, &ts, &train_segs, rows),
             |p| sse_segments(&arch, p, &xs, &ts, &val_segs, rows),
+            |e, t, v| progress.adam_epoch("tcn", e, self.epochs, t, v),
         );
         let c = self.channels;
         Ok(Tcn {
