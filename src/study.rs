@@ -203,14 +203,28 @@ impl Study {
         self.rows.iter().find(|r| r.result.speaker == speaker && r.result.estimator == Estimator::Neural && r.features == "lsp")
     }
 
+    /// The row against its speaker's paper neural row (LSP), paired over
+    /// the held-out takes both scored: None for that row itself, without it,
+    /// or without a take in common.
+    pub fn vs_paper_neural(&self, row: &StudyRow) -> Option<crate::stats::Paired> {
+        let paper = self.paper_neural(&row.result.speaker)?;
+        if std::ptr::eq(paper, row) {
+            return None;
+        }
+        let (a, b) = eval::paired_globals(&row.result, &paper.result);
+        crate::stats::paired(&a, &b)
+    }
+
     /// One table: speaker, features, estimator, context, K, takes, train
-    /// seconds, then Global and the regions (mean (s.d.) over held-out takes).
+    /// seconds, then Global and the regions (mean (s.d.) over held-out
+    /// takes), and the row against the paper's neural row, paired.
     pub fn table(&self) -> String {
         let report = self.report();
         let regions = report.region_names();
         let mut header: Vec<String> =
             ["speaker", "features", "estimator", "context", "K", "takes", "train s", "Global"].map(String::from).to_vec();
         header.extend(regions.iter().cloned());
+        header.push("vs paper neural: diff [95% CI], Wilcoxon p".into());
         let mut rows = vec![header];
         for r in &self.rows {
             let e = &r.result;
@@ -232,6 +246,8 @@ impl Study {
             for name in &regions {
                 row.push(e.regions.iter().find(|(n, _)| n == name).map(|(_, s)| eval::cell(s)).unwrap_or_else(|| "—".into()));
             }
+            let is_paper = self.paper_neural(&e.speaker).is_some_and(|p| std::ptr::eq(p, r));
+            row.push(if is_paper { "(the paper's row)".into() } else { eval::comparison_cell(&self.vs_paper_neural(r)) });
             rows.push(row);
         }
         let mut out = format!(
@@ -260,12 +276,23 @@ impl Study {
     /// `context` and `train_secs`.
     pub fn json(&self) -> serde_json::Value {
         let mut v = self.report().json();
+        // The report's comparisons pair estimators within one speaker; a
+        // study's rows are each paired with the paper's neural row instead.
+        if let Some(obj) = v.as_object_mut() {
+            obj.remove("comparisons");
+        }
         if let Some(results) = v.get_mut("results").and_then(|r| r.as_array_mut()) {
             for (value, row) in results.iter_mut().zip(&self.rows) {
                 if let Some(obj) = value.as_object_mut() {
                     obj.insert("features".into(), row.features.clone().into());
                     obj.insert("context".into(), row.context.into());
                     obj.insert("train_secs".into(), row.train_secs.into());
+                    if let Some(p) = self.vs_paper_neural(row) {
+                        obj.insert(
+                            "vs_paper_neural".into(),
+                            serde_json::json!({"n": p.n, "mean_diff": p.mean_diff, "ci95": p.ci95, "wilcoxon_p": p.wilcoxon_p}),
+                        );
+                    }
                     if let Some(why) = &row.skipped {
                         obj.insert("skipped".into(), why.clone().into());
                     }

@@ -85,6 +85,9 @@ pub enum BenchWhat {
         #[arg(long)]
         keep: Option<std::path::PathBuf>,
     },
+    /// The paper's whole experiment at real size (3 speakers of ~20,000
+    /// training frames at 60/s) against the numpy version on the same corpus.
+    Experiment(super::experiment_bench::ExperimentBenchArgs),
     /// Which validation split serves the nets best, judged on training takes
     /// only (inner cross-validation; the test takes are dropped).
     ValSplit(super::split_bench::SplitBenchArgs),
@@ -110,10 +113,11 @@ pub fn run(args: BenchArgs) -> anyhow::Result<ExitCode> {
         BenchWhat::Long { minutes, keep } => super::long_bench::bench_long(minutes, keep.as_deref()),
         BenchWhat::LongBatchChild { audio } => super::long_bench::batch_child(&audio),
         BenchWhat::ValSplit(args) => super::split_bench::run(args),
+        BenchWhat::Experiment(args) => super::experiment_bench::run(args),
     }
 }
 
-fn python_has_scipy() -> bool {
+pub(crate) fn python_has_scipy() -> bool {
     std::process::Command::new("python3")
         .args(["-c", "import numpy, scipy"])
         .output()

@@ -5,6 +5,7 @@ mod bench;
 mod corpus_cmd;
 mod demo;
 mod deform_bench;
+mod experiment_bench;
 mod features_cmd;
 mod long_bench;
 #[cfg(feature = "viewer")]

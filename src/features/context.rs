@@ -66,11 +66,12 @@ pub fn stack(x: &DMatrix<f64>, k: usize) -> Result<DMatrix<f64>, ContextError> {
         return Err(ContextError::TooLong { k, window, frames, utterance: None });
     }
     let mut out = DMatrix::zeros(frames, window * dims);
+    // Column by column (the matrices are column-major): contiguous writes.
     for b in 0..window {
-        for t in 0..frames {
-            let src = (t + b).saturating_sub(k).min(frames - 1);
-            for c in 0..dims {
-                out[(t, b * dims + c)] = x[(src, c)];
+        for c in 0..dims {
+            let (src, dst) = (x.column(c), &mut out.column_mut(b * dims + c));
+            for t in 0..frames {
+                dst[t] = src[(t + b).saturating_sub(k).min(frames - 1)];
             }
         }
     }

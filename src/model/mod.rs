@@ -306,13 +306,13 @@ impl TrainParams {
         match est {
             Estimator::Linear => Ok(Fitted::Linear(self.linear.fit(&data.inputs, &pca.project(&data.targets))?)),
             Estimator::Neural => Ok(Fitted::Neural(self.neural.fit_split(&data.inputs, &pca.project(&data.targets), val, progress)?)),
-            Estimator::Ridge | Estimator::Mlp => {
+            Estimator::Ridge => {
+                let (train, held) = self.context_moments(data, pca, val)?;
+                Ok(Fitted::Ridge(self.ridge_params().fit_moments(&train, &held)?.0))
+            }
+            Estimator::Mlp => {
                 let (x, y) = self.context_rows(data, pca)?;
-                if est == Estimator::Ridge {
-                    Ok(Fitted::Ridge(self.ridge_params().fit_split(&x, &y, val)?.0))
-                } else {
-                    Ok(Fitted::Mlp(self.mlp_params().fit_split(&x, &y, val, progress)?))
-                }
+                Ok(Fitted::Mlp(self.mlp_params().fit_split(&x, &y, val, progress)?))
             }
             Estimator::Tcn => {
                 let (xs, ys, flags) = self.tcn_sequences(data, pca, val)?;
@@ -348,6 +348,62 @@ impl TrainParams {
             return Err(ModelError::Data("the TCN needs whole training utterances (none given)".into()));
         }
         Ok((xs, ys, flags))
+    }
+
+    /// The ridge map's sums over the complete frames of every training
+    /// utterance stacked with ±`context` frames (training and validation
+    /// frames apart), without holding the stacked rows of more than a few
+    /// utterances at once: groups of utterances are summed in parallel and
+    /// the groups added in order, so the result does not depend on the
+    /// thread count.
+    fn context_moments(&self, data: &TrainSet, pca: &Pca, val: &[bool]) -> Result<(ridge::Moments, ridge::Moments), ModelError> {
+        use rayon::prelude::*;
+        if data.sequences.is_empty() {
+            return Err(ModelError::Data("the context estimators need whole training utterances (none given)".into()));
+        }
+        // Each utterance's complete rows, stacked, with their split flags.
+        let rows_of = |s: &Sequence, flags: &[bool]| -> Result<(DMatrix<f64>, DMatrix<f64>, Vec<bool>), ModelError> {
+            let stacked = context::stack(&s.inputs, self.context).map_err(|e| ModelError::Data(format!("training utterance {}: {e}", s.id)))?;
+            let complete: Vec<usize> = (0..s.targets.nrows()).filter(|&r| s.targets.row(r).iter().all(|v| v.is_finite())).collect();
+            let x = stacked.select_rows(complete.iter());
+            let y = pca.project(&s.targets.select_rows(complete.iter()));
+            Ok((x, y, flags.to_vec()))
+        };
+        // The split flags of each utterance's complete frames.
+        let mut offsets = Vec::with_capacity(data.sequences.len());
+        let mut at = 0;
+        for s in &data.sequences {
+            let n = (0..s.targets.nrows()).filter(|&r| s.targets.row(r).iter().all(|v| v.is_finite())).count();
+            offsets.push((at, n));
+            at += n;
+        }
+        if at != val.len() {
+            return Err(ModelError::Data(format!("the training utterances hold {at} complete frames, the split {}", val.len())));
+        }
+        let first = data.sequences.iter().zip(&offsets).find(|(_, (_, n))| *n > 0).ok_or_else(|| ModelError::Data("no complete training frame".into()))?;
+        let (x0, y0, _) = rows_of(first.0, &val[first.1.0..first.1.0 + first.1.1])?;
+        let origin = ridge::Moments::new(ridge::column_means(&x0), ridge::column_means(&y0));
+        const GROUP: usize = 4;
+        let groups: Vec<(ridge::Moments, ridge::Moments)> = data
+            .sequences
+            .par_chunks(GROUP)
+            .zip(offsets.par_chunks(GROUP))
+            .map(|(seqs, offs)| {
+                let (mut train, mut held) = (origin.empty_like(), origin.empty_like());
+                for (s, &(start, n)) in seqs.iter().zip(offs) {
+                    let (x, y, flags) = rows_of(s, &val[start..start + n])?;
+                    train.add(&split::select_rows(&x, &flags, false), &split::select_rows(&y, &flags, false));
+                    held.add(&split::select_rows(&x, &flags, true), &split::select_rows(&y, &flags, true));
+                }
+                Ok((train, held))
+            })
+            .collect::<Result<_, ModelError>>()?;
+        let (mut train, mut held) = (origin.empty_like(), origin.empty_like());
+        for (t, h) in &groups {
+            train.merge(t);
+            held.merge(h);
+        }
+        Ok((train, held))
     }
 
     /// The complete frames of every training utterance, each stacked with

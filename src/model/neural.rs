@@ -12,7 +12,13 @@
 //!   a SplitMix64 stream seeded by (seed, k), so each net is reproducible on
 //!   its own and the result does not depend on the thread count.
 //! * LM: δ = −(JᵀJ + μI)⁻¹ Jᵀr with the analytic Jacobian J of the outputs
-//!   and r = y − t; μ starts at 1e-3, ×0.1 after a step that lowers the
+//!   and r = y − t. JᵀJ is never formed from J: a row of J is
+//!   [g ⊗ f, g, h, 1] (g the output gates w2 ∘ (1 − h²), f the inputs, h the
+//!   hidden activations), so every entry of JᵀJ is a sum over frames of a
+//!   product of two or four of g, h and f, and the distinct ones come from
+//!   a few small matrix products over blocks of frames ([`normal_equations`]):
+//!   about 4,900 multiply-adds a frame for P = 10 inputs and Q = 10 hidden
+//!   units instead of the 14,641 of JᵀJ (121 weights). μ starts at 1e-3, ×0.1 after a step that lowers the
 //!   training MSE (floored at 1e-20), ×10 until one does; training stops at
 //!   the epoch cap (default 100), when μ exceeds 1e10, when the gradient
 //!   2‖Jᵀr‖ falls below 1e-7, or after `max_fail` (default 6) epochs in a row
@@ -269,7 +275,7 @@ impl NeuralParams {
         let n_w = self.weights_per_net(d);
         let mut x = self.init(k, d);
         let mut h = DMatrix::zeros(f.nrows(), q);
-        let mut jac = DMatrix::zeros(f.nrows(), n_w);
+        let mut normal = NormalEquations::new(d, q);
         let mut y = DVector::zeros(f.nrows());
         let mut perf = forward(&x, d, q, f, &mut h, &mut y, t);
         let has_val = f_val.nrows() > 0;
@@ -282,14 +288,13 @@ impl NeuralParams {
         let mut val_fail = 0;
         let mut mu = self.mu_init;
         let mut trial = vec![0.0; n_w];
-        let mut jj = DMatrix::zeros(n_w, n_w);
         let mut a = DMatrix::zeros(n_w, n_w);
         let mut epoch = 0;
         let stop = loop {
-            // Jacobian of the outputs, gradient and Gauss-Newton matrix at x.
-            jacobian(&x, d, q, f, &h, &mut jac);
+            // Gradient and Gauss-Newton matrix at x.
             let r = &y - t;
-            let g = jac.tr_mul(&r);
+            normal.compute(&x, f, &h, &r);
+            let g = normal.jtr.clone();
             let gradient = 2.0 * g.norm();
             if perf == 0.0 {
                 break StopReason::PerfectFit;
@@ -306,10 +311,10 @@ impl NeuralParams {
             if has_val && val_fail >= self.max_fail {
                 break StopReason::ValidationStop;
             }
-            gram(&jac, &mut jj);
+            let jj = &normal.jtj;
             let mut improved = false;
             while mu <= self.mu_max {
-                a.copy_from(&jj);
+                a.copy_from(jj);
                 for i in 0..n_w {
                     a[(i, i)] += mu;
                 }
@@ -366,37 +371,269 @@ impl NeuralParams {
     }
 }
 
-/// The Gauss-Newton matrix JᵀJ by a blocked matrix product (matrixmultiply's
-/// dgemm, which uses AVX/FMA where the CPU has them): the bulk of LM's cost.
-fn gram(jac: &DMatrix<f64>, out: &mut DMatrix<f64>) {
-    let (n, p) = jac.shape();
-    assert_eq!(out.shape(), (p, p));
-    // Jᵀ (p × n) has row stride n and column stride 1 in J's column-major
-    // storage; J (n × p) has row stride 1 and column stride n.
-    // SAFETY: the pointers and strides describe exactly the two buffers,
-    // whose shapes are checked above.
+/// Frames per block of the normal equations and the forward pass (the
+/// block's data stays in cache).
+const BLOCK: usize = 256;
+
+/// Index of the unordered pair (a, b), a ≤ b, of 0..n in row order:
+/// (0,0), (0,1), …, (0,n−1), (1,1), …
+fn pair_index(a: usize, b: usize, n: usize) -> usize {
+    let (a, b) = if a <= b { (a, b) } else { (b, a) };
+    a * n - a * (a + 1) / 2 + b
+}
+
+/// Σ a_t b_t in eight lanes (a fixed order, so it vectorises and gives the
+/// same bits every time).
+#[inline(always)]
+fn dot8(a: &[f64], b: &[f64]) -> f64 {
+    let mut acc = [0.0f64; 8];
+    let (ca, cb) = (a.chunks_exact(8), b.chunks_exact(8));
+    let (ra, rb) = (ca.remainder(), cb.remainder());
+    for (x, y) in ca.zip(cb) {
+        for l in 0..8 {
+            acc[l] += x[l] * y[l];
+        }
+    }
+    for (l, (x, y)) in ra.iter().zip(rb).enumerate() {
+        acc[l] += x * y;
+    }
+    ((acc[0] + acc[1]) + (acc[2] + acc[3])) + ((acc[4] + acc[5]) + (acc[6] + acc[7]))
+}
+
+/// Σ a_t in eight lanes, as [`dot8`].
+#[inline(always)]
+fn sum8(a: &[f64]) -> f64 {
+    let mut acc = [0.0f64; 8];
+    let c = a.chunks_exact(8);
+    let rest = c.remainder();
+    for x in c {
+        for l in 0..8 {
+            acc[l] += x[l];
+        }
+    }
+    for (l, x) in rest.iter().enumerate() {
+        acc[l] += x;
+    }
+    ((acc[0] + acc[1]) + (acc[2] + acc[3])) + ((acc[4] + acc[5]) + (acc[6] + acc[7]))
+}
+
+/// `c` (rows × cols, row-major) += `x`ᵀ `z`, with `x` (k × rows) and `z`
+/// (k × cols) column-major blocks of k frames (matrixmultiply's dgemm).
+fn accumulate_tr(c: &mut [f64], rows: usize, cols: usize, x: &[f64], z: &[f64], k: usize) {
+    assert!(c.len() == rows * cols && x.len() >= k * rows && z.len() >= k * cols);
+    // SAFETY: the pointers and strides describe exactly the three buffers,
+    // whose sizes are checked above: xᵀ(i, r) = x[r + i·k] (row stride k,
+    // column stride 1), z(r, j) = z[r + j·k] (1, k), c(i, j) = c[i·cols + j]
+    // (cols, 1).
     unsafe {
-        matrixmultiply::dgemm(
-            p,
-            n,
-            p,
-            1.0,
-            jac.as_ptr(),
-            n as isize,
-            1,
-            jac.as_ptr(),
-            1,
-            n as isize,
-            0.0,
-            out.as_mut_ptr(),
-            1,
-            p as isize,
-        );
+        matrixmultiply::dgemm(rows, k, cols, 1.0, x.as_ptr(), k as isize, 1, z.as_ptr(), 1, k as isize, 1.0, c.as_mut_ptr(), cols as isize, 1);
     }
 }
 
-/// Hidden activations and outputs of the net `x` on `f`; returns the MSE against `t`.
+/// JᵀJ and Jᵀr of a net's outputs from the distinct sums they are made of,
+/// over blocks of frames; scratch kept between epochs.
+pub(crate) struct NormalEquations {
+    d: usize,
+    q: usize,
+    /// P × P and P (P = qd + 2q + 1 weights).
+    pub jtj: DMatrix<f64>,
+    pub jtr: DVector<f64>,
+    // Per block of frames, column-major (block × columns).
+    gg: Vec<f64>,
+    left: Vec<f64>,
+    right: Vec<f64>,
+    // Sums: g-pairs × [f-pairs, f, 1]; [g ⊗ h, g, g·r] × [f, 1]; then
+    // h-pairs, h, h·r and r.
+    s_gg: Vec<f64>,
+    s_left: Vec<f64>,
+    s_h: Vec<f64>,
+}
+
+impl NormalEquations {
+    pub(crate) fn new(d: usize, q: usize) -> Self {
+        let (pq, pd) = (q * (q + 1) / 2, d * (d + 1) / 2);
+        let n_w = q * d + 2 * q + 1;
+        Self {
+            d,
+            q,
+            jtj: DMatrix::zeros(n_w, n_w),
+            jtr: DVector::zeros(n_w),
+            gg: vec![0.0; BLOCK * pq],
+            left: vec![0.0; BLOCK * (q * q + 2 * q)],
+            right: vec![0.0; BLOCK * (pd + d + 1)],
+            s_gg: vec![0.0; pq * (pd + d + 1)],
+            s_left: vec![0.0; (q * q + 2 * q) * (d + 1)],
+            s_h: vec![0.0; pq + 2 * q + 2],
+        }
+    }
+
+    /// JᵀJ and Jᵀr at the net `x`, whose hidden activations on `f` are `h`
+    /// and whose residuals are `r` (output − target). Compiled for AVX2
+    /// too, as [`forward`] (same bits).
+    pub(crate) fn compute(&mut self, x: &[f64], f: &DMatrix<f64>, h: &DMatrix<f64>, r: &DVector<f64>) {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2 (checked just above).
+            return unsafe { self.compute_avx2(x, f, h, r) };
+        }
+        self.compute_body(x, f, h, r)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn compute_avx2(&mut self, x: &[f64], f: &DMatrix<f64>, h: &DMatrix<f64>, r: &DVector<f64>) {
+        self.compute_body(x, f, h, r)
+    }
+
+    #[inline(always)]
+    fn compute_body(&mut self, x: &[f64], f: &DMatrix<f64>, h: &DMatrix<f64>, r: &DVector<f64>) {
+        let (d, q) = (self.d, self.q);
+        let (pq, pd) = (q * (q + 1) / 2, d * (d + 1) / 2);
+        let n = f.nrows();
+        let w2 = &x[q * d + q..q * d + 2 * q];
+        for v in [&mut self.s_gg, &mut self.s_left, &mut self.s_h] {
+            v.fill(0.0);
+        }
+        let mut r0 = 0;
+        while r0 < n {
+            let k = BLOCK.min(n - r0);
+            let fc = |i: usize| &f.as_slice()[i * n + r0..i * n + r0 + k];
+            let hc = |j: usize| &h.as_slice()[j * n + r0..j * n + r0 + k];
+            let rr = &r.as_slice()[r0..r0 + k];
+            // left = [g_j h_l (all j, l), g_j, g_j r], block × columns.
+            let (gh, rest) = self.left.split_at_mut(q * q * k);
+            let (gate, gr) = rest.split_at_mut(q * k);
+            for j in 0..q {
+                let (hj, gj) = (hc(j), &mut gate[j * k..(j + 1) * k]);
+                for t in 0..k {
+                    gj[t] = w2[j] * (1.0 - hj[t] * hj[t]);
+                }
+            }
+            for j in 0..q {
+                let gj = &gate[j * k..(j + 1) * k];
+                for l in j..q {
+                    let (gl, col) = (&gate[l * k..(l + 1) * k], &mut self.gg[pair_index(j, l, q) * k..][..k]);
+                    for t in 0..k {
+                        col[t] = gj[t] * gl[t];
+                    }
+                }
+                for l in 0..q {
+                    let (hl, col) = (hc(l), &mut gh[(j * q + l) * k..][..k]);
+                    for t in 0..k {
+                        col[t] = gj[t] * hl[t];
+                    }
+                }
+                let col = &mut gr[j * k..(j + 1) * k];
+                for t in 0..k {
+                    col[t] = gj[t] * rr[t];
+                }
+            }
+            // right = [f_i f_m (pairs), f_i, 1].
+            for i in 0..d {
+                for m in i..d {
+                    let (fi, fm) = (fc(i), fc(m));
+                    let col = &mut self.right[pair_index(i, m, d) * k..][..k];
+                    for t in 0..k {
+                        col[t] = fi[t] * fm[t];
+                    }
+                }
+                self.right[(pd + i) * k..(pd + i + 1) * k].copy_from_slice(fc(i));
+            }
+            self.right[(pd + d) * k..(pd + d + 1) * k].fill(1.0);
+            accumulate_tr(&mut self.s_gg, pq, pd + d + 1, &self.gg, &self.right, k);
+            accumulate_tr(&mut self.s_left, q * q + 2 * q, d + 1, &self.left, &self.right[pd * k..], k);
+            // h_j h_l, h_j, h_j r, r: sums in eight lanes (vectorised, fixed order).
+            for j in 0..q {
+                let hj = hc(j);
+                for l in j..q {
+                    self.s_h[pair_index(j, l, q)] += dot8(hj, hc(l));
+                }
+                self.s_h[pq + j] += sum8(hj);
+                self.s_h[pq + q + j] += dot8(hj, rr);
+            }
+            self.s_h[pq + 2 * q] += sum8(rr);
+            r0 += k;
+        }
+        self.assemble(n);
+    }
+
+    /// Fills JᵀJ and Jᵀr from the sums. Weight order: W1 (j·d + i), b1 (j),
+    /// w2 (j), b2.
+    fn assemble(&mut self, n: usize) {
+        let (d, q) = (self.d, self.q);
+        let (pq, pd) = (q * (q + 1) / 2, d * (d + 1) / 2);
+        let (b1, w2, b2) = (q * d, q * d + q, q * d + 2 * q);
+        let w = |j: usize, i: usize| j * d + i;
+        let rw = pd + d + 1;
+        let gg = |j: usize, l: usize, c: usize| self.s_gg[pair_index(j, l, q) * rw + c];
+        let m = &mut self.jtj;
+        for j in 0..q {
+            for l in 0..q {
+                for i in 0..d {
+                    for mm in 0..d {
+                        m[(w(j, i), w(l, mm))] = gg(j, l, pair_index(i, mm, d));
+                    }
+                    m[(w(j, i), b1 + l)] = gg(j, l, pd + i);
+                    m[(w(j, i), w2 + l)] = self.s_left[(j * q + l) * (d + 1) + i];
+                }
+                m[(b1 + j, b1 + l)] = gg(j, l, pd + d);
+                m[(b1 + j, w2 + l)] = self.s_left[(j * q + l) * (d + 1) + d];
+                m[(w2 + j, w2 + l)] = self.s_h[pair_index(j, l, q)];
+            }
+        }
+        // Σ g_j f_i and Σ g_j: the b2 column of the W1 and b1 rows.
+        for j in 0..q {
+            let g_row = (q * q + j) * (d + 1);
+            for i in 0..d {
+                m[(w(j, i), b2)] = self.s_left[g_row + i];
+            }
+            m[(b1 + j, b2)] = self.s_left[g_row + d];
+            m[(w2 + j, b2)] = self.s_h[pq + j];
+        }
+        m[(b2, b2)] = n as f64;
+        // The lower triangle from the upper.
+        let n_w = m.nrows();
+        for a in 0..n_w {
+            for b in 0..a {
+                m[(a, b)] = m[(b, a)];
+            }
+        }
+        // Jᵀr: Σ r g_j f_i, Σ r g_j, Σ r h_j, Σ r.
+        for j in 0..q {
+            let gr_row = (q * q + q + j) * (d + 1);
+            for i in 0..d {
+                self.jtr[w(j, i)] = self.s_left[gr_row + i];
+            }
+            self.jtr[b1 + j] = self.s_left[gr_row + d];
+            self.jtr[w2 + j] = self.s_h[pq + q + j];
+        }
+        self.jtr[b2] = self.s_h[pq + 2 * q];
+    }
+}
+
+/// Hidden activations and outputs of the net `x` on `f`; returns the MSE
+/// against `t`. Blocks of frames at a time, so that a block's inputs and
+/// activations stay in cache while the Q units are computed. Compiled
+/// twice: for AVX2 where the CPU has it (wider vectors, no FMA, so the
+/// same roundings and the same bits as the baseline build) and for the
+/// baseline x86-64.
 fn forward(x: &[f64], d: usize, q: usize, f: &DMatrix<f64>, h: &mut DMatrix<f64>, y: &mut DVector<f64>, t: &DVector<f64>) -> f64 {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2 (checked just above).
+        return unsafe { forward_avx2(x, d, q, f, h, y, t) };
+    }
+    forward_body(x, d, q, f, h, y, t)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn forward_avx2(x: &[f64], d: usize, q: usize, f: &DMatrix<f64>, h: &mut DMatrix<f64>, y: &mut DVector<f64>, t: &DVector<f64>) -> f64 {
+    forward_body(x, d, q, f, h, y, t)
+}
+
+#[inline(always)]
+fn forward_body(x: &[f64], d: usize, q: usize, f: &DMatrix<f64>, h: &mut DMatrix<f64>, y: &mut DVector<f64>, t: &DVector<f64>) -> f64 {
     let n = f.nrows();
     if n == 0 {
         return 0.0;
@@ -404,18 +641,29 @@ fn forward(x: &[f64], d: usize, q: usize, f: &DMatrix<f64>, h: &mut DMatrix<f64>
     let (w1, rest) = x.split_at(q * d);
     let (b1, rest) = rest.split_at(q);
     let (w2, b2) = rest.split_at(q);
-    y.fill(b2[0]);
-    for j in 0..q {
-        let wj = &w1[j * d..(j + 1) * d];
-        let mut col = h.column_mut(j);
-        col.fill(b1[j]);
-        for (i, w) in wj.iter().enumerate() {
-            col.axpy(*w, &f.column(i), 1.0);
+    let (fs, hs, ys) = (f.as_slice(), h.as_mut_slice(), y.as_mut_slice());
+    let mut z = [0.0f64; BLOCK];
+    let mut r0 = 0;
+    while r0 < n {
+        let k = BLOCK.min(n - r0);
+        let yb = &mut ys[r0..r0 + k];
+        yb.fill(b2[0]);
+        for j in 0..q {
+            let z = &mut z[..k];
+            z.fill(b1[j]);
+            for i in 0..d {
+                let (w, fi) = (w1[j * d + i], &fs[i * n + r0..i * n + r0 + k]);
+                for t in 0..k {
+                    z[t] += w * fi[t];
+                }
+            }
+            let hj = &mut hs[j * n + r0..j * n + r0 + k];
+            for t in 0..k {
+                hj[t] = tanh(z[t]);
+                yb[t] += w2[j] * hj[t];
+            }
         }
-        for v in col.iter_mut() {
-            *v = tanh(*v);
-        }
-        y.axpy(w2[j], &col, 1.0);
+        r0 += k;
     }
     let mut sse = 0.0;
     for i in 0..n {
@@ -425,7 +673,9 @@ fn forward(x: &[f64], d: usize, q: usize, f: &DMatrix<f64>, h: &mut DMatrix<f64>
     sse / n as f64
 }
 
-/// Analytic Jacobian of the outputs with respect to [W1 (row-major), b1, w2, b2].
+/// Analytic Jacobian of the outputs with respect to [W1 (row-major), b1,
+/// w2, b2] (the tests' reference for [`NormalEquations`]).
+#[cfg(test)]
 fn jacobian(x: &[f64], d: usize, q: usize, f: &DMatrix<f64>, h: &DMatrix<f64>, jac: &mut DMatrix<f64>) {
     let w2 = &x[q * d + q..q * d + 2 * q];
     let n = f.nrows();
@@ -500,14 +750,20 @@ pub fn tanh(x: f64) -> f64 {
     const LOG2E: f64 = std::f64::consts::LOG2_E;
     const LN2_HI: f64 = 6.931_471_803_691_238_164_9e-1;
     const LN2_LO: f64 = 1.908_214_929_270_587_700_0e-10;
-    let n = (z * LOG2E).round();
+    // Round to nearest by the 1.5·2⁵² trick (|z log2 e| < 2⁵¹): plain
+    // additions, which vectorise where f64::round is a libm call without
+    // SSE4.1.
+    const ROUND: f64 = 6_755_399_441_055_744.0;
+    let n = (z * LOG2E + ROUND) - ROUND;
     let r = (z - n * LN2_HI) - n * LN2_LO;
     let mut p = 1.0 / 6_227_020_800.0;
     for c in [1.0 / 479_001_600.0, 1.0 / 39_916_800.0, 1.0 / 3_628_800.0, 1.0 / 362_880.0, 1.0 / 40_320.0, 1.0 / 5_040.0, 1.0 / 720.0, 1.0 / 120.0, 1.0 / 24.0, 1.0 / 6.0, 0.5, 1.0, 1.0] {
         p = p * r + c;
     }
-    // 2^n for n in [-58, 0]: build the exponent bits.
-    let scale = f64::from_bits(((n as i64 + 1023) as u64) << 52);
+    // 2^n for n in [-58, 0]: the low bits of n + 1.5·2⁵² hold n; n + 1023
+    // shifted into the exponent field (integer adds and shifts, which
+    // vectorise where a float-to-int conversion does not).
+    let scale = f64::from_bits((n + ROUND).to_bits().wrapping_add(1023) << 52);
     let e = p * scale;
     let t = (1.0 - e) / (1.0 + e);
     t.copysign(x)
@@ -579,12 +835,29 @@ mod tests {
         assert!(tanh(f64::NAN).is_nan());
     }
 
+    /// The structured normal equations equal JᵀJ and Jᵀr of the explicit
+    /// Jacobian, for frame counts below, at and across the block size.
     #[test]
-    fn gram_matches_naive_product() {
-        let j = DMatrix::from_fn(37, 5, |r, c| ((r * 5 + c) as f64 * 0.3).cos());
-        let mut g = DMatrix::zeros(5, 5);
-        gram(&j, &mut g);
-        assert!((g - j.transpose() * &j).abs().max() < 1e-12);
+    fn normal_equations_match_the_jacobian() {
+        for (n, d, q) in [(7, 3, 4), (256, 10, 10), (700, 10, 10), (513, 2, 1), (300, 1, 5)] {
+            let params = NeuralParams { hidden: q, seed: 7, ..Default::default() };
+            let x = params.init(0, d);
+            let f = DMatrix::from_fn(n, d, |r, c| ((r * 7 + c * 3) as f64 * 0.37).sin());
+            let t = DVector::from_fn(n, |r, _| ((r * 5) as f64 * 0.11).cos());
+            let mut h = DMatrix::zeros(n, q);
+            let mut y = DVector::zeros(n);
+            forward(&x, d, q, &f, &mut h, &mut y, &t);
+            let mut jac = DMatrix::zeros(n, params.weights_per_net(d));
+            jacobian(&x, d, q, &f, &h, &mut jac);
+            let r = &y - &t;
+            let mut ne = NormalEquations::new(d, q);
+            ne.compute(&x, &f, &h, &r);
+            let jtj = jac.transpose() * &jac;
+            let jtr = jac.transpose() * &r;
+            let scale = jtj.abs().max().max(1.0);
+            assert!((&ne.jtj - &jtj).abs().max() < 1e-11 * scale, "n {n} d {d} q {q}: JᵀJ off by {}", (&ne.jtj - &jtj).abs().max());
+            assert!((&ne.jtr - &jtr).abs().max() < 1e-11 * jtr.abs().max().max(1.0), "n {n} d {d} q {q}: Jᵀr");
+        }
     }
 
     #[test]

@@ -42,45 +42,151 @@ pub struct RidgeReport {
     pub val_mse: Vec<f64>,
 }
 
-/// z-score statistics of the columns of `x` over its rows (s.d. 1 for a
-/// constant column, whose weight the penalty then drives to zero).
-fn column_stats(x: &DMatrix<f64>) -> (Vec<f64>, Vec<f64>) {
-    let n = x.nrows() as f64;
-    let mut mean = Vec::with_capacity(x.ncols());
-    let mut sd = Vec::with_capacity(x.ncols());
-    for c in x.column_iter() {
-        let m = c.iter().sum::<f64>() / n;
-        let v = c.iter().map(|v| (v - m).powi(2)).sum::<f64>() / n;
-        mean.push(m);
-        sd.push(if v > 1e-24 { v.sqrt() } else { 1.0 });
+/// Sums over a set of frames (rows), shifted by a fixed origin for
+/// accuracy: n, Σ(x − s), Σ(y − t), Σ(x − s)(x − s)ᵀ, Σ(x − s)(y − t)ᵀ and
+/// Σ(y − t)² per output. Everything the ridge map and its validation MSE
+/// need, so that the stacked rows are never all held in memory: blocks of
+/// rows are added as they are made ([`Moments::add`]), and sets add up.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Moments {
+    pub n: usize,
+    d: usize,
+    k: usize,
+    shift_x: Vec<f64>,
+    shift_y: Vec<f64>,
+    sx: Vec<f64>,
+    sy: Vec<f64>,
+    /// d × d, row-major.
+    sxx: Vec<f64>,
+    /// d × k, row-major.
+    sxy: Vec<f64>,
+    syy: Vec<f64>,
+}
+
+impl Moments {
+    /// Empty sums for rows of `d` inputs and `k` outputs around the origin
+    /// (`shift_x`, `shift_y`): any typical row (a mean of some rows) keeps
+    /// the sums well conditioned.
+    pub fn new(shift_x: Vec<f64>, shift_y: Vec<f64>) -> Self {
+        let (d, k) = (shift_x.len(), shift_y.len());
+        Self { n: 0, d, k, shift_x, shift_y, sx: vec![0.0; d], sy: vec![0.0; k], sxx: vec![0.0; d * d], sxy: vec![0.0; d * k], syy: vec![0.0; k] }
     }
-    (mean, sd)
+
+    /// An empty set with the same origin.
+    pub fn empty_like(&self) -> Self {
+        Self::new(self.shift_x.clone(), self.shift_y.clone())
+    }
+
+    /// Adds the rows of `x` (rows × d) and `y` (rows × k).
+    pub fn add(&mut self, x: &DMatrix<f64>, y: &DMatrix<f64>) {
+        let (rows, d, k) = (x.nrows(), self.d, self.k);
+        assert!(x.ncols() == d && y.ncols() == k && y.nrows() == rows);
+        if rows == 0 {
+            return;
+        }
+        let xs = DMatrix::from_fn(rows, d, |r, c| x[(r, c)] - self.shift_x[c]);
+        let ys = DMatrix::from_fn(rows, k, |r, c| y[(r, c)] - self.shift_y[c]);
+        for c in 0..d {
+            self.sx[c] += xs.column(c).sum();
+        }
+        for c in 0..k {
+            self.sy[c] += ys.column(c).sum();
+            self.syy[c] += ys.column(c).norm_squared();
+        }
+        // SAFETY: xs and ys are column-major rows × d and rows × k: xsᵀ(i, r)
+        // = xs[r + i·rows] (row stride rows, column stride 1), xs(r, j) =
+        // xs[r + j·rows] (1, rows); the outputs are d × d and d × k row-major.
+        unsafe {
+            matrixmultiply::dgemm(d, rows, d, 1.0, xs.as_ptr(), rows as isize, 1, xs.as_ptr(), 1, rows as isize, 1.0, self.sxx.as_mut_ptr(), d as isize, 1);
+            matrixmultiply::dgemm(d, rows, k, 1.0, xs.as_ptr(), rows as isize, 1, ys.as_ptr(), 1, rows as isize, 1.0, self.sxy.as_mut_ptr(), k as isize, 1);
+        }
+        self.n += rows;
+    }
+
+    /// Adds another set with the same origin.
+    pub fn merge(&mut self, other: &Moments) {
+        assert!(self.shift_x == other.shift_x && self.shift_y == other.shift_y);
+        self.n += other.n;
+        for (a, b) in [(&mut self.sx, &other.sx), (&mut self.sy, &other.sy), (&mut self.sxx, &other.sxx), (&mut self.sxy, &other.sxy), (&mut self.syy, &other.syy)] {
+            for (x, y) in a.iter_mut().zip(b) {
+                *x += y;
+            }
+        }
+    }
+
+    /// Means of the inputs and outputs.
+    fn means(&self) -> (Vec<f64>, Vec<f64>) {
+        let n = self.n.max(1) as f64;
+        (
+            self.sx.iter().zip(&self.shift_x).map(|(s, o)| s / n + o).collect(),
+            self.sy.iter().zip(&self.shift_y).map(|(s, o)| s / n + o).collect(),
+        )
+    }
+
+    /// Σ (x − mx)(x − mx)ᵀ (d × d) and Σ (x − mx)(y − my)ᵀ (d × k) about
+    /// other centres `mx`, `my`.
+    fn centred(&self, mx: &[f64], my: &[f64]) -> (DMatrix<f64>, DMatrix<f64>) {
+        let (d, k, n) = (self.d, self.k, self.n as f64);
+        let a: Vec<f64> = mx.iter().zip(&self.shift_x).map(|(m, s)| m - s).collect();
+        let b: Vec<f64> = my.iter().zip(&self.shift_y).map(|(m, s)| m - s).collect();
+        let xx = DMatrix::from_fn(d, d, |i, j| self.sxx[i * d + j] - a[i] * self.sx[j] - self.sx[i] * a[j] + n * a[i] * a[j]);
+        let xy = DMatrix::from_fn(d, k, |i, j| self.sxy[i * k + j] - a[i] * self.sy[j] - self.sx[i] * b[j] + n * a[i] * b[j]);
+        (xx, xy)
+    }
+
+    /// Σ ‖y − my‖² over the rows.
+    fn centred_yy(&self, my: &[f64]) -> f64 {
+        let n = self.n as f64;
+        (0..self.k)
+            .map(|c| {
+                let b = my[c] - self.shift_y[c];
+                self.syy[c] - 2.0 * b * self.sy[c] + n * b * b
+            })
+            .sum()
+    }
 }
 
 /// The penalised normal equations of standardised inputs, diagonalised once
-/// so that every α costs one back-substitution.
+/// so that every α costs one back-substitution; made from [`Moments`].
 struct Solver {
     mean_x: Vec<f64>,
     sd_x: Vec<f64>,
     mean_y: Vec<f64>,
     vecs: DMatrix<f64>,
     vals: Vec<f64>,
-    /// Vᵀ Xᵀ Y (d × k).
+    /// Vᵀ Zᵀ Yc (d × k).
     proj: DMatrix<f64>,
     frames: usize,
 }
 
 impl Solver {
-    fn new(x: &DMatrix<f64>, y: &DMatrix<f64>) -> Self {
-        let (mean_x, sd_x) = column_stats(x);
-        let (n, d) = x.shape();
-        let z = DMatrix::from_fn(n, d, |r, c| (x[(r, c)] - mean_x[c]) / sd_x[c]);
-        let mean_y: Vec<f64> = y.column_iter().map(|c| c.iter().sum::<f64>() / n as f64).collect();
-        let yc = DMatrix::from_fn(n, y.ncols(), |r, c| y[(r, c)] - mean_y[c]);
-        let gram = z.tr_mul(&z);
+    /// Over the rows summed in `m`: z-scores of the inputs (s.d. 1 for a
+    /// constant column, whose weight the penalty then drives to zero),
+    /// centred outputs.
+    fn new(m: &Moments) -> Self {
+        let (mean_x, mean_y) = m.means();
+        let (xx, xy) = m.centred(&mean_x, &mean_y);
+        let n = m.n as f64;
+        let sd_x: Vec<f64> = (0..m.d).map(|c| {
+            let v = xx[(c, c)] / n;
+            if v > 1e-24 { v.sqrt() } else { 1.0 }
+        }).collect();
+        let gram = DMatrix::from_fn(m.d, m.d, |i, j| xx[(i, j)] / (sd_x[i] * sd_x[j]));
+        let zy = DMatrix::from_fn(m.d, m.k, |i, j| xy[(i, j)] / sd_x[i]);
         let eig = SymmetricEigen::new(gram);
-        let proj = eig.eigenvectors.tr_mul(&z.tr_mul(&yc));
-        Self { mean_x, sd_x, mean_y, vals: eig.eigenvalues.iter().map(|v| v.max(0.0)).collect(), vecs: eig.eigenvectors, proj, frames: n }
+        let proj = eig.eigenvectors.tr_mul(&zy);
+        Self { mean_x, sd_x, mean_y, vals: eig.eigenvalues.iter().map(|v| v.max(0.0)).collect(), vecs: eig.eigenvectors, proj, frames: m.n }
+    }
+
+    /// Mean squared error (per output value) of the map `w` (weights on
+    /// this solver's z-scores) on the rows summed in `val`, from their sums.
+    fn val_mse(&self, w: &DMatrix<f64>, val: &Moments) -> f64 {
+        let (xx, xy) = val.centred(&self.mean_x, &self.mean_y);
+        let d = self.sd_x.len();
+        let zz = DMatrix::from_fn(d, d, |i, j| xx[(i, j)] / (self.sd_x[i] * self.sd_x[j]));
+        let zy = DMatrix::from_fn(d, w.ncols(), |i, j| xy[(i, j)] / self.sd_x[i]);
+        let sse = val.centred_yy(&self.mean_y) - 2.0 * w.dot(&zy) + w.dot(&(&zz * w));
+        sse.max(0.0) / (val.n * w.ncols()).max(1) as f64
     }
 
     /// Weights on the standardised inputs (d × k) for λ = α · frames.
@@ -130,9 +236,6 @@ impl RidgeParams {
 
     /// [`RidgeParams::fit`] picking α on the frames where `val` is true.
     pub fn fit_split(&self, f: &DMatrix<f64>, p: &DMatrix<f64>, val: &[bool]) -> Result<(Linear, RidgeReport), ModelError> {
-        if self.alphas.is_empty() || self.alphas.iter().any(|a| !(a.is_finite() && *a > 0.0)) {
-            return Err(ModelError::Params("ridge: the candidate alphas must be positive and finite (at least one)".into()));
-        }
         let n = f.nrows();
         if p.nrows() != n || val.len() != n {
             return Err(ModelError::Data(format!("{n} feature frames but {} target frames and {} split entries", p.nrows(), val.len())));
@@ -140,27 +243,49 @@ impl RidgeParams {
         if f.iter().chain(p.iter()).any(|v| !v.is_finite()) {
             return Err(ModelError::Data("NaN or Inf in the training data".into()));
         }
-        let n_val = val.iter().filter(|v| **v).count();
-        if n - n_val < 2 || n_val < 1 {
-            return Err(ModelError::Data(format!("{n} training frames ({n_val} for validation) are too few for the ridge map's validation")));
-        }
         use super::split::select_rows;
-        let head = Solver::new(&select_rows(f, val, false), &select_rows(p, val, false));
-        let fv = select_rows(f, val, true);
-        let pv = select_rows(p, val, true);
+        let (ft, pt) = (select_rows(f, val, false), select_rows(p, val, false));
+        let (fv, pv) = (select_rows(f, val, true), select_rows(p, val, true));
+        let mut train = Moments::new(column_means(&ft), column_means(&pt));
+        train.add(&ft, &pt);
+        let mut held = train.empty_like();
+        held.add(&fv, &pv);
+        self.fit_moments(&train, &held)
+    }
+
+    /// Picks α on the validation sums `val` for a map fitted on `train`,
+    /// then fits on both with that α.
+    pub fn fit_moments(&self, train: &Moments, val: &Moments) -> Result<(Linear, RidgeReport), ModelError> {
+        if self.alphas.is_empty() || self.alphas.iter().any(|a| !(a.is_finite() && *a > 0.0)) {
+            return Err(ModelError::Params("ridge: the candidate alphas must be positive and finite (at least one)".into()));
+        }
+        if train.n < 2 || val.n < 1 {
+            return Err(ModelError::Data(format!(
+                "{} training frames ({} for validation) are too few for the ridge map's validation",
+                train.n + val.n,
+                val.n
+            )));
+        }
+        let head = Solver::new(train);
         let mut val_mse = Vec::with_capacity(self.alphas.len());
         let mut best = (f64::INFINITY, self.alphas[0]);
         for &alpha in &self.alphas {
-            let pred = head.linear(alpha).predict(&fv);
-            let mse = (&pred - &pv).iter().map(|e| e * e).sum::<f64>() / pred.len() as f64;
+            let mse = head.val_mse(&head.weights(alpha), val);
             val_mse.push(mse);
             if mse <= best.0 {
                 best = (mse, alpha);
             }
         }
-        let all = Solver::new(f, p);
-        Ok((all.linear(best.1), RidgeReport { alpha: best.1, val_mse }))
+        let mut all = train.clone();
+        all.merge(val);
+        Ok((Solver::new(&all).linear(best.1), RidgeReport { alpha: best.1, val_mse }))
     }
+}
+
+/// Column means (the origin of a [`Moments`]).
+pub fn column_means(x: &DMatrix<f64>) -> Vec<f64> {
+    let n = x.nrows().max(1) as f64;
+    x.column_iter().map(|c| c.sum() / n).collect()
 }
 
 #[cfg(test)]
@@ -211,13 +336,50 @@ mod tests {
     fn folded_standardisation_is_exact() {
         // The folded map equals standardise-then-map on new inputs.
         let (f, p, _) = noisy_problem(200, 3, 2, 0.5);
-        let solver = Solver::new(&f, &p);
+        let mut m = Moments::new(vec![0.0; 5], vec![0.0]);
+        m.add(&f, &p);
+        let solver = Solver::new(&m);
         let lin = solver.linear(0.01);
         let w = solver.weights(0.01);
         for r in 0..5 {
             let z: Vec<f64> = (0..5).map(|c| (f[(r, c)] - solver.mean_x[c]) / solver.sd_x[c]).collect();
             let direct = solver.mean_y[0] + (0..5).map(|c| z[c] * w[(c, 0)]).sum::<f64>();
             assert!((lin.predict(&f.rows(r, 1).into_owned())[(0, 0)] - direct).abs() < 1e-10);
+        }
+    }
+
+    /// Sums added block by block (at another origin) give the same α, the
+    /// same map and the validation MSE computed directly from the rows.
+    #[test]
+    fn moments_match_the_rows() {
+        let (f, p, _) = noisy_problem(300, 3, 20, 2.0);
+        let val: Vec<bool> = (0..300).map(|r| r % 7 == 3).collect();
+        let (direct, report) = RidgeParams::default().fit_split(&f, &p, &val).unwrap();
+        use crate::model::split::select_rows;
+        let mut train = Moments::new(vec![1.0; 23], vec![-3.0]);
+        let mut held = train.empty_like();
+        for start in (0..300).step_by(37) {
+            let len = 37.min(300 - start);
+            let (fb, pb) = (f.rows(start, len).into_owned(), p.rows(start, len).into_owned());
+            let vb = &val[start..start + len];
+            train.add(&select_rows(&fb, vb, false), &select_rows(&pb, vb, false));
+            held.add(&select_rows(&fb, vb, true), &select_rows(&pb, vb, true));
+        }
+        let (streamed, report2) = RidgeParams::default().fit_moments(&train, &held).unwrap();
+        assert_eq!(report.alpha, report2.alpha);
+        for (a, b) in direct.weights.iter().zip(&streamed.weights) {
+            assert!((a - b).abs() < 1e-9 * (1.0 + a.abs()), "{a} vs {b}");
+        }
+        // The validation MSE of each α against predictions on the rows.
+        let (ft, pt) = (select_rows(&f, &val, false), select_rows(&p, &val, false));
+        let mut m = Moments::new(vec![0.0; 23], vec![0.0]);
+        m.add(&ft, &pt);
+        let solver = Solver::new(&m);
+        let (fv, pv) = (select_rows(&f, &val, true), select_rows(&p, &val, true));
+        for (i, &alpha) in RidgeParams::default().alphas.iter().enumerate() {
+            let pred = solver.linear(alpha).predict(&fv);
+            let mse = (&pred - &pv).iter().map(|e| e * e).sum::<f64>() / pred.len() as f64;
+            assert!((mse - report.val_mse[i]).abs() < 1e-9 * (1.0 + mse), "alpha {alpha}: {mse} vs {}", report.val_mse[i]);
         }
     }
 
