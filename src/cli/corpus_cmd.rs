@@ -13,9 +13,17 @@ pub struct CorpusArgs {
     /// largest (default), smallest, or a take number. The manifest's `split` overrides it.
     #[arg(long, default_value = "largest", value_name = "WHICH")]
     pub test_take: HoldOut,
-    /// Also read every audio and track file and print durations.
+    /// Also read every audio and track file: durations, missing values and
+    /// implausible jumps.
     #[arg(long)]
     pub full: bool,
+    /// A jump: a frame-to-frame change more than this many robust s.d. of
+    /// the column's changes from their median ...
+    #[arg(long, default_value_t = talkface::corpus::tracks::JUMP_Z, value_name = "Z")]
+    pub jump_z: f64,
+    /// ... and larger than this fraction of the column's 5-95% range.
+    #[arg(long, default_value_t = talkface::corpus::tracks::JUMP_RANGE_FRACTION, value_name = "FRACTION")]
+    pub jump_range: f64,
 }
 
 pub fn run(args: CorpusArgs) -> anyhow::Result<ExitCode> {
@@ -33,8 +41,12 @@ pub fn run(args: CorpusArgs) -> anyhow::Result<ExitCode> {
         let of = |role| corpus.utterances.iter().zip(&roles).filter(|(u, r)| u.speaker == speaker && **r == role).count();
         println!("speaker {speaker}: {} train, {} test", of(Role::Train), of(Role::Test));
     }
+    if !corpus.missing_values.is_empty() {
+        println!("missing_value: {:?} read as missing", corpus.missing_values);
+    }
     if args.full {
         let mut total = 0.0;
+        let mut jumps_total = 0;
         for (u, role) in corpus.utterances.iter().zip(&roles) {
             let audio = corpus.load_audio(u, 0)?;
             let track = corpus.load_track(u)?;
@@ -52,8 +64,24 @@ pub fn run(args: CorpusArgs) -> anyhow::Result<ExitCode> {
                 track.sources.len(),
                 missing
             );
+            let jumps = track.jumps(args.jump_z, args.jump_range);
+            for j in jumps.iter().take(10) {
+                println!(
+                    "    jump: {}, column `{}` at t = {:.3} s: {:+.4} {} in one frame ({:.0} robust s.d.)",
+                    track.path.display(),
+                    j.column,
+                    j.time_s,
+                    j.delta,
+                    corpus.units,
+                    j.z.min(1e9)
+                );
+            }
+            if jumps.len() > 10 {
+                println!("    ... and {} more jumps in {}", jumps.len() - 10, track.path.display());
+            }
+            jumps_total += jumps.len();
         }
-        println!("total audio {total:.1} s");
+        println!("total audio {total:.1} s; {jumps_total} implausible jumps (--jump-z {}, --jump-range {})", args.jump_z, args.jump_range);
     }
     Ok(ExitCode::SUCCESS)
 }

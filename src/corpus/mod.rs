@@ -47,6 +47,10 @@ struct RawManifest {
     axes: String,
     #[serde(default)]
     regions: Option<Spanned<toml::Table>>,
+    /// Sentinel value(s) a tracker writes for a lost marker: a number or a
+    /// list of numbers.
+    #[serde(default)]
+    missing_value: Option<Spanned<toml::Value>>,
     #[serde(default, rename = "utterance")]
     utterances: Vec<Spanned<RawUtterance>>,
 }
@@ -156,6 +160,10 @@ pub struct Corpus {
     pub axes: String,
     pub regions: Vec<Region>,
     pub utterances: Vec<Utterance>,
+    /// Values that mean "not measured" in this corpus's tracks (the
+    /// manifest's optional `missing_value`: X-ray microbeam files write
+    /// 1000000, some trackers 0 or 9999), read as missing.
+    pub missing_values: Vec<f64>,
 }
 
 fn line_of(text: &str, offset: usize) -> usize {
@@ -313,7 +321,28 @@ impl Corpus {
             });
         }
 
+        let missing_values = match &raw.missing_value {
+            None => Vec::new(),
+            Some(v) => {
+                let at = v.span().start;
+                let number = |x: &toml::Value| match x {
+                    toml::Value::Float(f) if f.is_finite() => Some(*f),
+                    toml::Value::Integer(i) => Some(*i as f64),
+                    _ => None,
+                };
+                let list: Vec<&toml::Value> = match v.get_ref() {
+                    toml::Value::Array(a) => a.iter().collect(),
+                    other => vec![other],
+                };
+                let mut out = Vec::new();
+                for x in list {
+                    out.push(number(x).ok_or_else(|| err(at, format!("missing_value: `{x}` is not a finite number (give a number or a list of numbers)")))?);
+                }
+                out
+            }
+        };
         let corpus = Corpus {
+            missing_values,
             root: dir.to_owned(),
             manifest_path: manifest_path.to_owned(),
             name: raw.name,
@@ -462,8 +491,24 @@ impl Corpus {
             .collect()
     }
 
-    /// Reads an utterance's track, checked against the corpus frame rate.
+    /// Reads an utterance's track, checked against the corpus frame rate;
+    /// the corpus's `missing_value`s become missing (NaN), and a value no
+    /// measurement has (|v| > [`tracks::MAX_ABS_VALUE`]) is an error naming
+    /// the file and the row.
     pub fn load_track(&self, u: &Utterance) -> Result<Track, CorpusError> {
+        let mut track = self.read_track_file(u)?;
+        if !self.missing_values.is_empty() {
+            for v in &mut track.data {
+                if self.missing_values.contains(v) {
+                    *v = f64::NAN;
+                }
+            }
+        }
+        track.check_magnitudes()?;
+        Ok(track)
+    }
+
+    fn read_track_file(&self, u: &Utterance) -> Result<Track, CorpusError> {
         let track = if u.track_path.extension().is_some_and(|e| e == "c3d") {
             let (track, info) = c3d::read_c3d(&u.track_path)?;
             if (info.frame_rate_hz - self.frame_rate_hz).abs() > 1e-3 * self.frame_rate_hz {

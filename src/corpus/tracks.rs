@@ -7,6 +7,12 @@ use std::path::{Path, PathBuf};
 
 use super::CorpusError;
 
+/// The largest magnitude a track value may have. No sensor measures
+/// anything near it in any unit, and beyond about 1e150 the sums of
+/// squares of the statistics overflow (one `1e300` once made `eval` report
+/// every coordinate constant, without naming a file).
+pub const MAX_ABS_VALUE: f64 = 1e100;
+
 /// One marker (three columns) or scalar channel (one column).
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Source {
@@ -48,6 +54,25 @@ impl Track {
 
     pub fn source(&self, name: &str) -> Option<&Source> {
         self.sources.iter().find(|s| s.name == name)
+    }
+
+    /// The first value beyond [`MAX_ABS_VALUE`] is an error naming the file,
+    /// the frame (its line, for a CSV) and the column.
+    pub fn check_magnitudes(&self) -> Result<(), CorpusError> {
+        let w = self.width();
+        if let Some(i) = self.data.iter().position(|v| v.abs() > MAX_ABS_VALUE) {
+            let (frame, c) = (i / w, i % w);
+            let csv = self.path.extension().is_some_and(|e| e.eq_ignore_ascii_case("csv"));
+            let at = if csv { format!("line {}", frame + 2) } else { format!("frame {}", frame + 1) };
+            return Err(CorpusError::Track {
+                path: self.path.clone(),
+                msg: format!(
+                    "{at} (t = {} s), column `{}`: {:e} is no measurement (|value| > {MAX_ABS_VALUE:e}); mark lost samples as empty, nan, or the manifest's missing_value",
+                    self.times_s[frame], self.columns[c], self.data[i]
+                ),
+            });
+        }
+        Ok(())
     }
 
     /// Builds a track from its parts, grouping `X_x, X_y, X_z` into markers.
@@ -93,6 +118,92 @@ impl Track {
             sources: self.sources.clone(),
             data,
         }
+    }
+}
+
+/// A frame-to-frame change of one column too large to be motion.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Jump {
+    pub column: String,
+    /// Time of the frame the value jumps to.
+    pub time_s: f64,
+    /// The change (track units).
+    pub delta: f64,
+    /// The change in robust standard deviations of the column's changes.
+    pub z: f64,
+}
+
+/// Default thresholds of [`Track::jumps`].
+pub const JUMP_Z: f64 = 25.0;
+pub const JUMP_RANGE_FRACTION: f64 = 0.25;
+
+/// The median of `v` (sorted in place; empty: 0).
+fn median(v: &mut [f64]) -> f64 {
+    if v.is_empty() {
+        return 0.0;
+    }
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n % 2 == 1 { v[n / 2] } else { 0.5 * (v[n / 2 - 1] + v[n / 2]) }
+}
+
+/// The `q` quantile of `v` (nearest rank; sorted in place; empty: 0).
+fn quantile(v: &mut [f64], q: f64) -> f64 {
+    if v.is_empty() {
+        return 0.0;
+    }
+    v.sort_by(f64::total_cmp);
+    v[((v.len() - 1) as f64 * q).round() as usize]
+}
+
+impl Track {
+    /// Physically implausible jumps: changes between consecutive measured
+    /// frames that are both outliers among the column's changes (more than
+    /// `z_min` robust standard deviations from their median: 1.4826 · MAD,
+    /// or the 99th percentile of the deviations / 2.576 if that is larger,
+    /// so that channels that mostly stand still and then move fast, like
+    /// blendshape weights, are judged by their fast moments; and at least
+    /// 1/1000 of the column's range) and large against the column's
+    /// motion (more than `range_fraction` of its whole range, max − min, or
+    /// of the median range of the track's columns if that is larger, in one
+    /// frame: a column that barely moves is judged by how its neighbours
+    /// move, so that its tiny steps are not glitches). Smooth articulation, however
+    /// fast, moves a small part of its range between frames at tracking
+    /// rates; a lost marker tracked onto another, a sentinel value, or a
+    /// spike does not. A heuristic for `corpus --full`, not a filter: the
+    /// data are left as they are.
+    pub fn jumps(&self, z_min: f64, range_fraction: f64) -> Vec<Jump> {
+        let w = self.width();
+        let mut out = Vec::new();
+        let mut ranges: Vec<f64> = (0..w)
+            .filter_map(|c| {
+                let (lo, hi) = (0..self.frames()).map(|f| self.data[f * w + c]).filter(|v| v.is_finite()).fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| (lo.min(v), hi.max(v)));
+                (hi >= lo).then_some(hi - lo)
+            })
+            .collect();
+        let typical = median(&mut ranges);
+        for c in 0..w {
+            let col: Vec<(f64, f64)> = (0..self.frames()).map(|f| (self.times_s[f], self.data[f * w + c])).filter(|(_, v)| v.is_finite()).collect();
+            if col.len() < 8 {
+                continue;
+            }
+            let deltas: Vec<(f64, f64)> = col.windows(2).map(|p| (p[1].0, p[1].1 - p[0].1)).collect();
+            let mut d: Vec<f64> = deltas.iter().map(|x| x.1).collect();
+            let med = median(&mut d);
+            let mut dev: Vec<f64> = deltas.iter().map(|x| (x.1 - med).abs()).collect();
+            let (lo, hi) = col.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), x| (lo.min(x.1), hi.max(x.1)));
+            let range = hi - lo;
+            let fast = quantile(&mut dev, 0.99) / 2.576;
+            let sigma = (1.4826 * median(&mut dev)).max(fast).max(1e-3 * range);
+            for &(t, delta) in &deltas {
+                let z = if sigma > 0.0 { (delta - med).abs() / sigma } else { 0.0 };
+                if delta.abs() > range_fraction * range.max(typical) && z > z_min && delta != 0.0 {
+                    out.push(Jump { column: self.columns[c].clone(), time_s: t, delta, z });
+                }
+            }
+        }
+        out.sort_by(|a, b| a.time_s.total_cmp(&b.time_s));
+        out
     }
 }
 
@@ -210,6 +321,12 @@ pub fn read_csv_from<R: std::io::Read>(reader: R, path: &Path) -> Result<Track, 
             if v.is_infinite() {
                 return Err(bad(line, format!("column `{}` is {v}", columns[c])));
             }
+            if v.abs() > MAX_ABS_VALUE {
+                return Err(bad(
+                    line,
+                    format!("column `{}`: {v:e} is no measurement (|value| > {MAX_ABS_VALUE:e}); mark lost samples as empty, nan, or the manifest's missing_value", columns[c]),
+                ));
+            }
             data.push(v);
         }
     }
@@ -326,6 +443,43 @@ mod tests {
         let s = group_sources(&cols);
         assert_eq!(s.iter().map(|s| s.columns.len()).sum::<usize>(), 4);
         assert_eq!(s[1], Source { name: "A_x".into(), columns: vec![3] });
+    }
+
+    /// A smooth trajectory with a spike, a step and a dropout to 0: the
+    /// spike's two edges and the step are flagged with their times, the
+    /// smooth motion (fast as it is) is not, and a constant column is quiet.
+    #[test]
+    fn jumps_flag_spikes_and_steps_not_motion() {
+        let n = 400;
+        let mut text = String::from("time_s,a,b,still\n");
+        for f in 0..n {
+            let t = f as f64 / 100.0;
+            let mut a = 10.0 * (2.0 * std::f64::consts::PI * 4.0 * t).sin();
+            if f == 150 {
+                a += 80.0;
+            }
+            let b = if f < 300 { 1.0 + 0.1 * (t * 7.0).cos() } else { 40.0 + 0.1 * (t * 7.0).cos() };
+            text.push_str(&format!("{t},{a},{b},5\n"));
+        }
+        let track = parse(&text).unwrap();
+        let jumps = track.jumps(JUMP_Z, JUMP_RANGE_FRACTION);
+        let of = |c: &str| jumps.iter().filter(|j| j.column == c).map(|j| (j.time_s * 100.0).round() as usize).collect::<Vec<_>>();
+        assert_eq!(of("a"), vec![150, 151], "{jumps:?}");
+        assert_eq!(of("b"), vec![300], "{jumps:?}");
+        assert!(of("still").is_empty());
+        // No glitch: nothing flagged.
+        let smooth: String = std::iter::once("time_s,a\n".to_string()).chain((0..n).map(|f| format!("{},{}\n", f as f64 / 100.0, 10.0 * (f as f64 * 0.25).sin()))).collect();
+        assert!(parse(&smooth).unwrap().jumps(JUMP_Z, JUMP_RANGE_FRACTION).is_empty());
+    }
+
+    #[test]
+    fn absurd_values_name_file_and_line() {
+        let e = parse("time_s,a,b\n0,1,2\n0.1,1e300,2\n").unwrap_err().to_string();
+        assert!(e.contains("t.csv, line 3") && e.contains("`a`") && e.contains("1e300"), "{e}");
+        // Through a C3D-like path (no CSV line numbers): frame and time.
+        let t = Track::from_columns(PathBuf::from("x.c3d"), vec![0.0, 0.01], vec!["m_x".into()], vec![1.0, -3e200]);
+        let e = t.check_magnitudes().unwrap_err().to_string();
+        assert!(e.contains("x.c3d") && e.contains("frame 2") && e.contains("m_x"), "{e}");
     }
 
     #[test]
