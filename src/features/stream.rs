@@ -3,8 +3,9 @@
 //! streaming front end holds a block of it).
 //!
 //! The result is exactly (bit for bit) that of [`super::features_of_wav`]:
-//! the resampler replays the batch resampler's chunk schedule
-//! ([`StreamResampler`]), pre-emphasis carries its one sample of state across
+//! the resampler computes each output sample as the batch resampler does,
+//! once the input under its kernel has arrived ([`StreamResampler`]),
+//! pre-emphasis carries its one sample of state across
 //! blocks, and each frame is analysed once every sample it covers has
 //! arrived (or the signal has ended, past which it is zero-padded as in the
 //! batch path). Memory is bounded by the block size and one frame, whatever
