@@ -16,28 +16,32 @@
 //! | cut-off (−6 dB) | 1.000 | 4020 Hz |
 //! | stopband edge | 1.055 | 4241 Hz |
 //!
-//! Passband ripple is within ±0.0006 dB going down (±0.0011 dB going up)
-//! and attenuation at least 80 dB (80.2–81.1 dB measured from 11.025 to
+//! Passband ripple is within ±0.0008 dB going down (±0.0015 dB going up)
+//! and attenuation at least 80 dB (80.4–81.1 dB measured from 11.025 to
 //! 96 kHz), on every polyphase row (`kernel_meets_its_spec_on_every_phase`).
 //! What lies between the output's Nyquist rate and the stopband edge folds
 //! back above the passband edge, never into the passband.
 //!
 //! The kernel is a Kaiser-windowed sinc with its cut-off at Nyq, designed
-//! by Kaiser's formulas for 81 dB (β = 0.1102 (81 − 8.7) = 7.97; length
-//! (81 − 7.95) / (2.285 Δω) with Δω the transition width in radians per
-//! input sample, rounded up to a multiple of 32 taps): 128 taps from
-//! 11.025 kHz, 192 from 16 kHz, 256 from 22.05 kHz, 384 from 32 kHz, 512 from
-//! 44.1 kHz, 576 from 48 kHz, 1120 from 96 kHz, 96 going up; 80 dB in the
-//! formulas gives only 79.2–80.7 dB. It is symmetric and centred on the exact
-//! input position of each output sample (n · from / to, found in integer
-//! arithmetic), so output sample n is at time n / to with no delay; the
-//! input is zero before its start and after its end, and the output holds
-//! ceil(len · to / from) samples. Equal rates give a copy.
+//! by Kaiser's formulas for 81 dB: β = 0.1102 (81 − 8.7) = 7.97 and a window
+//! as long as the order (81 − 7.95) / (2.285 Δω), Δω the transition width
+//! in radians per input sample, i.e. 11.5 ms at every input rate for an
+//! output at 8040 Hz (73.05 / (2.285 · 2π · 442 Hz)), so that the kernel
+//! as a function of time, and its response in Hz, do not depend on the
+//! input rate (80 dB in the formulas gives only 79.1 dB). The taps around
+//! it are rounded up to a multiple of 32 (zero past the window): 128 from
+//! 11.025 kHz, 192 from 16 kHz, 256 from 22.05 kHz, 384 from 32 kHz, 512
+//! from 44.1 kHz, 576 from 48 kHz, 1120 from 96 kHz, 96 going up from 8 kHz.
+//! It is symmetric and centred on the exact input position of each output
+//! sample (n · from / to, found in integer arithmetic), so output sample n
+//! is at time n / to with no delay; the input is zero before its start and
+//! after its end, and the output holds ceil(len · to / from) samples.
+//! Equal rates give a copy.
 //!
 //! It runs as a rational polyphase filter: with L = to / gcd and M =
 //! from / gcd, one row of f32 coefficients per phase when L ≤ 1024 (all
 //! common rates: L = 536, 201, 268, 201, 134, 67, 67 from 11.025, 16,
-//! 22.05, 32, 44.1, 48, 96 kHz to 8040 Hz; 0.27–0.30 MB), else (an odd rate
+//! 22.05, 32, 44.1, 48, 96 kHz to 8040 Hz; 0.15–0.31 MB), else (an odd rate
 //! such as 44 099 Hz, L = 8040) the kernel at 256 offsets per input sample
 //! with linear interpolation between the two nearest (the same response to
 //! the dB figures above). Each output is one dot product with 32 partial
@@ -47,7 +51,6 @@
 
 use std::io::Read;
 use std::path::{Path, PathBuf};
-
 
 /// Mono audio at a known rate.
 #[derive(Debug, Clone, PartialEq)]
@@ -303,11 +306,11 @@ pub const RESAMPLE_PASS_EDGE: f64 = 0.945;
 /// back above the passband edge, never into the passband.
 pub const RESAMPLE_STOP_EDGE: f64 = 1.055;
 /// Stopband attenuation (dB) the kernel achieves on every phase (tested:
-/// 80.6–82.5 dB measured for the common rates).
+/// 80.4–81.1 dB measured for the common rates).
 pub const RESAMPLE_STOP_DB: f64 = 80.0;
 /// The attenuation put into Kaiser's formulas (β = 0.1102 (A − 8.7), order
 /// (A − 7.95) / (2.285 Δω)): they are approximate, and A = 80 gives
-/// 79.2–80.7 dB measured, A = 81 gives at least 80.
+/// 79.1 dB measured at worst, A = 81 gives at least 80.4.
 const KAISER_DESIGN_DB: f64 = 81.0;
 
 /// Kernel lengths are rounded up to a multiple of this many taps, the
@@ -393,13 +396,22 @@ impl Kernel {
             return Ok(Self { from_hz, to_hz, taps: 0, l, m, coefs: Taps::Copy, dot, dots });
         }
         let (from, min) = (from_hz as f64, from_hz.min(to_hz) as f64);
-        // Kaiser: transition width Δω (rad per input sample) → order.
-        let delta_w = 2.0 * std::f64::consts::PI * (RESAMPLE_STOP_EDGE - RESAMPLE_PASS_EDGE) * 0.5 * min / from;
-        let order = (KAISER_DESIGN_DB - 7.95) / (2.285 * delta_w);
-        if !(order < MAX_TAPS as f64) {
-            return Err(err(format!("the ratio needs a kernel of {order:.0} taps (at most {MAX_TAPS})")));
+        // Kaiser's order, (A − 7.95) / (2.285 Δω) with Δω = 2π Δf / from, is
+        // from × a duration that depends on the transition width Δf (Hz)
+        // alone: the window spans that duration at every input rate, so
+        // that the kernel, as a function of time, and its response in Hz
+        // are the same whatever the input rate (up to its own aliases, 80 dB
+        // down). `reach` is its half-width in input samples.
+        let delta_f = (RESAMPLE_STOP_EDGE - RESAMPLE_PASS_EDGE) * 0.5 * min;
+        let span_s = (KAISER_DESIGN_DB - 7.95) / (2.285 * 2.0 * std::f64::consts::PI * delta_f);
+        let reach = 0.5 * span_s * from;
+        // Taps i − N/2 + 1 ..= i + N/2 for position i + f (0 <= f < 1) cover
+        // every input within `reach` when N/2 >= floor(reach) + 1.
+        if !(reach < (MAX_TAPS / 2 - 1) as f64) {
+            let need = 2.0 * reach.floor() + 2.0;
+            return Err(err(format!("the ratio needs a kernel of {need:.0} taps (at most {MAX_TAPS})")));
         }
-        let taps = (order.ceil() as usize).max(2).next_multiple_of(LANES);
+        let taps = (2 * reach.floor() as usize + 2).next_multiple_of(LANES);
         let beta = 0.1102 * (KAISER_DESIGN_DB - 8.7);
         let i0_beta = bessel_i0(beta);
         // Cut-off at the lower Nyquist rate (the middle of the transition),
@@ -407,7 +419,7 @@ impl Kernel {
         let rho = min / from;
         let half = taps as f64 / 2.0;
         let h = |t: f64| -> f64 {
-            let r = t / half;
+            let r = t / reach;
             if r.abs() > 1.0 {
                 return 0.0;
             }
