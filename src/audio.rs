@@ -530,22 +530,39 @@ impl Kernel {
 /// is the same bits whichever of them runs it.
 #[inline(always)]
 fn dot_body(x: &[f32], c: &[f32]) -> f32 {
-    let mut acc = [0.0f32; LANES];
+    // As 8 groups of 4 lanes, which compilers put in 128-bit registers
+    // (a flat [f32; 32] comes out 2 lanes at a time).
+    let mut acc = [[0.0f32; 4]; LANES / 4];
     let (xs, _) = x.as_chunks::<LANES>();
     let (cs, _) = c.as_chunks::<LANES>();
     for (xs, cs) in xs.iter().zip(cs) {
-        for k in 0..LANES {
-            acc[k] += xs[k] * cs[k];
+        let (xg, _) = xs.as_chunks::<4>();
+        let (cg, _) = cs.as_chunks::<4>();
+        for ((a, x), c) in acc.iter_mut().zip(xg).zip(cg) {
+            for l in 0..4 {
+                a[l] += x[l] * c[l];
+            }
         }
+    }
+    reduce_tree(acc)
+}
+
+/// The fixed tree: partial sum k += k + 16, k += k + 8, ..., k += k + 1
+/// (partial sum 4g + l is acc[g][l]).
+#[inline(never)]
+fn reduce_tree(acc: [[f32; 4]; LANES / 4]) -> f32 {
+    let mut flat = [0.0f32; LANES];
+    for (g, a) in acc.iter().enumerate() {
+        flat[4 * g..4 * g + 4].copy_from_slice(a);
     }
     let mut w = LANES;
     while w > 1 {
         w /= 2;
         for k in 0..w {
-            acc[k] += acc[k + w];
+            flat[k] += flat[k + w];
         }
     }
-    acc[0]
+    flat[0]
 }
 
 /// `out.len()` (1 to 4) dot products of one row of coefficients `c` with
