@@ -45,8 +45,8 @@
 //! such as 44 099 Hz, L = 8040) the kernel at 256 offsets per input sample
 //! with linear interpolation between the two nearest (the same response to
 //! the dB figures above). Each output is one dot product with 32 partial
-//! sums added in a fixed order; the AVX2 and AVX-512 versions give the same
-//! bits as the portable one. The stream and the batch resampler are one
+//! sums added in a fixed order; the AVX2 version gives the same bits as
+//! the portable one. The stream and the batch resampler are one
 //! code path, so a stream gives the batch output bit for bit.
 
 use std::io::Read;
@@ -533,12 +533,9 @@ fn dot_body(x: &[f32], c: &[f32]) -> f32 {
     // As 8 groups of 4 lanes, which compilers put in 128-bit registers
     // (a flat [f32; 32] comes out 2 lanes at a time).
     let mut acc = [[0.0f32; 4]; LANES / 4];
-    let (xs, _) = x.as_chunks::<LANES>();
-    let (cs, _) = c.as_chunks::<LANES>();
-    for (xs, cs) in xs.iter().zip(cs) {
-        let (xg, _) = xs.as_chunks::<4>();
-        let (cg, _) = cs.as_chunks::<4>();
-        for ((a, x), c) in acc.iter_mut().zip(xg).zip(cg) {
+    for (xs, cs) in x.chunks_exact(LANES).zip(c.chunks_exact(LANES)) {
+        for ((a, x), c) in acc.iter_mut().zip(xs.chunks_exact(4)).zip(cs.chunks_exact(4)) {
+            let (x, c): (&[f32; 4], &[f32; 4]) = (x.try_into().unwrap(), c.try_into().unwrap());
             for l in 0..4 {
                 a[l] += x[l] * c[l];
             }
@@ -584,37 +581,33 @@ fn dots_portable(x: &[f32], stride: usize, c: &[f32], out: &mut [f32]) {
 
 #[cfg(target_arch = "x86_64")]
 mod simd {
-    //! [`super::dot_body`] in AVX2 and AVX-512 registers. AVX2: partial
-    //! sums 8a..8a+7 in accumulator a (four of them); AVX-512: 16a..16a+15
-    //! (two). Multiplies and adds are separate instructions, and the final
-    //! tree is the portable one, so the results are bit for bit the same.
+    //! [`super::dot_body`] in AVX2 registers: partial sums 8a..8a+7 in
+    //! accumulator a (four of them). Multiplies and adds are separate
+    //! instructions, and the final tree is the portable one, so the results
+    //! are bit for bit the same. (AVX-512 would be faster still, but its
+    //! intrinsics need Rust 1.89 and the crate's MSRV is 1.85.)
     use std::arch::x86_64::*;
 
     const _: () = assert!(super::LANES == 32);
 
-    /// Lanes 0..8 of the tree's last three levels (k += k + 4, 2, 1).
+    /// The tree: k += k + 16, k += k + 8 across the accumulators, then
+    /// k += k + 4, 2, 1 within the 8 lanes left.
+    ///
+    /// # Safety
+    /// AVX2.
     #[inline]
     #[target_feature(enable = "avx2")]
-    fn tail8(v8: __m256) -> f32 {
-        let v4 = _mm_add_ps(_mm256_castps256_ps128(v8), _mm256_extractf128_ps::<1>(v8));
-        let v2 = _mm_add_ps(v4, _mm_movehl_ps(v4, v4));
-        let v1 = _mm_add_ss(v2, _mm_shuffle_ps::<0b01>(v2, v2));
-        _mm_cvtss_f32(v1)
-    }
-
-    #[inline]
-    #[target_feature(enable = "avx2")]
-    fn reduce256(a: [__m256; 4]) -> f32 {
-        // k += k + 16, then k += k + 8.
-        tail8(_mm256_add_ps(_mm256_add_ps(a[0], a[2]), _mm256_add_ps(a[1], a[3])))
-    }
-
-    #[inline]
-    #[target_feature(enable = "avx2,avx512f")]
-    fn reduce512(a0: __m512, a1: __m512) -> f32 {
-        let v16 = _mm512_add_ps(a0, a1);
-        let hi = _mm256_castpd_ps(_mm512_extractf64x4_pd::<1>(_mm512_castps_pd(v16)));
-        tail8(_mm256_add_ps(_mm512_castps512_ps256(v16), hi))
+    unsafe fn reduce(a: [__m256; 4]) -> f32 {
+        // SAFETY: AVX2 (these intrinsics are unsafe before Rust 1.87, safe
+        // in an AVX2 function after).
+        #[allow(unused_unsafe)]
+        unsafe {
+            let v8 = _mm256_add_ps(_mm256_add_ps(a[0], a[2]), _mm256_add_ps(a[1], a[3]));
+            let v4 = _mm_add_ps(_mm256_castps256_ps128(v8), _mm256_extractf128_ps::<1>(v8));
+            let v2 = _mm_add_ps(v4, _mm_movehl_ps(v4, v4));
+            let v1 = _mm_add_ss(v2, _mm_shuffle_ps::<0b01>(v2, v2));
+            _mm_cvtss_f32(v1)
+        }
     }
 
     /// Dot products of `c` with `K` windows of `x`, `stride` apart.
@@ -622,50 +615,32 @@ mod simd {
     /// # Safety
     /// AVX2; `x` holds (K − 1) stride + len(c) samples; len(c) % 32 == 0.
     #[target_feature(enable = "avx2")]
-    unsafe fn dots_avx2<const K: usize>(x: &[f32], stride: usize, c: &[f32]) -> [f32; K] {
+    unsafe fn dots<const K: usize>(x: &[f32], stride: usize, c: &[f32]) -> [f32; K] {
         let n = c.len();
         debug_assert!(n % 32 == 0 && x.len() >= (K - 1) * stride + n);
         let (px, pc) = (x.as_ptr(), c.as_ptr());
-        let mut a = [[_mm256_setzero_ps(); 4]; K];
-        let mut i = 0;
-        while i < n {
-            // SAFETY: i + 32 <= n, and window s ends at s stride + n <= len(x).
-            unsafe {
-                let cv = [0, 8, 16, 24].map(|o| _mm256_loadu_ps(pc.add(i + o)));
-                for (s, acc) in a.iter_mut().enumerate() {
-                    let p = px.add(s * stride + i);
-                    for (q, accq) in acc.iter_mut().enumerate() {
-                        *accq = _mm256_add_ps(*accq, _mm256_mul_ps(_mm256_loadu_ps(p.add(8 * q)), cv[q]));
+        let mut out = [0.0f32; K];
+        // SAFETY: AVX2; the loads read c[i..i + 32] and, for window s,
+        // x[s stride + i..][..32] with i + 32 <= n, inside both slices.
+        #[allow(unused_unsafe)]
+        unsafe {
+            let mut a = [[_mm256_setzero_ps(); 4]; K];
+            let mut i = 0;
+            while i < n {
+                for q in 0..4 {
+                    let cv = _mm256_loadu_ps(pc.add(i + 8 * q));
+                    for (s, acc) in a.iter_mut().enumerate() {
+                        let xv = _mm256_loadu_ps(px.add(s * stride + i + 8 * q));
+                        acc[q] = _mm256_add_ps(acc[q], _mm256_mul_ps(xv, cv));
                     }
                 }
+                i += 32;
             }
-            i += 32;
-        }
-        a.map(|v| reduce256(v))
-    }
-
-    /// # Safety
-    /// AVX-512F; as [`dots_avx2`].
-    #[target_feature(enable = "avx2,avx512f")]
-    unsafe fn dots_avx512<const K: usize>(x: &[f32], stride: usize, c: &[f32]) -> [f32; K] {
-        let n = c.len();
-        debug_assert!(n % 32 == 0 && x.len() >= (K - 1) * stride + n);
-        let (px, pc) = (x.as_ptr(), c.as_ptr());
-        let mut a = [[_mm512_setzero_ps(); 2]; K];
-        let mut i = 0;
-        while i < n {
-            // SAFETY: as in dots_avx2.
-            unsafe {
-                let (c0, c1) = (_mm512_loadu_ps(pc.add(i)), _mm512_loadu_ps(pc.add(i + 16)));
-                for (s, acc) in a.iter_mut().enumerate() {
-                    let p = px.add(s * stride + i);
-                    acc[0] = _mm512_add_ps(acc[0], _mm512_mul_ps(_mm512_loadu_ps(p), c0));
-                    acc[1] = _mm512_add_ps(acc[1], _mm512_mul_ps(_mm512_loadu_ps(p.add(16)), c1));
-                }
+            for (o, v) in out.iter_mut().zip(a) {
+                *o = reduce(v);
             }
-            i += 32;
         }
-        a.map(|[a0, a1]| reduce512(a0, a1))
+        out
     }
 
     fn check(x: &[f32], stride: usize, c: &[f32], k: usize) {
@@ -678,40 +653,22 @@ mod simd {
     pub fn dot1_avx2(x: &[f32], c: &[f32]) -> f32 {
         check(x, 0, c, 1);
         // SAFETY: chosen by pick_dots only when the CPU has AVX2; bounds checked.
-        unsafe { dots_avx2::<1>(x, 0, c)[0] }
+        unsafe { dots::<1>(x, 0, c)[0] }
     }
 
-    pub fn dots_avx2_any(x: &[f32], stride: usize, c: &[f32], out: &mut [f32]) {
+    pub fn dots_avx2(x: &[f32], stride: usize, c: &[f32], out: &mut [f32]) {
         check(x, stride, c, out.len());
-        // SAFETY: as in dot1_avx2. At most two at a time: more would not
-        // fit in the 16 ymm registers.
-        unsafe {
-            for (pair, o) in out.chunks_mut(2).enumerate() {
-                let x = &x[2 * pair * stride..];
-                if o.len() == 2 {
-                    o.copy_from_slice(&dots_avx2::<2>(x, stride, c));
-                } else {
-                    o[0] = dots_avx2::<1>(x, stride, c)[0];
-                }
-            }
-        }
-    }
-
-    pub fn dot1_avx512(x: &[f32], c: &[f32]) -> f32 {
-        check(x, 0, c, 1);
-        // SAFETY: chosen by pick_dots only when the CPU has AVX-512F; bounds checked.
-        unsafe { dots_avx512::<1>(x, 0, c)[0] }
-    }
-
-    pub fn dots_avx512_any(x: &[f32], stride: usize, c: &[f32], out: &mut [f32]) {
-        check(x, stride, c, out.len());
-        // SAFETY: as in dot1_avx512.
+        // SAFETY: as in dot1_avx2. At most two at a time: more accumulators
+        // would not fit in the 16 ymm registers.
         unsafe {
             match out.len() {
-                1 => out[0] = dots_avx512::<1>(x, stride, c)[0],
-                2 => out.copy_from_slice(&dots_avx512::<2>(x, stride, c)),
-                3 => out.copy_from_slice(&dots_avx512::<3>(x, stride, c)),
-                _ => out.copy_from_slice(&dots_avx512::<4>(x, stride, c)),
+                1 => out[0] = dots::<1>(x, stride, c)[0],
+                2 => out.copy_from_slice(&dots::<2>(x, stride, c)),
+                3 => out.copy_from_slice(&dots::<3>(x, stride, c)),
+                _ => {
+                    out[..2].copy_from_slice(&dots::<2>(x, stride, c));
+                    out[2..].copy_from_slice(&dots::<2>(&x[2 * stride..], stride, c));
+                }
             }
         }
     }
@@ -721,11 +678,8 @@ mod simd {
 fn pick_dots() -> (Dot1, DotMany) {
     #[cfg(target_arch = "x86_64")]
     {
-        if std::arch::is_x86_feature_detected!("avx512f") {
-            return (simd::dot1_avx512, simd::dots_avx512_any);
-        }
         if std::arch::is_x86_feature_detected!("avx2") {
-            return (simd::dot1_avx2, simd::dots_avx2_any);
+            return (simd::dot1_avx2, simd::dots_avx2);
         }
     }
     (dot1_portable, dots_portable)
@@ -916,8 +870,12 @@ impl StreamResampler {
 
 /// Resamples a whole signal to `to_hz` (a no-op copy when the rates match).
 pub fn resample(signal: &Signal, to_hz: u32) -> Result<Signal, AudioError> {
-    let mut r = SignalResampler::new(signal.sample_rate_hz, to_hz)?;
-    let out = r.process(&signal.samples)?.to_vec();
+    // What SignalResampler::process does, into a vector of our own.
+    let mut stream = StreamResampler::new(signal.sample_rate_hz, to_hz)?;
+    let k = &stream.kernel;
+    let mut out = Vec::with_capacity(output_len(signal.samples.len() as u64, k.l, k.m) as usize);
+    stream.push(&signal.samples, &mut out)?;
+    stream.finish(&mut out)?;
     Ok(Signal { samples: out, sample_rate_hz: to_hz })
 }
 
@@ -1030,7 +988,7 @@ mod tests {
                     #[cfg(target_arch = "x86_64")]
                     if std::arch::is_x86_feature_detected!("avx2") {
                         assert_eq!(simd::dot1_avx2(&xs[..n], cs).to_bits(), p.to_bits(), "avx2, n {n}");
-                        simd::dots_avx2_any(xs, stride, cs, &mut got[..k]);
+                        simd::dots_avx2(xs, stride, cs, &mut got[..k]);
                         assert_eq!(want.map(f32::to_bits), got.map(f32::to_bits), "avx2, n {n} stride {stride} k {k}");
                     }
                 }
