@@ -66,31 +66,6 @@ fn with_byte(text: &str, after: &str, byte: u8) -> Vec<u8> {
 
 // ------------------------------------------------------------------ WAV
 
-/// WAVE_FORMAT_EXTENSIBLE PCM: `valid` bits in containers of `bits`.
-fn wav_extensible(rate: u32, bits: u16, valid: u16, data: &[u8]) -> Vec<u8> {
-    let block = bits / 8;
-    let mut fmt = Vec::new();
-    for w in [0xFFFEu16, 1] {
-        fmt.extend_from_slice(&w.to_le_bytes());
-    }
-    fmt.extend_from_slice(&rate.to_le_bytes());
-    fmt.extend_from_slice(&(rate * block as u32).to_le_bytes());
-    for w in [block, bits, 22, valid] {
-        fmt.extend_from_slice(&w.to_le_bytes());
-    }
-    fmt.extend_from_slice(&4u32.to_le_bytes());
-    fmt.extend_from_slice(&[1, 0, 0, 0, 0, 0, 0x10, 0, 0x80, 0, 0, 0xaa, 0, 0x38, 0x9b, 0x71]);
-    let mut v = b"RIFF".to_vec();
-    v.extend_from_slice(&(4 + 8 + fmt.len() as u32 + 8 + data.len() as u32).to_le_bytes());
-    v.extend_from_slice(b"WAVEfmt ");
-    v.extend_from_slice(&(fmt.len() as u32).to_le_bytes());
-    v.extend(fmt);
-    v.extend_from_slice(b"data");
-    v.extend_from_slice(&(data.len() as u32).to_le_bytes());
-    v.extend_from_slice(data);
-    v
-}
-
 fn pcm16(samples: usize) -> Vec<u8> {
     (0..samples).flat_map(|i| (((i as f64 * 0.05).sin() * 12000.0) as i16).to_le_bytes()).collect()
 }
@@ -138,11 +113,15 @@ fn wav_files() {
     });
     // A sample rate of 0 Hz.
     wav_case(d, "rate0.wav", &common::wav_bytes(1, 1, 0, 16, &pcm16(2000), None), |e| matches!(e, AudioError::ZeroRate { .. }));
-    // 12-bit PCM: as a plain PCM header (not a multiple of 8 bits) and as
-    // 12 valid bits in 16-bit containers.
-    wav_case(d, "pcm12.wav", &common::wav_bytes(1, 1, 16000, 12, &pcm16(2000), None), |e| matches!(e, AudioError::Format { .. }));
-    wav_case(d, "pcm12_in_16.wav", &wav_extensible(16000, 16, 12, &pcm16(2000)), |e| {
-        matches!(e, AudioError::Unsupported { bits: 12, kind: "integer", .. })
+    // 40-bit integer PCM (5-byte containers) and 16-bit float: no such
+    // decoders. (12 bits in 16-bit containers read: see wav_variants.rs.)
+    let pcm40: Vec<u8> = (0..2000 * 5).map(|i| (i % 251) as u8).collect();
+    let l = wav_case(d, "pcm40.wav", &common::wav_bytes(1, 1, 16000, 40, &pcm40, None), |e| {
+        matches!(e, AudioError::Unsupported { bits: 40, kind: "integer", .. })
+    });
+    assert!(l.contains("40-bit integer"), "{l}");
+    wav_case(d, "float16.wav", &common::wav_bytes(3, 1, 16000, 16, &pcm16(2000), None), |e| {
+        matches!(e, AudioError::Unsupported { bits: 16, kind: "float", .. })
     });
     // A data chunk with no samples at all.
     wav_case(d, "empty.wav", &common::wav_bytes(1, 1, 16000, 16, &[], None), |e| matches!(e, AudioError::Empty { .. }));

@@ -19,9 +19,9 @@
 //!
 //! For each LSP index, the spread is max − min over the six rates of that
 //! frame's LSP, on loud frames (RMS of the 96 kHz input over the 50 ms frame
-//! > −25 dB re full scale); its median and maximum over those frames are
+//! above −25 dB re full scale); its median and maximum over those frames are
 //! printed and the maximum is checked. Measured with the resampler of
-//! src/audio.rs (rubato's, before it, gave 0.09–0.15 rad median in LSPs
+//! src/audio/mod.rs (rubato's, before it, gave 0.09–0.15 rad median in LSPs
 //! 8–10 of the voiced sound and up to 0.39 rad in the noisy one):
 //!
 //! | sound | medians (10 LSPs) | largest max | tolerance |

@@ -58,7 +58,10 @@ where
     }
     let mut blocks = WavBlocks::open(path, channel).map_err(FeatureError::from)?;
     let source_rate_hz = blocks.sample_rate_hz();
-    let duration_secs = blocks.declared_secs();
+    // Unknown for a stream of unknown length: frames are then cut while the
+    // audio lasts (each lies before the end of what has been read) and, at
+    // the end, up to the duration read.
+    let duration_secs = std::cell::Cell::new(blocks.declared_secs().unwrap_or(f64::INFINITY));
     let mut resampler = StreamResampler::new(source_rate_hz, config.analysis_rate_hz).map_err(FeatureError::from)?;
     let mut extractor = FeatureExtractor::new(config)?;
     let frame_len = config.frame_len() as i64;
@@ -66,7 +69,7 @@ where
         match times {
             FrameTimes::Fixed => {
                 let t = k as f64 / config.frame_rate_hz;
-                (t < duration_secs).then_some(t)
+                (t < duration_secs.get()).then_some(t)
             }
             FrameTimes::Given(t) => t.get(k).copied(),
         }
@@ -106,6 +109,7 @@ where
                 })
                 .into());
             }
+            duration_secs.set(duration_secs.get().min(samples as f64 / source_rate_hz as f64));
             resampler.finish(&mut resampled).map_err(FeatureError::from)?;
         } else {
             resampler.push(&raw, &mut resampled).map_err(FeatureError::from)?;

@@ -149,3 +149,25 @@ pub fn wav_bytes(format_tag: u16, channels: u16, rate: u32, bits: u16, data: &[u
 pub fn f32_data(values: &[f32]) -> Vec<u8> {
     values.iter().flat_map(|v| v.to_le_bytes()).collect()
 }
+
+/// True when every program in `tools` runs (`-version`/`--version`). Without
+/// them a test prints that it skipped, unless `TALKFACE_REQUIRE_REFERENCE=1`
+/// (set by `.ci/run`, whose `./run test` installs ffmpeg and sox).
+pub fn reference_tools(test: &str, tools: &[&str]) -> bool {
+    let missing: Vec<&str> = tools
+        .iter()
+        .copied()
+        .filter(|t| {
+            let flag = if *t == "ffmpeg" { "-version" } else { "--version" };
+            !std::process::Command::new(t).arg(flag).output().is_ok_and(|o| o.status.success())
+        })
+        .collect();
+    if missing.is_empty() {
+        return true;
+    }
+    if std::env::var("TALKFACE_REQUIRE_REFERENCE").is_ok_and(|v| v == "1") {
+        panic!("{test}: TALKFACE_REQUIRE_REFERENCE=1 but {} not found", missing.join(", "));
+    }
+    eprintln!("{test}: SKIPPED: {} not found", missing.join(", "));
+    false
+}

@@ -1,4 +1,5 @@
-//! WAV decoding (hound), channel choice and band-limited resampling.
+//! WAV decoding (the own reader of [`wav`]), channel choice and band-limited
+//! resampling.
 //!
 //! Everything downstream sees a [`Signal`]: mono `f32` samples in [-1, 1] (for
 //! integer PCM; float PCM is passed through as written) at `sample_rate_hz`.
@@ -52,6 +53,9 @@
 use std::io::Read;
 use std::path::{Path, PathBuf};
 
+pub mod wav;
+pub use wav::WavBlocks;
+
 /// Mono audio at a known rate.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Signal {
@@ -79,6 +83,8 @@ pub enum AudioError {
     Format { path: PathBuf, reason: String },
     #[error("{path}: unsupported sample format: {bits}-bit {kind}")]
     Unsupported { path: PathBuf, bits: u16, kind: &'static str },
+    #[error("{path}: {what}, which talkface does not decode; {advice}")]
+    Codec { path: PathBuf, what: String, advice: &'static str },
     #[error("{path}: sample rate is 0 Hz")]
     ZeroRate { path: PathBuf },
     #[error("{path}: channel {channel} asked for, but the file has {channels} channel(s) (channels count from 0)")]
@@ -95,10 +101,12 @@ pub enum AudioError {
     Resample { from_hz: u32, to_hz: u32, reason: String },
 }
 
-/// Reads one channel (`channel`, counting from 0) of a PCM WAV file.
+/// Reads one channel (`channel`, counting from 0) of a WAV file (RIFF,
+/// RF64 or BW64; what is read and refused: [`wav`]).
 ///
-/// 8, 16, 24 and 32-bit integer PCM are scaled to [-1, 1) by 2^(bits-1);
-/// 32-bit float PCM is taken as is. NaN or Inf samples, a 0 Hz rate, a
+/// 8-bit unsigned and 16, 24 and 32-bit integer PCM are scaled to [-1, 1)
+/// by 2^(bits-1), A-law and µ-law by 2^15 after G.711 expansion; float PCM
+/// (32 or 64-bit) is taken as is. NaN or Inf samples, a 0 Hz rate, a
 /// channel out of range, an empty or truncated data chunk are errors.
 pub fn read_wav(path: &Path, channel: usize) -> Result<Signal, AudioError> {
     let file = std::fs::File::open(path)
@@ -111,159 +119,12 @@ pub fn read_wav_from<R: Read>(reader: R, path: &Path, channel: usize) -> Result<
     let mut blocks = WavBlocks::new(reader, path, channel)?;
     // The declared length comes from the file: never trust it for allocation
     // beyond a sane cap (the vector still grows if the data is really there).
-    let mut samples = Vec::with_capacity((blocks.declared_frames() as usize).min(1 << 24));
+    let mut samples = Vec::with_capacity((blocks.declared_frames().unwrap_or(0) as usize).min(1 << 24));
     while blocks.next_block(&mut samples, 1 << 16)? > 0 {}
     if samples.is_empty() {
         return Err(AudioError::Empty { path: path.to_owned() });
     }
     Ok(Signal { samples, sample_rate_hz: blocks.sample_rate_hz() })
-}
-
-/// One channel of a WAV file, read block by block (for inputs too long to
-/// hold in memory), with [`read_wav`]'s checks.
-pub struct WavBlocks<R: Read> {
-    reader: hound::WavReader<R>,
-    path: std::path::PathBuf,
-    channel: usize,
-    channels: usize,
-    format: hound::SampleFormat,
-    scale: f64,
-    declared_frames: u64,
-    /// Interleaved samples consumed so far.
-    index: u64,
-    finished: bool,
-}
-
-impl WavBlocks<std::io::BufReader<std::fs::File>> {
-    pub fn open(path: &Path, channel: usize) -> Result<Self, AudioError> {
-        let file = std::fs::File::open(path).map_err(|error| AudioError::Open { path: path.to_owned(), error })?;
-        Self::new(std::io::BufReader::new(file), path, channel)
-    }
-}
-
-impl<R: Read> WavBlocks<R> {
-    pub fn new(reader: R, path: &Path, channel: usize) -> Result<Self, AudioError> {
-        let fmt_err = |e: hound::Error| AudioError::Format { path: path.to_owned(), reason: e.to_string() };
-        let reader = hound::WavReader::new(reader).map_err(fmt_err)?;
-        let spec = reader.spec();
-        if spec.sample_rate == 0 {
-            return Err(AudioError::ZeroRate { path: path.to_owned() });
-        }
-        if spec.channels == 0 {
-            return Err(AudioError::Format { path: path.to_owned(), reason: "0 channels".into() });
-        }
-        if channel >= spec.channels as usize {
-            return Err(AudioError::Channel { path: path.to_owned(), channel, channels: spec.channels });
-        }
-        let scale = match (spec.sample_format, spec.bits_per_sample) {
-            (hound::SampleFormat::Float, 32) => 1.0,
-            (hound::SampleFormat::Int, bits @ (8 | 16 | 24 | 32)) => 1.0 / (1u64 << (bits - 1)) as f64,
-            (hound::SampleFormat::Float, bits) => {
-                return Err(AudioError::Unsupported { path: path.to_owned(), bits, kind: "float" });
-            }
-            (hound::SampleFormat::Int, bits) => {
-                return Err(AudioError::Unsupported { path: path.to_owned(), bits, kind: "integer" });
-            }
-        };
-        let declared_frames = reader.duration() as u64;
-        Ok(Self {
-            reader,
-            path: path.to_owned(),
-            channel,
-            channels: spec.channels as usize,
-            format: spec.sample_format,
-            scale,
-            declared_frames,
-            index: 0,
-            finished: false,
-        })
-    }
-
-    pub fn sample_rate_hz(&self) -> u32 {
-        self.reader.spec().sample_rate
-    }
-
-    /// Sample frames the header declares.
-    pub fn declared_frames(&self) -> u64 {
-        self.declared_frames
-    }
-
-    /// Duration the header declares (s).
-    pub fn declared_secs(&self) -> f64 {
-        self.declared_frames as f64 / self.sample_rate_hz() as f64
-    }
-
-    /// Appends up to `frames` samples of the channel to `out`; returns how
-    /// many (0 at the end). A data chunk shorter than declared is an error.
-    pub fn next_block(&mut self, out: &mut Vec<f32>, frames: usize) -> Result<usize, AudioError> {
-        if self.finished {
-            return Ok(0);
-        }
-        let path = &self.path;
-        let fmt_err = |e: hound::Error| AudioError::Format { path: path.clone(), reason: e.to_string() };
-        // hound reports a data chunk that ends early as "Failed to read
-        // enough bytes" (or an EOF I/O error); that is a truncation.
-        let truncated = |e: &hound::Error| match e {
-            hound::Error::IoError(io) => {
-                io.kind() == std::io::ErrorKind::UnexpectedEof || io.to_string().contains("enough bytes")
-            }
-            hound::Error::FormatError(m) => m.contains("enough bytes"),
-            _ => false,
-        };
-        let channels = self.channels as u64;
-        let want = frames as u64 * channels;
-        let start = out.len();
-        let mut taken = 0u64;
-        let mut ended = false;
-        macro_rules! pump {
-            ($ty:ty, $conv:expr) => {{
-                let mut it = self.reader.samples::<$ty>();
-                while taken < want {
-                    match it.next() {
-                        None => {
-                            ended = true;
-                            break;
-                        }
-                        Some(Err(e)) if truncated(&e) => {
-                            ended = true;
-                            break;
-                        }
-                        Some(Err(e)) => return Err(fmt_err(e)),
-                        Some(Ok(raw)) => {
-                            let i = self.index;
-                            self.index += 1;
-                            taken += 1;
-                            if (i % channels) as usize == self.channel {
-                                let v: f32 = $conv(raw);
-                                if !v.is_finite() {
-                                    return Err(AudioError::NonFinite {
-                                        path: path.clone(),
-                                        index: i / channels,
-                                        channel: self.channel as u16,
-                                        value: v,
-                                    });
-                                }
-                                out.push(v);
-                            }
-                        }
-                    }
-                }
-            }};
-        }
-        let scale = self.scale;
-        match self.format {
-            hound::SampleFormat::Float => pump!(f32, |v: f32| v),
-            hound::SampleFormat::Int => pump!(i32, |v: i32| (v as f64 * scale) as f32),
-        }
-        if ended {
-            self.finished = true;
-            let read = self.index / channels;
-            if read < self.declared_frames {
-                return Err(AudioError::Truncated { path: path.clone(), declared: self.declared_frames, read });
-            }
-        }
-        Ok(out.len() - start)
-    }
 }
 
 /// Writes a mono signal as a 32-bit float WAV (used by tests and tools).
