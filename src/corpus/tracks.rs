@@ -159,13 +159,15 @@ fn quantile(v: &mut [f64], q: f64) -> f64 {
 impl Track {
     /// Physically implausible jumps: changes between consecutive measured
     /// frames that are both outliers among the column's changes (more than
-    /// `z_min` robust standard deviations from their median: 1.4826 · MAD,
-    /// or the 99th percentile of the deviations / 2.576 if that is larger,
-    /// so that channels that mostly stand still and then move fast, like
-    /// blendshape weights, are judged by their fast moments; and at least
-    /// 1/1000 of the column's range) and large against the column's
-    /// motion (more than `range_fraction` of its whole range, max − min, or
-    /// of the median range of the track's columns if that is larger, in one
+    /// `z_min` robust standard deviations from their median, both taken
+    /// over the changes that are not candidates: 1.4826 · MAD, or the 99th
+    /// percentile of the deviations / 2.576 if that is larger, so that
+    /// channels that mostly stand still and then move fast, like blendshape
+    /// weights, are judged by their fast moments; and at least 1/1000 of
+    /// the range below) and large against the column's
+    /// motion (the candidates: more than `range_fraction` of its range,
+    /// max − min, or of the median range of the track's columns if that is
+    /// larger, in one
     /// frame: a column that barely moves is judged by how its neighbours
     /// move, so that its tiny steps are not glitches). Smooth articulation, however
     /// fast, moves a small part of its range between frames at tracking
@@ -174,30 +176,28 @@ impl Track {
     /// data are left as they are.
     pub fn jumps(&self, z_min: f64, range_fraction: f64) -> Vec<Jump> {
         let w = self.width();
-        let mut out = Vec::new();
-        let mut ranges: Vec<f64> = (0..w)
-            .filter_map(|c| {
-                let (lo, hi) = (0..self.frames()).map(|f| self.data[f * w + c]).filter(|v| v.is_finite()).fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| (lo.min(v), hi.max(v)));
-                (hi >= lo).then_some(hi - lo)
-            })
+        let columns: Vec<Vec<(f64, f64)>> = (0..w)
+            .map(|c| (0..self.frames()).map(|f| (self.times_s[f], self.data[f * w + c])).filter(|(_, v)| v.is_finite()).collect())
             .collect();
+        let mut ranges: Vec<f64> = columns.iter().filter(|c| !c.is_empty()).map(|c| value_range(c)).collect();
         let typical = median(&mut ranges);
-        for c in 0..w {
-            let col: Vec<(f64, f64)> = (0..self.frames()).map(|f| (self.times_s[f], self.data[f * w + c])).filter(|(_, v)| v.is_finite()).collect();
+        let mut out = Vec::new();
+        for (c, col) in columns.iter().enumerate() {
             if col.len() < 8 {
                 continue;
             }
             let deltas: Vec<(f64, f64)> = col.windows(2).map(|p| (p[1].0, p[1].1 - p[0].1)).collect();
-            let mut d: Vec<f64> = deltas.iter().map(|x| x.1).collect();
-            let med = median(&mut d);
-            let mut dev: Vec<f64> = deltas.iter().map(|x| (x.1 - med).abs()).collect();
-            let (lo, hi) = col.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), x| (lo.min(x.1), hi.max(x.1)));
-            let range = hi - lo;
+            let big = range_fraction * value_range(col).max(typical);
+            // The scale of motion from the changes that are not candidates,
+            // so that the glitches do not widen their own yardstick.
+            let mut calm: Vec<f64> = deltas.iter().map(|x| x.1).filter(|d| d.abs() <= big).collect();
+            let med = median(&mut calm);
+            let mut dev: Vec<f64> = calm.iter().map(|d| (d - med).abs()).collect();
             let fast = quantile(&mut dev, 0.99) / 2.576;
-            let sigma = (1.4826 * median(&mut dev)).max(fast).max(1e-3 * range);
+            let sigma = (1.4826 * median(&mut dev)).max(fast).max(1e-3 * big / range_fraction.max(1e-12));
             for &(t, delta) in &deltas {
-                let z = if sigma > 0.0 { (delta - med).abs() / sigma } else { 0.0 };
-                if delta.abs() > range_fraction * range.max(typical) && z > z_min && delta != 0.0 {
+                let z = if sigma > 0.0 { (delta - med).abs() / sigma } else { f64::INFINITY };
+                if delta.abs() > big && z > z_min {
                     out.push(Jump { column: self.columns[c].clone(), time_s: t, delta, z });
                 }
             }
@@ -205,6 +205,12 @@ impl Track {
         out.sort_by(|a, b| a.time_s.total_cmp(&b.time_s));
         out
     }
+}
+
+/// max − min of a column's values.
+fn value_range(col: &[(f64, f64)]) -> f64 {
+    let (lo, hi) = col.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), x| (lo.min(x.1), hi.max(x.1)));
+    hi - lo
 }
 
 /// Groups `X_x, X_y, X_z` (adjacent or not, in any order) into marker `X`;

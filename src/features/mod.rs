@@ -41,7 +41,10 @@ pub struct FeatureConfig {
     /// Frame length in seconds (L = round(frame_secs · analysis rate) samples).
     #[arg(long, default_value_t = 0.050, value_name = "SECS")]
     pub frame_secs: f64,
-    /// Frame rate (Hz) of the fixed-rate frames, t = k / rate.
+    /// Frame rate (Hz) of the fixed-rate frames, t = k / rate. `train`,
+    /// `eval` and `study` default to the corpus's `frame_rate_hz` instead
+    /// (one feature frame per face frame, as in the paper); the 60 below is
+    /// `features`' default.
     #[arg(long = "rate", default_value_t = 60.0, value_name = "HZ")]
     pub frame_rate_hz: f64,
     /// LPC order P (= number of LSPs).
