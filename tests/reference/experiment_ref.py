@@ -111,9 +111,9 @@ def main():
             data.append((test, lsp, interp(times, t, tr)))
         secs["features"] += time.perf_counter() - t0
         t0 = time.perf_counter()
-        train = [(f, y) for test, f, y in data if not test]
-        feats = np.concatenate([f for f, _ in train])
-        targets = np.concatenate([y for _, y in train])
+        rows = [(f, y) for test, f, y in data if not test]
+        feats = np.concatenate([f for f, _ in rows])
+        targets = np.concatenate([y for _, y in rows])
         ok = np.all(np.isfinite(targets), axis=1)
         feats, targets = feats[ok], targets[ok]
         # Columns constant in training are dropped, as talkface does.
