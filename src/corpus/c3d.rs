@@ -15,6 +15,21 @@
 //! end of the file, a frame count the data cannot hold, or a POINT parameter
 //! that contradicts the header is an error naming the file, never a panic
 //! or an allocation the file does not justify.
+//!
+//! What real writers get wrong (c3d.org's samples, tests/c3d_samples.rs):
+//! - A repeated POINT label (Motion Analysis, SIMI, Qualisys, BTS): the
+//!   first point keeps it, later ones become `LABEL_2`, `LABEL_3`, ... (the
+//!   first suffix no point uses), with a warning naming the file and the
+//!   first two points that share it ([`C3dInfo::warnings`], also logged).
+//! - POINT:FRAMES one more than the header's first..last range (Phoenix):
+//!   where the range fills the data section (to within its last 512-byte
+//!   block) the range is read, as ezc3d and py-c3d do. POINT:FRAMES 0 with
+//!   a non-empty header range (PhaseSpace) is a placeholder: the range is read.
+//! - Header word 2 (analog samples per frame) against ANALOG:USED ×
+//!   ANALOG:RATE / POINT:RATE (MotionMonitor writes the channel count in the
+//!   header; BTS writes ANALOG:USED 0 with samples present): where they
+//!   differ, the one whose frames fill the data section is read; where
+//!   neither or both do, the file is refused naming both.
 
 use std::collections::HashSet;
 use std::path::Path;
@@ -28,6 +43,9 @@ pub struct C3dInfo {
     pub frame_rate_hz: f64,
     /// POINT:UNITS as written (usually "mm"; empty when absent).
     pub units: String,
+    /// What was read differently from what the file says (also logged as
+    /// warnings by [`read_c3d`]): repeated point labels renamed.
+    pub warnings: Vec<String>,
 }
 
 /// Reads the 3D points of a C3D file as a [`Track`].
@@ -36,9 +54,14 @@ pub fn read_c3d(path: &Path) -> Result<(Track, C3dInfo), CorpusError> {
     read_c3d_bytes(&bytes, path)
 }
 
-/// [`read_c3d`] from bytes in memory (`path` is for messages).
+/// [`read_c3d`] from bytes in memory (`path` is for messages); the
+/// warnings of [`C3dInfo::warnings`] are logged.
 pub fn read_c3d_bytes(bytes: &[u8], path: &Path) -> Result<(Track, C3dInfo), CorpusError> {
-    parse(bytes, path).map_err(|msg| CorpusError::C3d { path: path.to_owned(), msg })
+    let (track, info) = parse(bytes, path).map_err(|msg| CorpusError::C3d { path: path.to_owned(), msg })?;
+    for w in &info.warnings {
+        log::warn!("{w}");
+    }
+    Ok((track, info))
 }
 
 const BLOCK: usize = 512;
@@ -267,9 +290,12 @@ fn parse(bytes: &[u8], path: &Path) -> Result<(Track, C3dInfo), String> {
 
     // The frame count: the header's, else what the parameters say (they
     // hold counts the 16-bit header cannot).
-    let mut frames: u64 = if last >= first { last - first + 1 } else { 0 };
+    let range: u64 = if last >= first { last - first + 1 } else { 0 };
+    let mut frames = range;
     if let Some(f) = params.number("POINT", "FRAMES", true) {
-        if f.is_finite() && f >= 0.0 && f as u64 != frames {
+        // POINT:FRAMES 0 with frames in the header range is a placeholder
+        // (PhaseSpace writes one), not a count: the header's range is read.
+        if f.is_finite() && f >= 0.0 && f as u64 != frames && !(f == 0.0 && range > 0) {
             frames = f as u64;
         }
     }
@@ -291,8 +317,59 @@ fn parse(bytes: &[u8], path: &Path) -> Result<(Track, C3dInfo), String> {
         return Err(format!("{points} points × 0 frames: nothing to read"));
     }
     let (point_bytes, sample_bytes) = if float_data { (16usize, 4usize) } else { (8, 2) };
-    let frame_bytes = points * point_bytes + analog_per_frame * sample_bytes;
     let available = (bytes.len() - data_start) as u64;
+    let frame_bytes_for = |analog: usize| points * point_bytes + analog * sample_bytes;
+    // Whether `frames` frames of `analog` samples each fill the data section
+    // to within its last 512-byte block (C3D pads the data to whole blocks).
+    let fills = |frames: u64, analog: usize| {
+        frames.checked_mul(frame_bytes_for(analog) as u64).is_some_and(|n| n <= available && available - n < BLOCK as u64)
+    };
+
+    // The analog samples stored after each frame's points: the header's
+    // count, cross-checked against ANALOG:USED × ANALOG:RATE / POINT:RATE.
+    // Where they disagree the one whose frames fill the data section is
+    // read; where neither or both do, the file is refused.
+    let mut analog_per_frame = analog_per_frame;
+    let analog_used = params.number("ANALOG", "USED", true);
+    let analog_rate = params.number("ANALOG", "RATE", false).filter(|r| r.is_finite() && *r >= 0.0);
+    let from_params = match (analog_used, analog_rate) {
+        (Some(0.0), _) => Some((0usize, 0.0)),
+        (Some(used), Some(r)) if r > 0.0 && used.is_finite() && used > 0.0 => {
+            let per_channel = (r / rate).round();
+            (1.0..=65_535.0).contains(&per_channel).then_some(((used * per_channel) as usize, per_channel))
+        }
+        _ => None,
+    };
+    if let Some((p, per_channel)) = from_params {
+        if p != analog_per_frame {
+            let what = format!(
+                "the header says {analog_per_frame} analog samples per frame, ANALOG:USED {} × ANALOG:RATE {} Hz / POINT:RATE {rate} Hz says {p}{}",
+                analog_used.unwrap_or(0.0),
+                analog_rate.unwrap_or(0.0),
+                if p == 0 { String::new() } else { format!(" ({per_channel} per channel)") },
+            );
+            match (fills(frames, analog_per_frame), fills(frames, p)) {
+                (true, false) => {}
+                (false, true) => analog_per_frame = p,
+                (h, _) if frames == 1 && h => {} // one frame: the points are read the same
+                (both, _) => {
+                    return Err(format!(
+                        "{what}, and {} the {available}-byte data section for {frames} frames: the frame layout is ambiguous",
+                        if both { "both fill" } else { "neither fills" }
+                    ));
+                }
+            }
+        }
+    }
+    let frame_bytes = frame_bytes_for(analog_per_frame);
+
+    // Phoenix writes POINT:FRAMES one more than the header's first..last
+    // range, with data for the range only: where the range fills the data
+    // section the range is read (as ezc3d and py-c3d do), not a frame more
+    // from the zeros that pad the last block.
+    if frames == range + 1 && range > 0 && fills(range, analog_per_frame) {
+        frames = range;
+    }
     let needed = frames.checked_mul(frame_bytes as u64);
     if needed.is_none_or(|n| n > available) {
         return Err(format!(
@@ -310,14 +387,23 @@ fn parse(bytes: &[u8], path: &Path) -> Result<(Track, C3dInfo), String> {
             _ => break,
         }
     }
-    let mut names = Vec::with_capacity(points);
-    let mut seen = HashSet::with_capacity(points);
-    for m in 0..points {
-        let name = labels.get(m).filter(|s| !s.is_empty()).cloned().unwrap_or_else(|| format!("M{:03}", m + 1));
-        if !seen.insert(name.clone()) {
-            return Err(format!("point label `{name}` appears twice (points {} and another)", m + 1));
-        }
-        names.push(name);
+    let raw: Vec<String> = (0..points)
+        .map(|m| labels.get(m).filter(|s| !s.is_empty()).cloned().unwrap_or_else(|| format!("M{:03}", m + 1)))
+        .collect();
+    let (names, renamed) = disambiguate(&raw);
+    let mut warnings = Vec::new();
+    if let Some(&(later, _)) = renamed.first() {
+        let earlier = raw.iter().position(|n| *n == raw[later]).unwrap_or(later);
+        warnings.push(format!(
+            "{}: point label `{}` is used by points {} and {} (counting from 1); {} later duplicate{} renamed with a suffix _2, _3, ... ({})",
+            path.display(),
+            raw[later],
+            earlier + 1,
+            later + 1,
+            renamed.len(),
+            if renamed.len() == 1 { " is" } else { "s are" },
+            renamed.iter().map(|&(m, ref n)| format!("point {}: `{n}`", m + 1)).collect::<Vec<_>>().join(", "),
+        ));
     }
     let units = params.strings("POINT", "UNITS").and_then(|u| u.into_iter().next()).unwrap_or_default();
 
@@ -346,7 +432,32 @@ fn parse(bytes: &[u8], path: &Path) -> Result<(Track, C3dInfo), String> {
         }
     }
     let times = (0..frames).map(|i| i as f64 / rate).collect();
-    Ok((Track::from_columns(path.to_owned(), times, columns, data), C3dInfo { frame_rate_hz: rate, units }))
+    Ok((Track::from_columns(path.to_owned(), times, columns, data), C3dInfo { frame_rate_hz: rate, units, warnings }))
+}
+
+/// Unique point names: the first point with a label keeps it; each later
+/// one is renamed `LABEL_2`, `LABEL_3`, ... (the first suffix that no point
+/// of the file uses). Returns the names and the renamed (index, new name).
+fn disambiguate(raw: &[String]) -> (Vec<String>, Vec<(usize, String)>) {
+    let all: HashSet<&str> = raw.iter().map(String::as_str).collect();
+    let mut used: HashSet<String> = HashSet::with_capacity(raw.len());
+    let mut names = Vec::with_capacity(raw.len());
+    let mut renamed = Vec::new();
+    for (m, name) in raw.iter().enumerate() {
+        let name = if used.contains(name) {
+            let new = (2..)
+                .map(|k| format!("{name}_{k}"))
+                .find(|n| !used.contains(n) && !all.contains(n.as_str()))
+                .unwrap_or_default();
+            renamed.push((m, new.clone()));
+            new
+        } else {
+            name.clone()
+        };
+        used.insert(name.clone());
+        names.push(name);
+    }
+    (names, renamed)
 }
 
 #[cfg(test)]
@@ -354,13 +465,16 @@ mod tests {
     use super::*;
 
     /// A C3D file by the specification: `big` = SGI/MIPS byte order (else
-    /// Intel), `scale` > 0 = integer data, `analog` samples per frame.
+    /// Intel), `scale` > 0 = integer data, `analog` samples per frame from
+    /// `channels` channels (ANALOG:USED; ANALOG:RATE is `rate` × `analog` /
+    /// `channels`, written when `channels` > 0).
     pub(crate) struct Spec<'a> {
         pub labels: &'a [&'a str],
         pub frames: usize,
         pub rate: f32,
         pub scale: f32,
         pub analog: usize,
+        pub channels: usize,
         pub big: bool,
     }
 
@@ -398,7 +512,11 @@ mod tests {
         params.extend(param(1, "LABELS", -1, &[label_len as u8, n as u8], &chars, false));
         params.extend(param(1, "UNITS", -1, &[2], b"mm", false));
         params.extend(group(2, "ANALOG"));
-        params.extend(param(2, "USED", 2, &[], &e16(s.analog as i16), true));
+        if s.channels > 0 {
+            let analog_rate = s.rate * s.analog as f32 / s.channels as f32;
+            params.extend(param(2, "RATE", 4, &[], &ef(analog_rate), false));
+        }
+        params.extend(param(2, "USED", 2, &[], &e16(s.channels as i16), true));
         let blocks = params.len().div_ceil(BLOCK);
         params[2] = blocks as u8;
         params.resize(blocks * BLOCK, 0);
@@ -462,9 +580,9 @@ mod tests {
     #[test]
     fn float_integer_and_byte_orders_agree() {
         for (big, scale, analog) in [(false, -1.0, 0), (true, -1.0, 3), (false, 0.5, 2), (true, 0.5, 0)] {
-            let spec = Spec { labels: &["UL", "LL", "JAW"], frames: 7, rate: 120.0, scale, analog, big };
+            let spec = Spec { labels: &["UL", "LL", "JAW"], frames: 7, rate: 120.0, scale, analog, channels: analog, big };
             let (t, info) = read(&write(&spec, position)).unwrap();
-            assert_eq!(info, C3dInfo { frame_rate_hz: 120.0, units: "mm".into() });
+            assert_eq!(info, C3dInfo { frame_rate_hz: 120.0, units: "mm".into(), warnings: vec![] });
             assert_eq!(t.frames(), 7);
             assert_eq!(t.columns[3..6], ["LL_x", "LL_y", "LL_z"]);
             for f in 0..7 {
@@ -483,7 +601,7 @@ mod tests {
     fn agrees_with_the_c3dio_crate() {
         // (c3dio wants the whole ANALOG group once there are analog samples: none here.)
         for (big, scale, analog) in [(false, -1.0, 0), (true, -1.0, 0), (false, 0.5, 0), (true, 0.25, 0)] {
-            let spec = Spec { labels: &["UL", "LL", "JAW"], frames: 9, rate: 100.0, scale, analog, big };
+            let spec = Spec { labels: &["UL", "LL", "JAW"], frames: 9, rate: 100.0, scale, analog, channels: analog, big };
             let bytes = write(&spec, position);
             let (t, _) = read(&bytes).unwrap();
             let c = c3dio::C3d::from_bytes(&bytes).unwrap();
@@ -528,7 +646,7 @@ mod tests {
 
     #[test]
     fn c3d_data_start_block_zero() {
-        let spec = Spec { labels: &["UL"], frames: 2, rate: 100.0, scale: -1.0, analog: 0, big: false };
+        let spec = Spec { labels: &["UL"], frames: 2, rate: 100.0, scale: -1.0, analog: 0, channels: 0, big: false };
         let mut b = write(&spec, position);
         b[16] = 0;
         b[17] = 0;
@@ -539,7 +657,12 @@ mod tests {
 
     /// The offset of the data of parameter `name` (of group 1) in `b`.
     fn param_data(b: &[u8], name: &str) -> usize {
-        let mut needle = vec![name.len() as u8, 1];
+        param_data_in(b, 1, name)
+    }
+
+    /// The offset of the data of parameter `name` of group `gid` in `b`.
+    fn param_data_in(b: &[u8], gid: u8, name: &str) -> usize {
+        let mut needle = vec![name.len() as u8, gid];
         needle.extend_from_slice(name.as_bytes());
         let i = b.windows(needle.len()).position(|w| w == needle).unwrap();
         let ndims = b[i + needle.len() + 3] as usize;
@@ -550,7 +673,7 @@ mod tests {
     fn c3d_absurd_frame_count() {
         // A 2-frame file whose header and POINT:FRAMES say 65535 frames
         // (POINT:FRAMES, an int16, counts as unsigned).
-        let spec = Spec { labels: &["UL", "LL"], frames: 2, rate: 100.0, scale: -1.0, analog: 0, big: false };
+        let spec = Spec { labels: &["UL", "LL"], frames: 2, rate: 100.0, scale: -1.0, analog: 0, channels: 0, big: false };
         let mut b = write(&spec, position);
         b[8..10].copy_from_slice(&65535u16.to_le_bytes());
         let i = param_data(&b, "FRAMES");
@@ -563,7 +686,7 @@ mod tests {
 
     #[test]
     fn errors_for_broken_headers_and_parameters() {
-        let spec = Spec { labels: &["UL", "LL"], frames: 3, rate: 100.0, scale: -1.0, analog: 0, big: false };
+        let spec = Spec { labels: &["UL", "LL"], frames: 3, rate: 100.0, scale: -1.0, analog: 0, channels: 0, big: false };
         let good = write(&spec, position);
         let case = |f: &dyn Fn(&mut Vec<u8>), want: &str| {
             let mut b = good.clone();
@@ -592,9 +715,133 @@ mod tests {
             },
             "runs past its end",
         );
-        // Two points with the same label.
-        let dup = Spec { labels: &["UL", "UL"], ..spec };
-        let e = read(&write(&dup, position)).unwrap_err().to_string();
-        assert!(e.contains("label `UL` appears twice"), "{e}");
+    }
+
+    /// The warnings logged while `f` runs that name `file` (a logger for
+    /// this test binary, installed once).
+    fn logged(file: &str, f: impl FnOnce()) -> Vec<String> {
+        use std::sync::Mutex;
+        static LOG: Mutex<Vec<String>> = Mutex::new(Vec::new());
+        struct Capture;
+        impl log::Log for Capture {
+            fn enabled(&self, m: &log::Metadata) -> bool {
+                m.level() <= log::Level::Warn
+            }
+            fn log(&self, r: &log::Record) {
+                if self.enabled(r.metadata()) {
+                    LOG.lock().unwrap().push(r.args().to_string());
+                }
+            }
+            fn flush(&self) {}
+        }
+        static CAPTURE: Capture = Capture;
+        if log::set_logger(&CAPTURE).is_ok() {
+            log::set_max_level(log::LevelFilter::Warn);
+        }
+        f();
+        LOG.lock().unwrap().iter().filter(|m| m.contains(file)).cloned().collect()
+    }
+
+    #[test]
+    fn c3d_duplicate_labels_are_kept_renamed_and_warned() {
+        // As in Motion Analysis, SIMI, Qualisys and BTS files (c3d.org
+        // samples 00, 06, 16, 21, 26, 28): a label repeated, here three
+        // times, and one of the suffixed names already taken by a point.
+        let labels = ["UL", "LL", "UL", "UL_2", "UL"];
+        let spec = Spec { labels: &labels, frames: 5, rate: 100.0, scale: -1.0, analog: 0, channels: 0, big: false };
+        let bytes = write(&spec, position);
+        let mut got = None;
+        let logs = logged("dup.c3d", || got = Some(read_c3d_bytes(&bytes, Path::new("dup.c3d")).unwrap()));
+        let (t, info) = got.unwrap();
+        let names: Vec<&str> = t.columns.iter().step_by(3).map(|c| c.strip_suffix("_x").unwrap()).collect();
+        assert_eq!(names, ["UL", "LL", "UL_3", "UL_2", "UL_4"]);
+        assert_eq!(t.columns.len(), 15); // one x, y, z triplet per point
+        for f in 0..5 {
+            for m in 0..5 {
+                let got = &t.row(f)[3 * m..3 * m + 3];
+                match position(f, m) {
+                    Some(p) => assert_eq!(got, p.map(|v| v as f64)),
+                    None => assert!(got.iter().all(|v| v.is_nan())),
+                }
+            }
+        }
+        let want = "dup.c3d: point label `UL` is used by points 1 and 3 (counting from 1); 2 later duplicates are renamed with a suffix _2, _3, ... (point 3: `UL_3`, point 5: `UL_4`)";
+        assert_eq!(info.warnings, [want]);
+        assert_eq!(logs, [want]);
+        assert_eq!(disambiguate(&["A".into(), "A".into()]).0, ["A", "A_2"]);
+    }
+
+    #[test]
+    fn c3d_point_frames_one_past_the_header_range() {
+        // Phoenix (c3d.org sample 13, Dance1.c3d and golfswing1.c3d): the
+        // header says frames 1..4, POINT:FRAMES 5, and the data holds 4
+        // (8 points × 16 bytes × 4 frames: one block, no padding).
+        let labels = ["A", "B", "C", "D", "E", "F", "G", "H"];
+        let spec = Spec { labels: &labels, frames: 4, rate: 100.0, scale: -1.0, analog: 0, channels: 0, big: false };
+        let mut b = write(&spec, position);
+        let i = param_data(&b, "FRAMES");
+        b[i..i + 2].copy_from_slice(&5i16.to_le_bytes());
+        let (t, _) = read(&b).unwrap();
+        assert_eq!(t.frames(), 4);
+        assert_eq!(&t.row(3)[..3], position(3, 0).unwrap().map(|v| v as f64));
+        // The same with padding after the 4 frames that would hold a fifth
+        // (3 points, 192 bytes): still the range, not a frame of padding.
+        let spec = Spec { labels: &labels[..3], ..spec };
+        let mut b = write(&spec, position);
+        b[i..i + 2].copy_from_slice(&5i16.to_le_bytes());
+        assert_eq!(read(&b).unwrap().0.frames(), 4);
+        // Two past the range is no such off-by-one: refused.
+        let mut b = write(&Spec { labels: &labels, ..spec }, position);
+        b[i..i + 2].copy_from_slice(&6i16.to_le_bytes());
+        let e = read(&b).unwrap_err().to_string();
+        assert!(e.starts_with("t.c3d: the file declares 6 frames") && e.contains("truncated"), "{e}");
+    }
+
+    #[test]
+    fn c3d_analog_stride_resolved_from_the_parameters() {
+        // As in MotionMonitorC3D.c3d (c3d.org sample 24): 2 channels × 7
+        // samples per frame are stored, but header word 2 says 2 (the
+        // channel count), not 14. The data section fills only with 14.
+        let spec = Spec { labels: &["UL", "LL", "JAW"], frames: 6, rate: 100.0, scale: -1.0, analog: 14, channels: 2, big: false };
+        let mut b = write(&spec, position);
+        b[4..6].copy_from_slice(&2u16.to_le_bytes());
+        let (t, info) = read(&b).unwrap();
+        assert!(info.warnings.is_empty());
+        assert_eq!(t.frames(), 6);
+        for f in 0..6 {
+            for m in 0..3 {
+                let got = &t.row(f)[3 * m..3 * m + 3];
+                match position(f, m) {
+                    Some(p) => assert_eq!(got, p.map(|v| v as f64), "frame {f} point {m}"),
+                    None => assert!(got.iter().all(|v| v.is_nan())),
+                }
+            }
+        }
+        // The other way round (BTS, c3d.org sample 28): ANALOG:USED 0 but
+        // the header's 3 samples per frame are there; the header is read.
+        let spec = Spec { labels: &["UL", "LL"], frames: 100, rate: 100.0, scale: 0.5, analog: 3, channels: 3, big: true };
+        let mut b = write(&spec, position);
+        let i = param_data_in(&b, 2, "USED");
+        assert_eq!(b[i..i + 2], 3i16.to_be_bytes());
+        b[i..i + 2].copy_from_slice(&0i16.to_be_bytes());
+        let (t, _) = read(&b).unwrap();
+        assert_eq!(t.frames(), 100);
+        assert_eq!(&t.row(99)[..3], position(99, 0).unwrap().map(|v| v as f64));
+    }
+
+    #[test]
+    fn c3d_analog_stride_unresolvable_is_refused() {
+        // The stride of the test above, with 8 blocks more data: neither
+        // reading fills the data section.
+        let spec = Spec { labels: &["UL", "LL", "JAW"], frames: 6, rate: 100.0, scale: -1.0, analog: 14, channels: 2, big: false };
+        let mut b = write(&spec, position);
+        b[4..6].copy_from_slice(&2u16.to_le_bytes());
+        b.resize(b.len() + 8 * BLOCK, 0);
+        let e = read_c3d_bytes(&b, Path::new("stride.c3d")).unwrap_err().to_string();
+        assert_eq!(
+            e,
+            "stride.c3d: the header says 2 analog samples per frame, ANALOG:USED 2 × ANALOG:RATE 700 Hz / POINT:RATE 100 Hz says 14 (7 per channel), and neither fills the 5120-byte data section for 6 frames: the frame layout is ambiguous"
+        );
+        assert!(!e.contains('\n'));
     }
 }
