@@ -1,7 +1,7 @@
 //! The corpus format of FORMAT.md (corpus.toml + audio/*.wav + tracks/*.csv),
 //! C3D marker files, and the paper's train/test split.
 //!
-//! A track file is `tracks/<id>.csv`, or `tracks/<id>.c3d` when there is no
+//! A track file is `tracks/<id>.csv`, or `tracks/<id>.c3d` (or `.C3D`) when there is no
 //! CSV (C3D points in the corpus `units`, times from 0 at POINT:RATE).
 
 pub mod c3d;
@@ -199,10 +199,11 @@ impl Corpus {
                 return Err(format!("utterance `{id}`: missing audio file {}", audio_path.display()));
             }
             let csv = dir.join("tracks").join(format!("{id}.csv"));
-            let c3d = dir.join("tracks").join(format!("{id}.c3d"));
+            // Vicon and Motion Analysis software write `.C3D` as often as `.c3d`.
+            let c3d = ["c3d", "C3D"].map(|ext| dir.join("tracks").join(format!("{id}.{ext}"))).into_iter().find(|p| p.is_file());
             let track_path = if csv.is_file() {
                 csv
-            } else if c3d.is_file() {
+            } else if let Some(c3d) = c3d {
                 c3d
             } else {
                 return Err(format!("utterance `{id}`: missing track file {}", csv.display()));
@@ -384,7 +385,7 @@ impl Corpus {
 
     /// The marker and channel names of an utterance's track (CSV: header only).
     fn track_sources(&self, u: &Utterance) -> Result<Vec<String>, CorpusError> {
-        if u.track_path.extension().is_some_and(|e| e == "c3d") {
+        if u.track_path.extension().is_some_and(|e| e.eq_ignore_ascii_case("c3d")) {
             return Ok(self.load_track(u)?.sources.into_iter().map(|s| s.name).collect());
         }
         let path = &u.track_path;
@@ -509,7 +510,7 @@ impl Corpus {
     }
 
     fn read_track_file(&self, u: &Utterance) -> Result<Track, CorpusError> {
-        let track = if u.track_path.extension().is_some_and(|e| e == "c3d") {
+        let track = if u.track_path.extension().is_some_and(|e| e.eq_ignore_ascii_case("c3d")) {
             let (track, info) = c3d::read_c3d(&u.track_path)?;
             if (info.frame_rate_hz - self.frame_rate_hz).abs() > 1e-3 * self.frame_rate_hz {
                 return Err(CorpusError::Track {
