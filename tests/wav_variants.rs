@@ -342,3 +342,68 @@ fn fewer_valid_bits_read_at_the_containers_scale() {
     let want: Vec<f32> = samples.iter().map(|&s| s as f32 / 32768.0).collect();
     assert_eq!(got, want);
 }
+
+/// Seeded mutations of valid files of every layout the reader takes (byte
+/// flips, truncations, size words set to extremes): never a panic, and
+/// every error names the file. (The cargo-fuzz target `wav` does the same
+/// at length; this runs in every test pass.)
+#[test]
+fn mutated_files_never_panic_and_errors_name_the_file() {
+    let pcm = source_pcm16();
+    let fmt = chunk(b"fmt ", &fmt_pcm(2, 16000, 16));
+    let mut ds64 = Vec::new();
+    for v in [36 + pcm.len() as u64, pcm.len() as u64, 8000u64] {
+        ds64.extend_from_slice(&v.to_le_bytes());
+    }
+    ds64.extend_from_slice(&0u32.to_le_bytes());
+    let seeds = [
+        common::wav_bytes(1, 2, 16000, 16, &pcm[..4000], None),
+        common::wav_bytes(6, 1, 8000, 8, &pcm[..2000], None),
+        common::wav_bytes(3, 1, 8000, 64, &pcm[..4000], None),
+        riff(b"RIFF", 0, &[fmt.clone(), chunk(b"odd ", b"abc"), data_with_size(0xFFFF_FFFF, &pcm[..3000])]),
+        riff(b"RF64", 0xFFFF_FFFF, &[chunk(b"ds64", &ds64), fmt, data_with_size(0xFFFF_FFFF, &pcm[..3000])]),
+    ];
+    // 8,191 channels of 64-bit float (64 KB frames, the widest a u16
+    // block alignment allows), 3 frames: read in bounded blocks.
+    let wide = common::wav_bytes(3, 8191, 8000, 64, &vec![0; 3 * 8191 * 8], None);
+    let path = Path::new("mutant.wav");
+    assert_eq!(talkface::audio::read_wav_from(std::io::Cursor::new(&wide), path, 8190).unwrap().samples, vec![0.0; 3]);
+    let mut state = 0x9E37_79B9_7F4A_7C15u64;
+    let mut next = move || {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        state
+    };
+    let (mut ok, mut refused) = (0, 0);
+    for round in 0..4000 {
+        let mut b = seeds[round % seeds.len()].clone();
+        for _ in 0..1 + next() % 4 {
+            let i = (next() as usize) % b.len();
+            match next() % 4 {
+                0 => b[i] ^= 1 << (next() % 8),
+                1 => b.truncate(i.max(1)),
+                2 => {
+                    let at = i - i % 4;
+                    if at + 4 <= b.len() {
+                        let v = [0u32, 1, 0xFFFF_FFFF, 0x7FFF_FFFF][(next() % 4) as usize];
+                        b[at..at + 4].copy_from_slice(&v.to_le_bytes());
+                    }
+                }
+                _ => b[i] = next() as u8,
+            }
+        }
+        match talkface::audio::read_wav_from(std::io::Cursor::new(&b), path, (next() % 3) as usize) {
+            Ok(s) => {
+                assert!(s.sample_rate_hz > 0 && !s.samples.is_empty() && s.samples.iter().all(|v| v.is_finite()));
+                ok += 1;
+            }
+            Err(e) => {
+                assert!(e.to_string().starts_with("mutant.wav: "), "{e}");
+                refused += 1;
+            }
+        }
+    }
+    eprintln!("mutants: {ok} read, {refused} refused");
+    assert!(ok > 100 && refused > 100, "{ok} read, {refused} refused: the mutations do not exercise both paths");
+}

@@ -443,7 +443,10 @@ impl<R: Read> WavBlocks<R> {
             return Ok(0);
         }
         let frame = self.header.frame_bytes();
-        let mut want = frames.max(1) as u64 * frame as u64;
+        // At most about 1 MiB a call, whatever the channel count (65,535
+        // channels of f64 make 0.5 MB frames): callers read until 0.
+        let frames = frames.clamp(1, ((1usize << 20) / frame).max(1));
+        let mut want = frames as u64 * frame as u64;
         if let Some(r) = self.remaining {
             want = want.min(r - r % frame as u64);
         }
