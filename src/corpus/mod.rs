@@ -45,6 +45,12 @@ struct RawManifest {
     units: String,
     #[serde(default)]
     axes: String,
+    /// FORMAT.md v1.1: where each positive axis points on the speaker.
+    #[serde(default)]
+    orientation: Option<Spanned<RawOrientation>>,
+    /// FORMAT.md v1.1: each marker's anatomical site.
+    #[serde(default)]
+    markers: Option<Spanned<BTreeMap<String, String>>>,
     #[serde(default)]
     regions: Option<Spanned<toml::Table>>,
     /// Sentinel value(s) a tracker writes for a lost marker: a number or a
@@ -53,6 +59,14 @@ struct RawManifest {
     missing_value: Option<Spanned<toml::Value>>,
     #[serde(default, rename = "utterance")]
     utterances: Vec<Spanned<RawUtterance>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawOrientation {
+    x: String,
+    y: String,
+    z: String,
 }
 
 #[derive(Debug, Deserialize)]
@@ -158,6 +172,12 @@ pub struct Corpus {
     pub frame_rate_hz: f64,
     pub units: String,
     pub axes: String,
+    /// The manifest's optional `orientation` (FORMAT.md v1.1) as the map
+    /// from corpus axes to mesh axes (mesh +X = the speaker's left, +Y
+    /// superior, +Z anterior); see [`crate::mesh::sites::mesh_from_orientation`].
+    pub orientation: Option<[[f64; 3]; 3]>,
+    /// The manifest's optional `[markers]` table: marker name -> site.
+    pub marker_sites: BTreeMap<String, crate::mesh::sites::Site>,
     pub regions: Vec<Region>,
     pub utterances: Vec<Utterance>,
     /// Values that mean "not measured" in this corpus's tracks (the
@@ -341,7 +361,29 @@ impl Corpus {
                 out
             }
         };
+        let orientation = match &raw.orientation {
+            None => None,
+            Some(o) => {
+                let r = o.get_ref();
+                Some(
+                    crate::mesh::sites::mesh_from_orientation(&r.x, &r.y, &r.z)
+                        .map_err(|m| err(o.span().start, format!("orientation: {m}")))?,
+                )
+            }
+        };
+        let mut marker_sites = BTreeMap::new();
+        if let Some(m) = &raw.markers {
+            for (name, site) in m.get_ref() {
+                let s = crate::mesh::sites::Site::parse(site).ok_or_else(|| {
+                    let all: Vec<&str> = crate::mesh::sites::Site::ALL.iter().map(|s| s.as_str()).collect();
+                    err(m.span().start, format!("[markers]: {name} = \"{site}\" is not a site (sites: {})", all.join(", ")))
+                })?;
+                marker_sites.insert(name.clone(), s);
+            }
+        }
         let corpus = Corpus {
+            orientation,
+            marker_sites,
             missing_values,
             root: dir.to_owned(),
             manifest_path: manifest_path.to_owned(),
