@@ -53,7 +53,20 @@ impl Animator {
     /// Rigs `mesh` to `layout` (neutral positions `neutral`, marker units)
     /// with `landmarks` when given (see [`Rig::new`]).
     pub fn new(mesh: CpuMesh, layout: &MarkerLayout, neutral: &[[f64; 3]], landmarks: Option<&Landmarks>, mode: DeformMode) -> Result<Self, AnimateError> {
-        let rig = Rig::new(layout, neutral, &mesh, landmarks, &RigOptions::default())?;
+        Self::with_options(mesh, layout, neutral, landmarks, mode, &RigOptions::default())
+    }
+
+    /// [`Animator::new`] with rig options (a corpus's `orientation` and
+    /// `[markers]`: [`RigOptions::for_corpus`]).
+    pub fn with_options(
+        mesh: CpuMesh,
+        layout: &MarkerLayout,
+        neutral: &[[f64; 3]],
+        landmarks: Option<&Landmarks>,
+        mode: DeformMode,
+        rig_options: &RigOptions,
+    ) -> Result<Self, AnimateError> {
+        let rig = Rig::new(layout, neutral, &mesh, landmarks, rig_options)?;
         let deformer = Deformer::new(&mesh, &rig, &DeformOptions::default())?;
         let morph = match mode {
             DeformMode::Morph => {

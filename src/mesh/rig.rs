@@ -54,6 +54,7 @@ use serde::{Deserialize, Serialize};
 
 use super::CpuMesh;
 use super::landmarks::{Landmarks, unit_scale};
+use super::sites::{Site, SiteKind};
 use crate::corpus::Track;
 use crate::corpus::tracks::group_sources;
 use crate::model::FaceModel;
@@ -236,6 +237,29 @@ impl MarkerLayout {
         Ok(out)
     }
 
+    /// This layout without the markers that have no finite position in any
+    /// of `rows` (frames × width; e.g. a sensor absent from a take, all-NaN
+    /// columns), and the names left out. An error only when no marker is left.
+    pub fn without_absent(&self, rows: &[f64]) -> Result<(MarkerLayout, Vec<String>), RigError> {
+        if self.width == 0 || rows.len() % self.width != 0 {
+            return Err(RigError::Usage(format!("{} values are not a whole number of frames of {} values", rows.len(), self.width)));
+        }
+        let seen = |c: &[usize; 3]| rows.chunks_exact(self.width).any(|r| c.iter().all(|&i| r[i].is_finite()));
+        let (mut names, mut columns, mut absent) = (Vec::new(), Vec::new(), Vec::new());
+        for (n, c) in self.names.iter().zip(&self.columns) {
+            if seen(c) {
+                names.push(n.clone());
+                columns.push(*c);
+            } else {
+                absent.push(n.clone());
+            }
+        }
+        if names.is_empty() {
+            return Err(RigError::Usage(format!("no marker has a finite position in any frame ({})", absent.join(", "))));
+        }
+        Ok((MarkerLayout { names, columns, width: self.width, metres_per_unit: self.metres_per_unit }, absent))
+    }
+
     /// The model's mean face vector (its PCA mean) as a neutral frame.
     pub fn model_mean(&self, model: &FaceModel) -> Result<Vec<[f64; 3]>, RigError> {
         self.frame(&model.pca.mean)
@@ -246,6 +270,113 @@ impl MarkerLayout {
             return Err(RigError::Usage(format!("a frame has {} values, the markers' rows have {}", row.len(), self.width)));
         }
         Ok(())
+    }
+}
+
+/// A speaker's markers and measured neutral (the mean frame over all of
+/// the speaker's takes), for rigging a corpus on a face.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SpeakerNeutral {
+    pub speaker: String,
+    /// The markers seen (finite) in at least one frame of the speaker's takes.
+    pub layout: MarkerLayout,
+    /// One per `layout` marker, in corpus units and axes.
+    pub neutral: Vec<[f64; 3]>,
+    /// Markers of the tracks with no finite value in any of the speaker's takes.
+    pub absent: Vec<String>,
+    /// The track columns (every take of the speaker has these).
+    pub columns: Vec<String>,
+}
+
+impl SpeakerNeutral {
+    /// The neutral of `speaker` (default: the corpus's first speaker).
+    pub fn of_corpus(corpus: &crate::corpus::Corpus, speaker: Option<&str>) -> Result<SpeakerNeutral, Box<dyn std::error::Error + Send + Sync>> {
+        let speakers = corpus.speakers();
+        let speaker = match speaker {
+            Some(s) if speakers.iter().any(|x| x == s) => s.to_string(),
+            Some(s) => return Err(format!("no speaker `{s}` in {} (it has: {})", corpus.root.display(), speakers.join(", ")).into()),
+            None => speakers.first().cloned().ok_or("the corpus has no utterances")?,
+        };
+        let mut columns: Option<Vec<String>> = None;
+        let mut rows = Vec::new();
+        for u in corpus.utterances.iter().filter(|u| u.speaker == speaker) {
+            let t = corpus.load_track(u)?;
+            match &columns {
+                None => columns = Some(t.columns.clone()),
+                Some(c) if *c != t.columns => {
+                    return Err(format!("{}: its columns differ from the speaker's first take", t.path.display()).into());
+                }
+                Some(_) => {}
+            }
+            rows.extend_from_slice(&t.data);
+        }
+        let columns = columns.ok_or("the speaker has no takes")?;
+        let full = MarkerLayout::from_columns(&columns, Some(&corpus.units))?;
+        let (layout, absent) = full.without_absent(&rows)?;
+        let neutral = layout.mean_frame(&rows)?;
+        Ok(SpeakerNeutral { speaker, layout, neutral, absent, columns })
+    }
+}
+
+impl RigOptions {
+    /// The default options with a corpus's `orientation` and `[markers]`.
+    pub fn for_corpus(corpus: &crate::corpus::Corpus) -> RigOptions {
+        RigOptions { orientation: corpus.orientation, marker_sites: corpus.marker_sites.clone(), ..Default::default() }
+    }
+}
+
+/// One marker of a rig report (`talkface rig --json`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ReportMarker {
+    pub name: String,
+    /// The anatomical site, or the landmarks-file name for an exact-named marker.
+    pub site: Option<String>,
+    /// Where the marker sits on (or in) the mesh at the neutral, mesh units (m).
+    pub mesh_position: [f64; 3],
+    pub intraoral: bool,
+    /// Distance (m) from the fitted transform of the measured neutral to the
+    /// site's landmark: the placement's residual for this marker.
+    pub distance_to_site: Option<f64>,
+    /// `skin`, `intraoral`, `reference` or `unplaced`.
+    pub placement: String,
+}
+
+impl Rig {
+    /// Every layout marker of the rig, on the skin or off it, as report rows.
+    pub fn report(&self, landmarks: Option<&Landmarks>) -> Vec<ReportMarker> {
+        let file_name = |v: usize| {
+            landmarks.and_then(|lm| {
+                lm.markers.iter().find(|m| m.vertex == v && m.primitive == self.skin_primitive).map(|m| m.name.clone()).or_else(|| {
+                    lm.landmarks.iter().find(|m| m.vertex == v && m.primitive == self.skin_primitive).map(|m| m.name.clone())
+                })
+            })
+        };
+        let mut out: Vec<ReportMarker> = self
+            .markers
+            .iter()
+            .map(|m| ReportMarker {
+                name: m.name.clone(),
+                site: m.site.map(|s| s.as_str().to_string()).or_else(|| if m.named_site { file_name(m.vertex) } else { None }),
+                mesh_position: m.site_m.map(f64::from),
+                intraoral: false,
+                distance_to_site: Some(m.residual_m),
+                placement: "skin".into(),
+            })
+            .collect();
+        out.extend(self.off_skin.iter().map(|m| ReportMarker {
+            name: m.name.clone(),
+            site: m.site.map(|s| s.as_str().to_string()),
+            mesh_position: m.position_m,
+            intraoral: m.kind == OffSkinKind::Intraoral,
+            distance_to_site: m.distance_to_site_m,
+            placement: match m.kind {
+                OffSkinKind::Intraoral => "intraoral",
+                OffSkinKind::Reference => "reference",
+                OffSkinKind::Unplaced => "unplaced",
+            }
+            .into(),
+        }));
+        out
     }
 }
 
@@ -281,11 +412,29 @@ pub struct RigOptions {
     /// A named site whose vertex lies farther than this from the file's
     /// `position` means the file is for another mesh (default 1 mm).
     pub site_tolerance_m: f32,
+    /// The corpus's `orientation` (FORMAT.md v1.1) as corpus-to-mesh axes:
+    /// when given, the placement uses it as the rotation (see [`RigMethod::Sites`]).
+    pub orientation: Option<[[f64; 3]; 3]>,
+    /// The corpus's `[markers]` table (marker name -> site); it overrides
+    /// the alias table of [`crate::mesh::sites`].
+    pub marker_sites: std::collections::BTreeMap<String, Site>,
+    /// The largest RMS distance (metres) of the anchor markers from their
+    /// sites that a site placement accepts (default 5 mm).
+    pub max_rms_m: f64,
 }
 
 impl Default for RigOptions {
     fn default() -> Self {
-        RigOptions { mode: RigMode::Auto, markers: None, skin_primitive: None, mesh_from_marker_axes: IDENTITY, site_tolerance_m: 0.001 }
+        RigOptions {
+            mode: RigMode::Auto,
+            markers: None,
+            skin_primitive: None,
+            mesh_from_marker_axes: IDENTITY,
+            site_tolerance_m: 0.001,
+            orientation: None,
+            marker_sites: Default::default(),
+            max_rms_m: MAX_RMS_M,
+        }
     }
 }
 
@@ -299,6 +448,46 @@ pub enum RigMethod {
     Procrustes { path: PathBuf, matched: Vec<String> },
     /// The marker cloud aligned to the face without names; all snapped.
     Cloud,
+    /// Markers tied to anatomical sites (by the corpus's `[markers]`, the
+    /// alias table or exact names); the transform is `fit` on the `anchors`
+    /// (see [`Rig::new`]): `orientation` (the corpus's axes, scale from the
+    /// units, translation fitted), `umeyama` (3 or more anchors) or
+    /// `anatomical` (2 anchors and the intraoral/jaw sensors behind them).
+    Sites { path: PathBuf, fit: String, anchors: Vec<String>, rms_m: f64 },
+}
+
+/// The default bound on the anchors' RMS distance from their sites after
+/// the fit: 10 mm. It is there to catch wrong axes, units or names (swapped
+/// lip corners are ~25 mm off each); a speaker's lips are not the mesh's, and
+/// vtl-synth's lip model (a mouth 28 mm wide, the faces' 51 mm) fits the
+/// ICT face at 8.6 mm RMS with the scale of its units (see the README).
+pub const MAX_RMS_M: f64 = 0.010;
+
+/// Why a marker is not on the skin.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum OffSkinKind {
+    /// A tongue or incisor sensor: inside the mouth, never drives the skin.
+    Intraoral,
+    /// A head reference sensor (nose, forehead, mastoid): not face motion.
+    Reference,
+    /// No site of this mesh: left off the face (see the rig's notes).
+    Unplaced,
+}
+
+/// A marker of the layout that the rig does not put on the skin.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct OffSkinMarker {
+    pub name: String,
+    pub columns: [usize; 3],
+    pub site: Option<Site>,
+    pub kind: OffSkinKind,
+    /// The neutral position in marker space.
+    pub neutral: [f64; 3],
+    /// `mesh_from_markers(neutral)`, in metres.
+    pub position_m: [f64; 3],
+    /// Distance from `position_m` to the site's landmark, when the mesh has one.
+    pub distance_to_site_m: Option<f64>,
 }
 
 /// One rigged marker.
@@ -317,6 +506,9 @@ pub struct RigMarker {
     pub residual_m: f64,
     /// True when the site came from a landmarks file by name, false when snapped.
     pub named_site: bool,
+    /// The anatomical site, when the marker was tied to one (see [`crate::mesh::sites`]).
+    #[serde(default)]
+    pub site: Option<Site>,
 }
 
 /// Markers tied to mesh sites, with the marker-to-mesh transform.
@@ -332,6 +524,10 @@ pub struct Rig {
     pub markers: Vec<RigMarker>,
     /// What the builder decided on the way (a landmarks file ignored, ...).
     pub notes: Vec<String>,
+    /// Layout markers not on the skin (intraoral, head references, unplaced):
+    /// they drive nothing.
+    #[serde(default)]
+    pub off_skin: Vec<OffSkinMarker>,
 }
 
 /// Per-stream state of [`Rig`] queries: the last good position of each
@@ -429,6 +625,18 @@ impl Rig {
         }
         let n_named = named.iter().filter(|n| n.is_some()).count();
 
+        // Anatomical sites (corpus [markers], landmark aliases, the alias table).
+        if let Some(lm) = landmarks.filter(|_| file_fits && matches!(opts.mode, RigMode::Auto | RigMode::Align)) {
+            let site_of_marker: Vec<Option<Site>> = picked
+                .iter()
+                .zip(&named)
+                .map(|(&i, nm)| if nm.is_some() { None } else { resolve_site(&layout.names[i], lm, opts) })
+                .collect();
+            if opts.orientation.is_some() || site_of_marker.iter().any(Option::is_some) {
+                return place_by_sites(layout, neutral, mesh, lm, skin, &picked, &named, &site_of_marker, opts, notes);
+            }
+        }
+
         if opts.mode == RigMode::Landmarks {
             let lm = landmarks.ok_or_else(|| RigError::Usage("rig mode `landmarks` needs a landmarks file".into()))?;
             if let Some(k) = named.iter().position(Option::is_none) {
@@ -480,10 +688,20 @@ impl Rig {
             let names = matched.iter().map(|&k| layout.names[picked[k]].clone()).collect();
             (RigMethod::Procrustes { path, matched: names }, t, opts.mode == RigMode::Align)
         } else {
+            if src.len() < 3 {
+                let names: Vec<String> = picked.iter().map(|&i| format!("`{}`", layout.names[i])).collect();
+                return Err(RigError::Usage(format!(
+                    "cannot place markers {}: no name is a site of the landmarks file or the alias table, and {} unnamed markers are too few \
+                     for a cloud alignment (3 or more); name their sites in the corpus's [markers] table",
+                    names.join(", "),
+                    src.len()
+                )));
+            }
             if opts.mode == RigMode::Auto && landmarks.is_some() && file_fits {
                 notes.push(format!("only {n_named} marker names match the landmarks file: aligned without names"));
             }
-            let t = cloud_transform(&src, mesh, skin, layout.metres_per_unit, &opts.mesh_from_marker_axes, &mut notes)?;
+            let axes = opts.orientation.unwrap_or(opts.mesh_from_marker_axes);
+            let t = cloud_transform(&src, mesh, skin, layout.metres_per_unit, &axes, &mut notes)?;
             (RigMethod::Cloud, t, true)
         };
 
@@ -511,6 +729,7 @@ impl Rig {
                 neutral: src[k],
                 residual_m,
                 named_site,
+                site: None,
             });
         }
         // Two markers on one (welded) vertex would make the interpolation singular.
@@ -524,7 +743,7 @@ impl Rig {
             }
             owner.insert(reps[m.vertex], k);
         }
-        Ok(Rig { method, mesh_from_markers: transform, skin_primitive: skin, width: layout.width, markers, notes })
+        Ok(Rig { method, mesh_from_markers: transform, skin_primitive: skin, width: layout.width, markers, notes, off_skin: Vec::new() })
     }
 
     /// [`Rig::new`] in mode [`RigMode::Landmarks`]: every marker on its named site.
@@ -693,6 +912,267 @@ fn named_sites(
         out.push(Some(vertex));
     }
     Ok(out)
+}
+
+/// A marker's site: the corpus's `[markers]` (exact name, then any case),
+/// else the alias table.
+fn resolve_site(name: &str, _lm: &Landmarks, opts: &RigOptions) -> Option<Site> {
+    opts.marker_sites
+        .get(name)
+        .or_else(|| opts.marker_sites.iter().find(|(k, _)| k.eq_ignore_ascii_case(name)).map(|(_, s)| s))
+        .copied()
+        .or_else(|| super::sites::alias(name))
+}
+
+/// The skin vertex (and the file's name) of `site` on this mesh: the first of
+/// [`Site::landmark_names`] among the file's markers, then its landmarks,
+/// on the skin primitive and within the tolerance of its position.
+fn site_vertex(lm: &Landmarks, mesh: &CpuMesh, skin: usize, site: Site, tolerance_m: f32) -> Option<(usize, &'static str)> {
+    let pos = &mesh.primitives[skin].positions_m;
+    for &n in site.landmark_names() {
+        let entry = lm
+            .markers
+            .iter()
+            .find(|m| m.name == n)
+            .map(|m| (m.primitive, m.vertex, m.position_m))
+            .or_else(|| lm.landmarks.iter().find(|m| m.name == n).map(|m| (m.primitive, m.vertex, m.position_m)));
+        if let Some((prim, v, p)) = entry {
+            let ok = prim == skin
+                && pos.get(v).is_some_and(|q| ((q[0] - p[0]).powi(2) + (q[1] - p[1]).powi(2) + (q[2] - p[2]).powi(2)).sqrt() <= tolerance_m);
+            if ok {
+                return Some((v, n));
+            }
+        }
+    }
+    None
+}
+
+fn dist3(a: [f64; 3], b: [f64; 3]) -> f64 {
+    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+}
+
+/// A rotation from two point pairs and a direction cue: maps the data frame
+/// (`a - b`, `w` made orthogonal to it) onto the mesh frame (`c - d`, `v`
+/// made orthogonal). `None` when a vector is (near) zero or parallel.
+fn frame_rotation(a: [f64; 3], b: [f64; 3], w: [f64; 3], c: [f64; 3], d: [f64; 3], v: [f64; 3]) -> Option<Matrix3<f64>> {
+    let basis = |p: Vector3<f64>, q: Vector3<f64>| -> Option<Matrix3<f64>> {
+        let e1 = p.try_normalize(1e-12)?;
+        let e2 = (q - q.dot(&e1) * e1).try_normalize(1e-6 * q.norm().max(1e-300))?;
+        let e3 = e1.cross(&e2);
+        Some(Matrix3::from_columns(&[e1, e2, e3]))
+    };
+    let e = basis(Vector3::from(a) - Vector3::from(b), Vector3::from(w))?;
+    let f = basis(Vector3::from(c) - Vector3::from(d), Vector3::from(v))?;
+    Some(f * e.transpose())
+}
+
+/// The site placement of [`Rig::new`] (see the module documentation).
+#[allow(clippy::too_many_arguments)]
+fn place_by_sites(
+    layout: &MarkerLayout,
+    neutral: &[[f64; 3]],
+    mesh: &CpuMesh,
+    lm: &Landmarks,
+    skin: usize,
+    picked: &[usize],
+    named: &[Option<usize>],
+    site_of_marker: &[Option<Site>],
+    opts: &RigOptions,
+    mut notes: Vec<String>,
+) -> Result<Rig, RigError> {
+    let skin_pos = &mesh.primitives[skin].positions_m;
+    let n = picked.len();
+    let name = |k: usize| layout.names[picked[k]].as_str();
+    let reps = weld_representatives(skin_pos);
+    let mut taken: std::collections::HashSet<usize> = named.iter().flatten().map(|&v| reps[v]).collect();
+    let mut vertex: Vec<Option<usize>> = named.to_vec();
+    for k in 0..n {
+        let Some(s) = site_of_marker[k] else { continue };
+        if s.is_intraoral() {
+            continue;
+        }
+        if let Some((v, _)) = site_vertex(lm, mesh, skin, s, opts.site_tolerance_m) {
+            if taken.insert(reps[v]) {
+                vertex[k] = Some(v);
+            } else {
+                notes.push(format!("marker `{}`: its site {s} is already another marker's: left off the face", name(k)));
+            }
+        }
+    }
+    let src: Vec<[f64; 3]> = picked.iter().map(|&i| neutral[i]).collect();
+    let site_pos = |v: usize| skin_pos[v].map(f64::from);
+    // Anchors: sensors that sit on the skin point their site names (lips, lip
+    // corners, cheeks, nose; any exact landmark name). The chin and jaw sites
+    // are not anchors: EMA's JAW sensor is glued to the lower incisors' gum,
+    // centimetres from the skin of the chin it drives.
+    let anchors: Vec<usize> = (0..n)
+        .filter(|&k| {
+            vertex[k].is_some()
+                && match site_of_marker[k] {
+                    Some(s) => s.is_lip() || matches!(s, Site::CheekLeft | Site::CheekRight | Site::Nose | Site::Forehead),
+                    None => named[k].is_some(),
+                }
+        })
+        .collect();
+    let a_src: Vec<[f64; 3]> = anchors.iter().map(|&k| src[k]).collect();
+    let a_dst: Vec<[f64; 3]> = anchors.iter().map(|&k| site_pos(vertex[k].unwrap_or(0))).collect();
+    let behind: Vec<usize> = (0..n).filter(|&k| site_of_marker[k].is_some_and(|s| s.is_intraoral() || s.is_jaw())).collect();
+    let all_names = || (0..n).map(|k| format!("`{}`", name(k))).collect::<Vec<_>>().join(", ");
+    let anchor_names = || anchors.iter().map(|&k| format!("`{}`", name(k))).collect::<Vec<_>>().join(", ");
+    let refuse = |why: String| RigError::Usage(format!("cannot place markers {}: {why}", all_names()));
+    let scale = match layout.metres_per_unit {
+        Some(s) => s,
+        None => {
+            let s = guess_scale(&src);
+            notes.push(format!("marker units unknown: guessed {s} m per unit from the cloud's size"));
+            s
+        }
+    };
+    let translate = |rot: [[f64; 3]; 3], scale: f64| {
+        let base = Similarity { rotation: rot, scale, translation: [0.0; 3] };
+        let m = a_src.len().max(1) as f64;
+        let mut t = [0.0; 3];
+        for (s, d) in a_src.iter().zip(&a_dst) {
+            let q = base.apply_point(*s);
+            for i in 0..3 {
+                t[i] += (d[i] - q[i]) / m;
+            }
+        }
+        Similarity { translation: t, ..base }
+    };
+    let to_rows = |m: Matrix3<f64>| [0, 1, 2].map(|i| [m[(i, 0)], m[(i, 1)], m[(i, 2)]]);
+    let (fit, transform) = if let Some(r) = opts.orientation {
+        if anchors.is_empty() {
+            return Err(refuse(
+                "the corpus gives its orientation, but no marker has a lip, cheek or nose site of this mesh to fix the position".into(),
+            ));
+        }
+        if Matrix3::from_fn(|i, j| r[i][j]).determinant() < 0.0 {
+            notes.push("the corpus's orientation is a left-handed frame: the placement mirrors it".into());
+        }
+        ("orientation", translate(r, scale))
+    } else if let Some(u) = umeyama(&a_src, &a_dst) {
+        // The rotation of the fit; the scale from the units when known (the
+        // motion keeps its size), the translation refitted for that scale.
+        let u = match layout.metres_per_unit {
+            Some(m) => {
+                let ratio = u.scale / m;
+                if !(0.5..=2.0).contains(&ratio) {
+                    return Err(refuse(format!(
+                        "the similarity fitted on {} scales the markers {ratio:.2} times their units (outside 0.5 to 2): the names do not fit this face",
+                        anchor_names()
+                    )));
+                }
+                translate(u.rotation, m)
+            }
+            None => u,
+        };
+        ("umeyama", u)
+    } else if anchors.len() == 2 && !behind.is_empty() {
+        let (a, b) = (anchors[0], anchors[1]);
+        let n_b = behind.len() as f64;
+        let cue = [0, 1, 2].map(|i| behind.iter().map(|&k| src[k][i]).sum::<f64>() / n_b);
+        let mid = [0, 1, 2].map(|i| (src[a][i] + src[b][i]) / 2.0);
+        let w = [0, 1, 2].map(|i| mid[i] - cue[i]);
+        let r = frame_rotation(src[a], src[b], w, a_dst[0], a_dst[1], [0.0, 0.0, 1.0]).ok_or_else(|| {
+            refuse(format!("{} and the sensors behind them are in one line: the rotation is ambiguous", anchor_names()))
+        })?;
+        ("anatomical", translate(to_rows(r), scale))
+    } else {
+        let why = match anchors.len() {
+            0 => "no marker has a lip, cheek or nose site of this mesh (by the alias table, the corpus's [markers] or the landmarks file), \
+                  and the corpus gives no orientation"
+                .to_string(),
+            2 => format!(
+                "{} alone leave the rotation about the line through them unknown (give the corpus's orientation, or a tongue or jaw sensor)",
+                anchor_names()
+            ),
+            _ => format!("{} are too few or in one line for a fit, and the corpus gives no orientation", anchor_names()),
+        };
+        return Err(refuse(why));
+    };
+    // Anatomy: sensors behind the lips must land behind them.
+    if fit != "orientation" && !behind.is_empty() {
+        let z = |ks: &[usize]| ks.iter().map(|&k| transform.apply_point(src[k])[2]).sum::<f64>() / ks.len() as f64;
+        if z(&behind) > z(&anchors) {
+            return Err(refuse(format!("the {fit} fit on {} puts the tongue and jaw sensors in front of the lips", anchor_names())));
+        }
+    }
+    let dists: Vec<f64> = a_src.iter().zip(&a_dst).map(|(s, d)| dist3(transform.apply_point(*s), *d)).collect();
+    let rms = (dists.iter().map(|d| d * d).sum::<f64>() / dists.len().max(1) as f64).sqrt();
+    if !(rms <= opts.max_rms_m) {
+        let each: Vec<String> = anchors.iter().zip(&dists).map(|(&k, d)| format!("`{}` {:.1} mm", name(k), d * 1000.0)).collect();
+        return Err(refuse(format!(
+            "after the {fit} fit the anchors are {:.1} mm RMS from their sites (bound {:.1} mm): {}",
+            rms * 1000.0,
+            opts.max_rms_m * 1000.0,
+            each.join(", ")
+        )));
+    }
+    notes.push(format!("placed by sites ({fit} on {}): anchors {:.2} mm RMS from their sites", anchor_names(), rms * 1000.0));
+
+    let mut markers = Vec::new();
+    let mut off_skin = Vec::new();
+    for k in 0..n {
+        let i = picked[k];
+        let p = transform.apply_point(src[k]);
+        let site = site_of_marker[k];
+        let kind = site.map(Site::kind);
+        match (vertex[k], kind) {
+            (Some(v), None | Some(SiteKind::Skin)) => {
+                let sp = site_pos(v);
+                markers.push(RigMarker {
+                    name: name(k).to_string(),
+                    columns: layout.columns[i],
+                    vertex: v,
+                    site_m: skin_pos[v],
+                    neutral: src[k],
+                    residual_m: dist3(p, sp),
+                    named_site: true,
+                    site,
+                });
+            }
+            _ => {
+                let kind = match kind {
+                    Some(SiteKind::Intraoral) => OffSkinKind::Intraoral,
+                    Some(SiteKind::Reference) => OffSkinKind::Reference,
+                    _ => {
+                        notes.push(match site {
+                            Some(s) => format!(
+                                "marker `{}`: this mesh's landmarks have no {s} site (looked for {}): left off the face",
+                                name(k),
+                                s.landmark_names().join(", ")
+                            ),
+                            None => format!(
+                                "marker `{}`: its name is not in the alias table, the corpus's [markers] or the landmarks file: left off the face",
+                                name(k)
+                            ),
+                        });
+                        OffSkinKind::Unplaced
+                    }
+                };
+                off_skin.push(OffSkinMarker {
+                    name: name(k).to_string(),
+                    columns: layout.columns[i],
+                    site,
+                    kind,
+                    neutral: src[k],
+                    position_m: p,
+                    distance_to_site_m: vertex[k].map(|v| dist3(p, site_pos(v))),
+                });
+            }
+        }
+    }
+    if markers.is_empty() {
+        return Err(refuse("none of them is a skin marker with a site on this mesh".into()));
+    }
+    let method = RigMethod::Sites {
+        path: lm.path.clone(),
+        fit: fit.to_string(),
+        anchors: anchors.iter().map(|&k| name(k).to_string()).collect(),
+        rms_m: rms,
+    };
+    Ok(Rig { method, mesh_from_markers: transform, skin_primitive: skin, width: layout.width, markers, notes, off_skin })
 }
 
 /// For each vertex, the first vertex at the bit-identical position (the

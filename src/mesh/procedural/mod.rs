@@ -189,7 +189,7 @@ pub fn generate() -> Head {
             Marker { name: name.into(), region: region.into(), primitive: 0, vertex, position_m }
         })
         .collect();
-    let landmark_sites: [(&str, [f32; 3]); 9] = [
+    let landmark_sites: [(&str, [f32; 3]); 11] = [
         ("nose_tip", [0.0, 0.004, 0.135]),
         ("subnasale", [0.0, -0.0125, 0.118]),
         ("mouth_right_corner", [-0.0254, -0.0352, 0.1019]),
@@ -199,6 +199,10 @@ pub fn generate() -> Head {
         ("eye_left_inner_corner", [0.0186, 0.0327, 0.093]),
         ("eye_left_outer_corner", [0.0444, 0.0345, 0.087]),
         ("menton_chin", [0.0, -0.0757, 0.1043]),
+        // The mandible's sides below the canines: the ICT face's iBUG 10 and 6
+        // (`jaw_10_left`, `jaw_06_right`), for EMA's JAWL/JAWR sensors.
+        ("jaw_left", [0.03051, -0.06912, 0.08771]),
+        ("jaw_right", [-0.03051, -0.06912, 0.08771]),
     ];
     let landmarks = landmark_sites
         .iter()
