@@ -11,7 +11,7 @@ use nalgebra::DMatrix;
 use talkface::animate::{Animator, DeformMode, Pose};
 use talkface::corpus::{tracks, Track};
 use talkface::features::FrameTimes;
-use talkface::mesh::rig::MarkerLayout;
+use talkface::mesh::rig::{MarkerLayout, RigOptions};
 use talkface::mesh::{default_face, CpuMesh};
 use talkface::model::FaceModel;
 use talkface::render::{Camera, MarkerCloud, MeshPose, Palette, Pane, Renderer, Scene};
@@ -110,6 +110,14 @@ fn select_columns(track: &Track, columns: &[String]) -> anyhow::Result<Track> {
     Ok(Track::from_columns(track.path.clone(), track.times_s.clone(), columns.to_vec(), data))
 }
 
+/// The corpus of a `<corpus>/tracks/<id>.csv` path, from its manifest alone
+/// (`None` when there is none or it does not parse).
+fn corpus_of_tracks(tracks: &Path) -> Option<talkface::corpus::Corpus> {
+    let dir = tracks.parent().filter(|d| d.file_name().is_some_and(|n| n == "tracks"))?.parent()?;
+    let text = std::fs::read_to_string(dir.join("corpus.toml")).ok()?;
+    talkface::corpus::Corpus::from_manifest_str(&text, dir).ok()
+}
+
 fn load_tracks(path: &Path) -> anyhow::Result<Track> {
     if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("c3d")) {
         Ok(talkface::corpus::c3d::read_c3d(path)?.0)
@@ -147,10 +155,19 @@ pub fn run(args: RenderArgs) -> anyhow::Result<ExitCode> {
         Some(p) => Some(load_tracks(p)?),
         None => None,
     };
+    // The corpus the tracks belong to (`<corpus>/tracks/<id>.csv`): its
+    // units, `orientation` and `[markers]` place the markers (FORMAT.md v1.1).
+    let corpus = args.tracks.as_deref().and_then(corpus_of_tracks);
+    let rig_options = corpus.as_ref().map(RigOptions::for_corpus).unwrap_or_default();
     let (columns, layout, neutral) = match (&model, &measured) {
         (Some(m), _) => (m.columns.clone(), MarkerLayout::from_model(m)?, MarkerLayout::from_model(m)?.model_mean(m)?),
         (None, Some(t)) => {
-            let layout = MarkerLayout::from_track(t, None)?;
+            let full = MarkerLayout::from_track(t, corpus.as_ref().map(|c| c.units.as_str()))?;
+            // A sensor absent from the take (all-NaN columns) is left out of the face.
+            let (layout, absent) = full.without_absent(&t.data)?;
+            for a in &absent {
+                eprintln!("talkface: note: marker `{a}`: no finite value in {}: left out of the face", t.path.display());
+            }
             let neutral = layout.mean_frame(&t.data)?;
             (t.columns.clone(), layout, neutral)
         }
@@ -170,7 +187,7 @@ pub fn run(args: RenderArgs) -> anyhow::Result<ExitCode> {
         }
         timeline = f.times_s.clone();
     }
-    let mut animator = Animator::new(mesh, &layout, &neutral, landmarks.as_ref(), args.deform)?;
+    let mut animator = Animator::with_options(mesh, &layout, &neutral, landmarks.as_ref(), args.deform, &rig_options)?;
     for note in &animator.rig.notes {
         eprintln!("talkface: note: {note}");
     }

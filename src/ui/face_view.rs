@@ -131,6 +131,7 @@ impl FaceView {
             return Ok(());
         }
         let renderer = self.renderer.as_ref().ok_or_else(|| self.renderer_error.clone().unwrap_or_else(|| "no GPU".into()))?;
+        let mut left_out: Vec<String> = Vec::new();
         let (layout, neutral) = match model.filter(|m| m.columns == view.columns) {
             Some(m) => {
                 let layout = MarkerLayout::from_model(m).map_err(|e| e.to_string())?;
@@ -138,14 +139,20 @@ impl FaceView {
                 (layout, neutral)
             }
             None => {
-                let layout = MarkerLayout::from_columns(&view.columns, None).map_err(|e| e.to_string())?;
+                let full = MarkerLayout::from_columns(&view.columns, None).map_err(|e| e.to_string())?;
                 let measured = view.measured.as_ref().ok_or("no model and no measured tracks: nothing to rig")?;
                 let rows: Vec<f64> = (0..measured.nrows()).flat_map(|r| measured.row(r).iter().copied().collect::<Vec<_>>()).collect();
+                // A sensor with no value in this take is left out of its face (noted below).
+                let (layout, absent) = full.without_absent(&rows).map_err(|e| e.to_string())?;
+                left_out = absent;
                 let neutral = layout.mean_frame(&rows).map_err(|e| e.to_string())?;
                 (layout, neutral)
             }
         };
-        let animator = Animator::new(self.mesh.clone(), &layout, &neutral, self.landmarks.as_ref(), DeformMode::Markers).map_err(|e| e.to_string())?;
+        let mut animator = Animator::new(self.mesh.clone(), &layout, &neutral, self.landmarks.as_ref(), DeformMode::Markers).map_err(|e| e.to_string())?;
+        for a in &left_out {
+            animator.rig.notes.push(format!("marker `{a}`: no value in this take: left out of the face"));
+        }
         let gpu = renderer.upload(&animator.mesh, panes.max(3), None).map_err(|e| e.to_string())?;
         let camera = Camera::framing_face(&animator.mesh, &animator.rig.sites_m());
         let states = (0..8).map(|_| animator.state()).collect();
@@ -235,6 +242,18 @@ impl FaceView {
             Ok(texture) => {
                 self.error = None;
                 egui::Image::new((texture, size)).paint_at(ui, rect);
+                // Sensors left out of this take's face say so.
+                let left_out: Vec<&String> =
+                    self.rigged.iter().flat_map(|r| r.animator.rig.notes.iter()).filter(|n| n.contains("left out")).collect();
+                for (i, n) in left_out.iter().enumerate() {
+                    ui.painter().text(
+                        rect.left_top() + egui::vec2(6.0, 6.0 + 14.0 * i as f32),
+                        egui::Align2::LEFT_TOP,
+                        n.as_str(),
+                        egui::FontId::proportional(12.0),
+                        egui::Color32::DARK_RED,
+                    );
+                }
             }
             Err(e) => {
                 self.error = Some(e.clone());
