@@ -261,3 +261,39 @@ fn corpus_manifest_orientation_and_markers() {
     let bad = m.replace("y = \"left\"", "y = \"anterior\"");
     assert!(Corpus::from_manifest_str(&bad, Path::new("/tmp/c")).unwrap_err().to_string().contains("orientation"));
 }
+
+#[test]
+fn rig_command_prints_the_table_and_writes_the_json() {
+    let Some(shared) = common::shared_dir("rig_command_prints_the_table_and_writes_the_json") else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let json = dir.path().join("rig.json");
+    let corpus = shared.join("data/haskins-ieee");
+    let (code, out, err) = common::run_talkface(&[
+        "rig".as_ref(),
+        "--corpus".as_ref(),
+        corpus.as_os_str(),
+        "--speaker".as_ref(),
+        "M04".as_ref(),
+        "--json".as_ref(),
+        json.as_os_str(),
+    ]);
+    assert_eq!(code, 0, "{out}\n{err}");
+    assert!(out.contains("upper_lip") && out.contains("intraoral") && out.contains("`JAWL`: no finite value"), "{out}");
+    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    assert_eq!(v["speaker"], "M04");
+    assert_eq!(v["mesh"], default_face::NAME);
+    let markers = v["markers"].as_array().unwrap();
+    assert_eq!(markers.len(), 6, "{markers:?}");
+    for m in markers {
+        let name = m["name"].as_str().unwrap();
+        assert_eq!(m["intraoral"].as_bool().unwrap(), name.starts_with('T'), "{m}");
+        assert_eq!(m["mesh_position"].as_array().unwrap().len(), 3);
+        if name == "UL" || name == "LL" {
+            assert!(m["distance_to_site"].as_f64().unwrap() < 0.005, "{m}");
+        }
+    }
+    // An existing --json is not overwritten without --force.
+    let (code, _, err) = common::run_talkface(&["rig".as_ref(), "--corpus".as_ref(), corpus.as_os_str(), "--json".as_ref(), json.as_os_str()]);
+    assert_ne!(code, 0);
+    assert!(err.contains("--force"), "{err}");
+}

@@ -18,6 +18,7 @@ mod model_cmd;
 mod render_bench;
 #[cfg(feature = "viewer")]
 mod render_cmd;
+mod rig_cmd;
 #[cfg(feature = "viewer")]
 mod view_cmd;
 mod split_bench;
@@ -74,6 +75,8 @@ enum Command {
     Synth(synth_cmd::SynthArgs),
     /// Make or import face meshes (glTF with morph targets).
     Mesh(mesh_cmd::MeshArgs),
+    /// Where a corpus's markers land on a face: marker, site, distance to the site; --json for the full placement.
+    Rig(rig_cmd::RigArgs),
     /// Benchmarks that print ratios against a baseline run in the same process.
     Bench(bench::BenchArgs),
 }
@@ -131,6 +134,7 @@ pub fn run() -> anyhow::Result<ExitCode> {
         Command::Synth(args) => synth_cmd::run(args),
         Command::Study(args) => study_cmd::run(args),
         Command::Mesh(args) => mesh_cmd::run(args),
+        Command::Rig(args) => rig_cmd::run(args),
         Command::Bench(args) => bench::run(args),
     }
 }
