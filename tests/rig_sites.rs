@@ -297,3 +297,25 @@ fn rig_command_prints_the_table_and_writes_the_json() {
     assert_ne!(code, 0);
     assert!(err.contains("--force"), "{err}");
 }
+
+#[test]
+fn landmarks_files_may_carry_aliases() {
+    let (mesh, lm) = default_face::load().unwrap();
+    // The text format: an `aliases` list on a [[marker]], written back as it was read.
+    let text = default_face::LANDMARKS.replacen("name = \"upper_lip_center\"\n", "name = \"upper_lip_center\"\naliases = [\"LipSup\"]\n", 1);
+    let with = Landmarks::parse(&text, Path::new("aliased.toml")).unwrap();
+    assert_eq!(with.marker("upper_lip_center").unwrap().aliases, ["LipSup"]);
+    let again = Landmarks::parse(&with.to_toml_string("", false), Path::new("again.toml")).unwrap();
+    assert_eq!(again.marker("upper_lip_center").unwrap().aliases, ["LipSup"]);
+    assert!(Landmarks::parse(&text.replace("[\"LipSup\"]", "[\"\"]"), Path::new("bad.toml")).is_err());
+    // A marker named by a file alias (any case) is on that site, like an exact name.
+    let (names, neutral) = synth_neutral(0, &[("upper_lip_center", "LIPSUP"), ("lower_lip_center", "LL"), ("lip_corner_left", "LC_L")]);
+    let rig = Rig::new(&layout(&names), &neutral, &mesh, Some(&with), &RigOptions::default()).unwrap();
+    let m = &rig.markers[rig.marker_index("LIPSUP").unwrap()];
+    assert_eq!(m.vertex, lm.marker("upper_lip_center").unwrap().vertex);
+    assert!(m.residual_m < 0.005, "{}", m.residual_m);
+    // Without the alias the name is unknown: left off the face, with a note.
+    let rig = Rig::new(&layout(&names), &neutral, &mesh, Some(&lm), &RigOptions::default());
+    let e = rig.map(|r| format!("{:?} {:?}", r.off_skin.iter().map(|m| (&m.name, m.kind)).collect::<Vec<_>>(), r.notes)).unwrap_or_else(|e| e.to_string());
+    assert!(e.contains("LIPSUP"), "{e}");
+}

@@ -15,6 +15,7 @@
 //! vertex = 966            # vertex index in that primitive
 //! position = [0.0, -0.07567, 0.10432]
 //! # primitive = 0         # optional, overrides meta.primitive
+//! # aliases = ["CHIN2"]   # optional: other marker names for this site (any case)
 //!
 //! [[landmark]]            # optional, e.g. iBUG-68 points (same keys, `ibug` instead of `region`)
 //! ```
@@ -40,6 +41,8 @@ pub struct Marker {
     pub vertex: usize,
     /// Neutral position in metres.
     pub position_m: [f32; 3],
+    /// Other marker names that mean this site (matched in any case).
+    pub aliases: Vec<String>,
 }
 
 /// A landmark (e.g. iBUG-68) on the mesh.
@@ -50,6 +53,8 @@ pub struct Landmark {
     pub primitive: usize,
     pub vertex: usize,
     pub position_m: [f32; 3],
+    /// Other marker names that mean this site (matched in any case).
+    pub aliases: Vec<String>,
 }
 
 /// A parsed landmarks file.
@@ -95,6 +100,8 @@ struct RawSite {
     primitive: Option<usize>,
     vertex: usize,
     position: Vec<f64>,
+    #[serde(default)]
+    aliases: Vec<String>,
 }
 
 fn line_of(text: &str, offset: usize) -> usize {
@@ -153,6 +160,10 @@ impl Landmarks {
                     return Err(err(format!("line {line}: {kind} `{}`: position must be 3 finite numbers", s.name)));
                 }
                 let position_m = [0, 1, 2].map(|k| (s.position[k] * scale) as f32);
+                if let Some(a) = s.aliases.iter().find(|a| a.trim().is_empty() || a.eq_ignore_ascii_case(&s.name)) {
+                    return Err(err(format!("line {line}: {kind} `{}`: alias `{a}` is empty or its own name", s.name)));
+                }
+                let aliases = s.aliases;
                 let primitive = s.primitive.unwrap_or(meta.primitive);
                 if kind == "marker" {
                     let region = s
@@ -162,12 +173,12 @@ impl Landmarks {
                     if markers.iter().any(|m| m.name == s.name) {
                         return Err(err(format!("line {line}: marker `{}` appears twice", s.name)));
                     }
-                    markers.push(Marker { name: s.name, region, primitive, vertex: s.vertex, position_m });
+                    markers.push(Marker { name: s.name, region, primitive, vertex: s.vertex, position_m, aliases });
                 } else {
                     if landmarks.iter().any(|m| m.name == s.name) {
                         return Err(err(format!("line {line}: landmark `{}` appears twice", s.name)));
                     }
-                    landmarks.push(Landmark { name: s.name, ibug: s.ibug, primitive, vertex: s.vertex, position_m });
+                    landmarks.push(Landmark { name: s.name, ibug: s.ibug, primitive, vertex: s.vertex, position_m, aliases });
                 }
             }
         }
@@ -250,6 +261,7 @@ impl Landmarks {
                 s.push_str(&format!("ibug = {i}\n"));
             }
             s.push_str(&format!("name = {}\n", toml_str(&l.name)));
+            push_aliases(&mut s, &l.aliases);
             if l.primitive != self.primitive {
                 s.push_str(&format!("primitive = {}\n", l.primitive));
             }
@@ -258,12 +270,20 @@ impl Landmarks {
         for m in &self.markers {
             s.push_str("\n[[marker]]\n");
             s.push_str(&format!("name = {}\nregion = {}\n", toml_str(&m.name), toml_str(&m.region)));
+            push_aliases(&mut s, &m.aliases);
             if m.primitive != self.primitive {
                 s.push_str(&format!("primitive = {}\n", m.primitive));
             }
             s.push_str(&format!("vertex = {}\nposition = {}\n", m.vertex, fmt(m.position_m)));
         }
         s
+    }
+}
+
+fn push_aliases(s: &mut String, aliases: &[String]) {
+    if !aliases.is_empty() {
+        let list: Vec<String> = aliases.iter().map(|a| toml_str(a)).collect();
+        s.push_str(&format!("aliases = [{}]\n", list.join(", ")));
     }
 }
 

@@ -614,7 +614,7 @@ impl Rig {
         let mut named: Vec<Option<usize>> = vec![None; picked.len()];
         let mut file_fits = false;
         if let Some(lm) = landmarks.filter(|_| opts.mode != RigMode::Cloud) {
-            match named_sites(lm, mesh, skin, &picked, layout, opts.site_tolerance_m) {
+            match named_sites(lm, mesh, skin, &picked, layout, opts) {
                 Ok(n) => {
                     named = n;
                     file_fits = true;
@@ -880,18 +880,23 @@ fn named_sites(
     skin: usize,
     picked: &[usize],
     layout: &MarkerLayout,
-    tolerance_m: f32,
+    opts: &RigOptions,
 ) -> Result<Vec<Option<usize>>, RigError> {
+    let tolerance_m = opts.site_tolerance_m;
     let err = |msg: String| RigError::Landmarks { path: lm.path.clone(), msg };
     let mut out = Vec::with_capacity(picked.len());
     for &i in picked {
         let name = &layout.names[i];
+        // The file's own names, then its aliases (unless the corpus's [markers] names the marker).
+        let aliased = |aliases: &[String]| !opts.marker_sites.contains_key(name) && aliases.iter().any(|a| a.eq_ignore_ascii_case(name));
         let site = lm
             .markers
             .iter()
             .find(|m| &m.name == name)
             .map(|m| (m.primitive, m.vertex, m.position_m))
-            .or_else(|| lm.landmarks.iter().find(|m| &m.name == name).map(|m| (m.primitive, m.vertex, m.position_m)));
+            .or_else(|| lm.landmarks.iter().find(|m| &m.name == name).map(|m| (m.primitive, m.vertex, m.position_m)))
+            .or_else(|| lm.markers.iter().find(|m| aliased(&m.aliases)).map(|m| (m.primitive, m.vertex, m.position_m)))
+            .or_else(|| lm.landmarks.iter().find(|m| aliased(&m.aliases)).map(|m| (m.primitive, m.vertex, m.position_m)));
         let Some((prim, vertex, pos)) = site else {
             out.push(None);
             continue;

@@ -186,7 +186,7 @@ pub fn generate() -> Head {
         .iter()
         .map(|&(name, region, target)| {
             let (vertex, position_m) = snap(target);
-            Marker { name: name.into(), region: region.into(), primitive: 0, vertex, position_m }
+            Marker { name: name.into(), region: region.into(), primitive: 0, vertex, position_m, aliases: Vec::new() }
         })
         .collect();
     let landmark_sites: [(&str, [f32; 3]); 11] = [
@@ -208,7 +208,7 @@ pub fn generate() -> Head {
         .iter()
         .map(|&(name, target)| {
             let (vertex, position_m) = snap(target);
-            Landmark { name: name.into(), ibug: None, primitive: 0, vertex, position_m }
+            Landmark { name: name.into(), ibug: None, primitive: 0, vertex, position_m, aliases: Vec::new() }
         })
         .collect();
     let landmarks = Landmarks {
