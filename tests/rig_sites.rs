@@ -319,3 +319,28 @@ fn landmarks_files_may_carry_aliases() {
     let e = rig.map(|r| format!("{:?} {:?}", r.off_skin.iter().map(|m| (&m.name, m.kind)).collect::<Vec<_>>(), r.notes)).unwrap_or_else(|e| e.to_string());
     assert!(e.contains("LIPSUP"), "{e}");
 }
+
+#[test]
+fn ema_jaw_sensor_drives_the_chin_and_the_tongue_drives_nothing() {
+    use talkface::mesh::deform::{DeformOptions, Deformer};
+    let Some(shared) = common::shared_dir("ema_jaw_sensor_drives_the_chin_and_the_tongue_drives_nothing") else { return };
+    let corpus = Corpus::open(&shared.join("data/haskins-ieee")).unwrap();
+    let sn = SpeakerNeutral::of_corpus(&corpus, Some("F01")).unwrap();
+    for (name, mesh, lm) in faces("ema_jaw_sensor_drives_the_chin_and_the_tongue_drives_nothing") {
+        let rig = Rig::new(&sn.layout, &sn.neutral, &mesh, Some(&lm), &RigOptions::for_corpus(&corpus)).unwrap();
+        // Only skin markers drive the mesh: the tongue sensors are not in the deformation.
+        assert_eq!(rig.len(), 5, "{name}: {:?}", rig.markers.iter().map(|m| &m.name).collect::<Vec<_>>());
+        let def = Deformer::new(&mesh, &rig, &DeformOptions::default()).unwrap();
+        let mut d = vec![[0.0f32; 3]; rig.len()];
+        d[rig.marker_index("JAW").unwrap()] = [0.0, -0.005, 0.0];
+        let mut out = vec![Vec::new(); mesh.primitives.len()];
+        def.apply(&d, &mut out).unwrap();
+        let skin = rig.skin_primitive;
+        let moved = |m: &str| {
+            let v = rig.markers[rig.marker_index(m).unwrap()].vertex;
+            d3(out[skin][v], mesh.primitives[skin].positions_m[v])
+        };
+        assert!((moved("JAW") - 0.005).abs() < 1e-4, "{name}: chin moved {:.2} mm", moved("JAW") * 1000.0);
+        assert!(moved("UL") < 1e-4, "{name}: the upper lip moved {:.2} mm", moved("UL") * 1000.0);
+    }
+}

@@ -156,7 +156,7 @@ pub struct DeformOptions {
     /// Per primitive name, a mode other than [`PartMode::default_for`].
     pub parts: Vec<(String, PartMode)>,
     /// The markers [`PartMode::Jaw`] parts follow (default: those whose
-    /// names contain `chin` or `jaw`, any case).
+    /// names, or sites, contain `chin` or `jaw`, any case).
     pub jaw_markers: Option<Vec<String>>,
     /// Height (mesh y, metres) of the line between upper and lower parts
     /// (default: the mean site height of the markers named `…corner…`, else
@@ -253,6 +253,13 @@ pub fn wendland_c2(r: f64, radius: f64) -> f64 {
     }
 }
 
+/// What the jaw and mouth-line rules read of a marker: its anatomical site
+/// when it has one (`chin`, `jaw_left`, `lip_corner_left`: EMA's `JAW`, `ML`),
+/// else its name, in lower case.
+fn semantic_name(mk: &super::rig::RigMarker) -> String {
+    mk.site.map(|s| s.as_str().to_string()).unwrap_or_else(|| mk.name.to_ascii_lowercase())
+}
+
 impl Deformer {
     /// Precomputes the weights of `mesh` for `rig` (the rig must have been
     /// built on this mesh: its sites are checked against the skin).
@@ -323,7 +330,7 @@ impl Deformer {
                 .collect::<Result<_, _>>()?,
             None => (0..m)
                 .filter(|&j| {
-                    let n = rig.markers[j].name.to_ascii_lowercase();
+                    let n = semantic_name(&rig.markers[j]);
                     n.contains("chin") || n.contains("jaw")
                 })
                 .collect(),
@@ -331,7 +338,7 @@ impl Deformer {
         let jaw = (!jaw_ids.is_empty()).then(|| {
             let mean_y = |f: &dyn Fn(&str) -> bool| {
                 let ys: Vec<f64> =
-                    rig.markers.iter().filter(|mk| f(&mk.name.to_ascii_lowercase())).map(|mk| f64::from(mk.site_m[1])).collect();
+                    rig.markers.iter().filter(|mk| f(&semantic_name(mk))).map(|mk| f64::from(mk.site_m[1])).collect();
                 (!ys.is_empty()).then(|| ys.iter().sum::<f64>() / ys.len() as f64)
             };
             let not_jaw = |n: &str| !(n.contains("chin") || n.contains("jaw"));
