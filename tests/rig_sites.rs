@@ -292,6 +292,20 @@ fn rig_command_prints_the_table_and_writes_the_json() {
             assert!(m["distance_to_site"].as_f64().unwrap() < 0.005, "{m}");
         }
     }
+    // The picture: front and profile side by side (needs a GPU adapter; lavapipe in CI).
+    let png = dir.path().join("rig.png");
+    let (code, _, err) = common::run_talkface(&[
+        "rig".as_ref(),
+        "--corpus".as_ref(),
+        corpus.as_os_str(),
+        "--out".as_ref(),
+        png.as_os_str(),
+        "--size".as_ref(),
+        "160x120".as_ref(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let im = talkface::render::Image::read_png(&png).unwrap();
+    assert_eq!((im.width, im.height), (320, 120));
     // An existing --json is not overwritten without --force.
     let (code, _, err) = common::run_talkface(&["rig".as_ref(), "--corpus".as_ref(), corpus.as_os_str(), "--json".as_ref(), json.as_os_str()]);
     assert_ne!(code, 0);

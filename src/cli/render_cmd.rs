@@ -73,7 +73,7 @@ pub struct RenderArgs {
     pub force: bool,
 }
 
-fn parse_size(s: &str) -> anyhow::Result<(u32, u32)> {
+pub(crate) fn parse_size(s: &str) -> anyhow::Result<(u32, u32)> {
     let (w, h) = s.split_once(['x', 'X']).with_context(|| format!("--size `{s}`: expected WIDTHxHEIGHT"))?;
     let w: u32 = w.trim().parse().with_context(|| format!("--size `{s}`: bad width"))?;
     let h: u32 = h.trim().parse().with_context(|| format!("--size `{s}`: bad height"))?;

@@ -28,14 +28,22 @@ pub struct RigArgs {
     /// Also write the placement as JSON: {"mesh", "speaker", "markers": [...]}, positions in metres.
     #[arg(long)]
     pub json: Option<PathBuf>,
-    /// Overwrite an existing --json file.
+    /// Also draw the placement: the neutral face from the front and in
+    /// profile, skin markers black, off-skin ones (tongue, references) blue
+    /// (seen only where the skin does not hide them). No labels yet.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Image size of each view, WIDTHxHEIGHT.
+    #[arg(long, default_value = "640x640")]
+    pub size: String,
+    /// Overwrite an existing --json or --out file.
     #[arg(long)]
     pub force: bool,
 }
 
 pub fn run(args: RigArgs) -> anyhow::Result<ExitCode> {
-    if let Some(j) = &args.json {
-        super::refuse_overwrite(j, args.force)?;
+    for p in [&args.json, &args.out].into_iter().flatten() {
+        super::refuse_overwrite(p, args.force)?;
     }
     let (mesh, landmarks, mesh_name) = match &args.mesh {
         Some(p) => {
@@ -112,5 +120,53 @@ pub fn run(args: RigArgs) -> anyhow::Result<ExitCode> {
         });
         std::fs::write(j, serde_json::to_string_pretty(&doc)? + "\n").with_context(|| format!("{}: cannot write", j.display()))?;
     }
+    if let Some(out) = &args.out {
+        #[cfg(feature = "viewer")]
+        {
+            draw(&args, &mesh, &rig, out)?;
+            println!("{}: front and profile views", out.display());
+        }
+        #[cfg(not(feature = "viewer"))]
+        anyhow::bail!("{}: --out needs talkface built with the `viewer` feature (the renderer)", out.display());
+    }
     Ok(ExitCode::SUCCESS)
+}
+
+/// Front and profile views of the neutral face with the rig's markers, side by side.
+#[cfg(feature = "viewer")]
+fn draw(args: &RigArgs, mesh: &talkface::mesh::CpuMesh, rig: &Rig, out: &std::path::Path) -> anyhow::Result<()> {
+    use talkface::render::{Camera, MarkerCloud, MeshPose, Palette, Pane, Renderer, Scene};
+    let (w, h) = super::render_cmd::parse_size(&args.size)?;
+    let renderer = Renderer::headless(4)?;
+    let gpu = renderer.upload(mesh, 1, None)?;
+    let target = renderer.target(w, h)?;
+    let skin: Vec<[f32; 3]> = rig.sites_m();
+    let off: Vec<[f32; 3]> = rig.off_skin.iter().map(|m| m.position_m.map(|v| v as f32)).collect();
+    let mut camera = Camera::framing_face(mesh, &skin);
+    let mut images = Vec::new();
+    for yaw in [0.0f32, 90f32.to_radians()] {
+        camera.yaw = yaw;
+        let mut markers = vec![MarkerCloud { positions_m: skin.clone(), style: Palette::MEASURED }];
+        if !off.is_empty() {
+            markers.push(MarkerCloud { positions_m: off.clone(), style: Palette::for_source("off-skin", 0) });
+        }
+        let scene = Scene {
+            panes: vec![Pane { pose: MeshPose::Neutral, markers }],
+            camera,
+            show_mesh: true,
+            show_wireframe: false,
+            show_markers: true,
+            background: [0.92, 0.92, 0.92],
+        };
+        images.push(renderer.render_image(Some(&gpu), &scene, &target)?);
+    }
+    let mut rgba = Vec::with_capacity((8 * w * h) as usize);
+    for row in 0..h as usize {
+        for im in &images {
+            let stride = 4 * im.width as usize;
+            rgba.extend_from_slice(&im.rgba[row * stride..(row + 1) * stride]);
+        }
+    }
+    talkface::render::Image { width: 2 * w, height: h, rgba }.write_png(out)?;
+    Ok(())
 }
