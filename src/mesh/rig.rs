@@ -35,7 +35,21 @@
 //!   with its front-most marker on the surface; the start with the smallest
 //!   RMS closest-point distance wins (the corpus origin when it is within
 //!   0.5 mm of the best). Then every marker is snapped to the nearest skin
-//!   vertex. Names are always the better way; this is a last resort.
+//!   vertex. Names are always the better way; this is a last resort, and
+//!   it refuses fewer than 3 markers (their rotation is undetermined).
+//! * **Sites** ([`RigMethod::Sites`], in mode `Auto`): when the corpus gives
+//!   its `orientation` or some marker's name resolves to an anatomical site
+//!   ([`crate::mesh::sites`]: the corpus's `[markers]`, landmark aliases, the
+//!   alias table), skin markers sit on their site's landmark and the
+//!   transform is: the orientation with the units' scale and a fitted
+//!   translation; else Umeyama's proper rotation on 3+ lip/cheek/nose
+//!   anchors with the units' scale; else, with 2 anchors, an anatomical frame
+//!   (the tongue and jaw sensors lie behind the lips). Chin and jaw sites
+//!   drive the skin but do not anchor the fit (EMA's `JAW` is on the lower
+//!   incisors). Anchors more than [`MAX_RMS_M`] RMS from their sites, too
+//!   few anchors, or tongue sensors landing in front of the lips: refused,
+//!   naming the markers. Intraoral and reference sensors are kept in
+//!   [`Rig::off_skin`] and drive nothing; so are names with no site here.
 //!
 //! # Missing values
 //!
