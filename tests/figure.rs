@@ -401,6 +401,8 @@ fn long_view() -> UtteranceView {
         regions,
         measured: Some(measured),
         estimates,
+        marker_units: None,
+        rig_options: Default::default(),
     }
 }
 

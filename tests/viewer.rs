@@ -225,3 +225,33 @@ fn a_face_view_that_cannot_draw_says_why_and_the_rest_works() {
     h.run_steps(2);
     assert!((h.state().position() - 0.25).abs() < 1e-6, "position {}", h.state().position());
 }
+
+/// A real EMA corpus without a model (haskins-ieee, speaker M04, whose lip
+/// corner and jaw-left sensors are absent: all-NaN columns) on the ICT
+/// face: the view carries the corpus's `orientation` and `[markers]` to the
+/// face view, the faces are drawn (no error in the pane), and the absent
+/// sensors are named over the face instead of ending the view.
+#[test]
+fn a_real_corpus_without_a_model_is_placed_with_its_orientation() {
+    if !gpu_ok() {
+        return;
+    }
+    let Some(shared) = common::shared_dir("viewer") else { return };
+    let options = ViewerOptions {
+        corpus: Some(shared.join("data/haskins-ieee")),
+        utterance: Some("M04_B02_S44_R01_N".into()),
+        mesh: Some(shared.join("meshes/ict-face/face.glb")),
+        muted: true,
+        ..Default::default()
+    };
+    let mut h = Harness::builder().with_size(egui::vec2(1280.0, 800.0)).wgpu().build_eframe(move |cc| TalkfaceApp::new(cc, options));
+    h.state_mut().clock_mut().freeze(Instant::now());
+    h.run();
+    assert!(h.state().errors().is_empty(), "{:?}", h.state().errors());
+    let view = h.state().view().expect("the utterance is open");
+    assert!(view.rig_options.orientation.is_some(), "the corpus's orientation did not reach the view");
+    assert_eq!(view.marker_units.as_deref(), Some("mm"));
+    assert!(!view.rig_options.marker_sites.is_empty(), "the corpus's [markers] did not reach the view");
+    assert!(h.query_by_label_contains("face view:").is_none(), "the face pane shows an error instead of the faces");
+    assert!(h.query_all_by_label_contains("left out of the face").next().is_some(), "the absent sensors are not named");
+}

@@ -16,7 +16,8 @@ use crate::render::{Camera, GpuContext, GpuMesh, Image, MarkerCloud, MeshPose, O
 
 /// A rigged mesh for one marker layout.
 struct Rigged {
-    key: (u64, Vec<String>),
+    /// Mesh generation, columns, and how the markers are placed.
+    key: (u64, Vec<String>, Option<String>, crate::mesh::rig::RigOptions),
     animator: Animator,
     gpu: GpuMesh,
     states: Vec<RigState>,
@@ -126,7 +127,7 @@ impl FaceView {
     /// Rigs the mesh to the utterance's columns (neutral: the model's mean
     /// face, else the measured mean), when not already rigged to them.
     fn ensure_rig(&mut self, view: &UtteranceView, model: Option<&FaceModel>, panes: usize) -> Result<(), String> {
-        let key = (self.mesh_generation, view.columns.clone());
+        let key = (self.mesh_generation, view.columns.clone(), view.marker_units.clone(), view.rig_options.clone());
         if self.rigged.as_ref().is_some_and(|r| r.key == key && r.gpu.panes >= panes) {
             return Ok(());
         }
@@ -139,7 +140,7 @@ impl FaceView {
                 (layout, neutral)
             }
             None => {
-                let full = MarkerLayout::from_columns(&view.columns, None).map_err(|e| e.to_string())?;
+                let full = MarkerLayout::from_columns(&view.columns, view.marker_units.as_deref()).map_err(|e| e.to_string())?;
                 let measured = view.measured.as_ref().ok_or("no model and no measured tracks: nothing to rig")?;
                 let rows: Vec<f64> = (0..measured.nrows()).flat_map(|r| measured.row(r).iter().copied().collect::<Vec<_>>()).collect();
                 // A sensor with no value in this take is left out of its face (noted below).
@@ -149,7 +150,9 @@ impl FaceView {
                 (layout, neutral)
             }
         };
-        let mut animator = Animator::new(self.mesh.clone(), &layout, &neutral, self.landmarks.as_ref(), DeformMode::Markers).map_err(|e| e.to_string())?;
+        // A corpus's orientation and [markers] place the markers, as in `render`.
+        let mut animator = Animator::with_options(self.mesh.clone(), &layout, &neutral, self.landmarks.as_ref(), DeformMode::Markers, &view.rig_options)
+            .map_err(|e| e.to_string())?;
         for a in &left_out {
             animator.rig.notes.push(format!("marker `{a}`: no value in this take: left out of the face"));
         }
@@ -245,14 +248,11 @@ impl FaceView {
                 // Sensors left out of this take's face say so.
                 let left_out: Vec<&String> =
                     self.rigged.iter().flat_map(|r| r.animator.rig.notes.iter()).filter(|n| n.contains("left out")).collect();
+                // Labels, not painted text: screen readers (and tests) see them.
                 for (i, n) in left_out.iter().enumerate() {
-                    ui.painter().text(
-                        rect.left_top() + egui::vec2(6.0, 6.0 + 14.0 * i as f32),
-                        egui::Align2::LEFT_TOP,
-                        n.as_str(),
-                        egui::FontId::proportional(12.0),
-                        egui::Color32::DARK_RED,
-                    );
+                    let at = egui::Rect::from_min_size(rect.left_top() + egui::vec2(6.0, 6.0 + 14.0 * i as f32), egui::vec2(rect.width() - 12.0, 14.0));
+                    let text = egui::RichText::new(n.as_str()).size(12.0).color(egui::Color32::DARK_RED);
+                    ui.put(at, egui::Label::new(text).halign(egui::Align::LEFT).truncate());
                 }
             }
             Err(e) => {

@@ -39,6 +39,10 @@ pub struct UtteranceView {
     /// frames × columns, NaN where not measured.
     pub measured: Option<DMatrix<f64>>,
     pub estimates: Vec<Estimate>,
+    /// How the face view places the markers: a corpus's `units`,
+    /// `orientation` and `[markers]` (FORMAT.md v1.1); default without one.
+    pub marker_units: Option<String>,
+    pub rig_options: crate::mesh::rig::RigOptions,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -118,6 +122,8 @@ impl UtteranceView {
             regions,
             measured,
             estimates,
+            marker_units: None,
+            rig_options: crate::mesh::rig::RigOptions::default(),
         })
     }
 
@@ -132,7 +138,10 @@ impl UtteranceView {
         let role = corpus.split(hold_out)[i];
         let audio = corpus.load_audio(u, 0)?;
         let track = corpus.load_track(u)?;
-        Self::build(id, &u.audio_path, audio, model, Some(&track), Some(u.speaker.clone()), Some(role))
+        let mut view = Self::build(id, &u.audio_path, audio, model, Some(&track), Some(u.speaker.clone()), Some(role))?;
+        view.marker_units = Some(corpus.units.clone());
+        view.rig_options = crate::mesh::rig::RigOptions::for_corpus(corpus);
+        Ok(view)
     }
 
     /// Audio alone: the estimates only.
