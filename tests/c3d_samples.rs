@@ -113,15 +113,8 @@ fn c3d_files(dir: &Path, out: &mut Vec<PathBuf>) {
 
 /// The reference script's output, or None (skipped) without ezc3d and c3d.
 fn reference(dir: &Path) -> Option<serde_json::Value> {
-    let ok = std::process::Command::new("python3")
-        .args(["-c", "import numpy, ezc3d, c3d"])
-        .output()
-        .is_ok_and(|o| o.status.success());
-    if !ok {
-        if std::env::var("TALKFACE_REQUIRE_REFERENCE").is_ok_and(|v| v == "1") {
-            panic!("c3d_samples: TALKFACE_REQUIRE_REFERENCE=1 but python3 cannot import numpy, ezc3d and c3d (pip install ezc3d==1.7.2 c3d==0.6.0)");
-        }
-        eprintln!("c3d_samples: SKIPPED: python3 with ezc3d and c3d (py-c3d) not found");
+    // ezc3d==1.7.2 and c3d==0.6.0 (py-c3d), which ./run installs with pip.
+    if !common::python_modules("c3d_samples", &["numpy", "ezc3d", "c3d"]) {
         return None;
     }
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/reference/c3d_ref.py");

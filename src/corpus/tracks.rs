@@ -187,14 +187,15 @@ impl Track {
                 continue;
             }
             let deltas: Vec<(f64, f64)> = col.windows(2).map(|p| (p[1].0, p[1].1 - p[0].1)).collect();
-            let big = range_fraction * value_range(col).max(typical);
+            let yardstick = value_range(col).max(typical);
+            let big = range_fraction * yardstick;
             // The scale of motion from the changes that are not candidates,
             // so that the glitches do not widen their own yardstick.
             let mut calm: Vec<f64> = deltas.iter().map(|x| x.1).filter(|d| d.abs() <= big).collect();
             let med = median(&mut calm);
             let mut dev: Vec<f64> = calm.iter().map(|d| (d - med).abs()).collect();
             let fast = quantile(&mut dev, 0.99) / 2.576;
-            let sigma = (1.4826 * median(&mut dev)).max(fast).max(1e-3 * big / range_fraction.max(1e-12));
+            let sigma = (1.4826 * median(&mut dev)).max(fast).max(1e-3 * yardstick);
             for &(t, delta) in &deltas {
                 let z = if sigma > 0.0 { (delta - med).abs() / sigma } else { f64::INFINITY };
                 if delta.abs() > big && z > z_min {

@@ -24,15 +24,22 @@ pub fn shared_dir(test: &str) -> Option<PathBuf> {
 /// test prints that it skipped, unless `TALKFACE_REQUIRE_REFERENCE=1` (set by
 /// `.ci/run`, which installs them).
 pub fn python_reference(test: &str) -> bool {
+    python_modules(test, &["numpy", "scipy"])
+}
+
+/// True when python3 can import every module of `modules`; else as
+/// [`python_reference`]: skipped, or failed under `TALKFACE_REQUIRE_REFERENCE=1`.
+pub fn python_modules(test: &str, modules: &[&str]) -> bool {
+    let list = modules.join(", ");
     let ok = std::process::Command::new("python3")
-        .args(["-c", "import numpy, scipy"])
+        .args(["-c", &format!("import {list}")])
         .output()
         .is_ok_and(|o| o.status.success());
     if !ok {
         if std::env::var("TALKFACE_REQUIRE_REFERENCE").is_ok_and(|v| v == "1") {
-            panic!("{test}: TALKFACE_REQUIRE_REFERENCE=1 but python3 cannot import numpy and scipy");
+            panic!("{test}: TALKFACE_REQUIRE_REFERENCE=1 but python3 cannot import {list}");
         }
-        eprintln!("{test}: SKIPPED: python3 with numpy and scipy not found");
+        eprintln!("{test}: SKIPPED: python3 cannot import {list}");
     }
     ok
 }
