@@ -160,11 +160,16 @@ impl SpeakerData {
             .collect();
         let mut regions = Vec::new();
         for r in &corpus.regions {
+            // A member is a source (marker or channel) or one column by name (`TT_x`).
+            let track = &loaded[0].1;
             let cols: Vec<usize> = r
                 .members
                 .iter()
-                .filter_map(|m| loaded[0].1.sources.iter().find(|s| &s.name == m))
-                .flat_map(|s| s.columns.iter().filter_map(|&c| new_index(c)))
+                .flat_map(|m| match track.sources.iter().find(|s| &s.name == m) {
+                    Some(s) => s.columns.clone(),
+                    None => track.columns.iter().position(|c| c == m).into_iter().collect(),
+                })
+                .filter_map(new_index)
                 .collect();
             if cols.is_empty() {
                 warnings.push(format!("speaker {speaker}: region `{}` has no columns left: not scored", r.name));

@@ -184,7 +184,7 @@ fn synthetic_corpus_with_ema_names_a_rotation_and_a_missing_marker() {
                 let rig2 = Rig::new(&layout(&anon), &x, &mesh, Some(&lm), &opts).unwrap();
                 assert_eq!(rig2.mesh_from_markers, rig.mesh_from_markers);
                 // With orientation: corpus axes x anterior, y left, z superior (as haskins).
-                let o = mesh_from_orientation("anterior", "left", "superior").unwrap();
+                let o = mesh_from_orientation("anterior", "left", Some("superior")).unwrap();
                 let ot: [[f64; 3]; 3] = [0, 1, 2].map(|i| [o[0][i], o[1][i], o[2][i]]); // mesh -> corpus
                 let xo: Vec<[f64; 3]> = keep.iter().map(|&i| apply(&ot, neutral[i], [5.0, -3.0, 60.0])).collect();
                 let opts = RigOptions { orientation: Some(o), ..Default::default() };
@@ -253,7 +253,7 @@ fn corpus_manifest_orientation_and_markers() {
     let m = "name = \"t\"\nframe_rate_hz = 100.0\nunits = \"mm\"\norientation = { x = \"anterior\", y = \"left\", z = \"superior\" }\n\
              [markers]\nML = \"lip_corner_left\"\n[[utterance]]\nid = \"a\"\nspeaker = \"s\"\nsentence = \"x\"\ntake = 1\n";
     let c = Corpus::from_manifest_str(m, Path::new("/tmp/c")).unwrap();
-    assert_eq!(c.orientation, Some(mesh_from_orientation("anterior", "left", "superior").unwrap()));
+    assert_eq!(c.orientation, Some(mesh_from_orientation("anterior", "left", Some("superior")).unwrap()));
     assert_eq!(c.marker_sites.get("ML"), Some(&Site::LipCornerLeft));
     let bad = m.replace("\"lip_corner_left\"", "\"mouth_left\"");
     let e = Corpus::from_manifest_str(&bad, Path::new("/tmp/c")).unwrap_err().to_string();

@@ -66,7 +66,9 @@ struct RawManifest {
 struct RawOrientation {
     x: String,
     y: String,
-    z: String,
+    /// Optional for midsagittal (x/y-only) data.
+    #[serde(default)]
+    z: Option<String>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -367,7 +369,7 @@ impl Corpus {
             Some(o) => {
                 let r = o.get_ref();
                 Some(
-                    crate::mesh::sites::mesh_from_orientation(&r.x, &r.y, &r.z)
+                    crate::mesh::sites::mesh_from_orientation(&r.x, &r.y, r.z.as_deref())
                         .map_err(|m| err(o.span().start, format!("orientation: {m}")))?,
                 )
             }
@@ -428,7 +430,8 @@ impl Corpus {
     /// The marker and channel names of an utterance's track (CSV: header only).
     fn track_sources(&self, u: &Utterance) -> Result<Vec<String>, CorpusError> {
         if u.track_path.extension().is_some_and(|e| e.eq_ignore_ascii_case("c3d")) {
-            return Ok(self.load_track(u)?.sources.into_iter().map(|s| s.name).collect());
+            let t = self.load_track(u)?;
+            return Ok(t.sources.into_iter().map(|s| s.name).chain(t.columns).collect());
         }
         let path = &u.track_path;
         let file = std::fs::File::open(path).map_err(|error| CorpusError::Io { path: path.clone(), error })?;
@@ -437,7 +440,10 @@ impl Corpus {
             .headers()
             .map_err(|e| CorpusError::Csv { path: path.clone(), line: 1, msg: e.to_string() })?;
         let columns: Vec<String> = headers.iter().skip(1).map(|h| h.trim().to_string()).collect();
-        Ok(tracks::group_sources(&columns).into_iter().map(|s| s.name).collect())
+        let mut names: Vec<String> = tracks::group_sources(&columns).into_iter().map(|s| s.name).collect();
+        // A region may name a 2D marker's columns (`TT_x`) as well as the marker.
+        names.extend(columns);
+        Ok(names)
     }
 
     pub fn utterance(&self, id: &str) -> Option<&Utterance> {

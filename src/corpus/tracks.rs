@@ -13,17 +13,25 @@ use super::CorpusError;
 /// every coordinate constant, without naming a file).
 pub const MAX_ABS_VALUE: f64 = 1e100;
 
-/// One marker (three columns) or scalar channel (one column).
+/// One marker (three columns, or two for midsagittal x/y data) or scalar
+/// channel (one column).
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Source {
     pub name: String,
-    /// Column indices into [`Track::columns`]: 3 for a marker (x, y, z), 1 for a channel.
+    /// Column indices into [`Track::columns`]: 3 for a marker (x, y, z), 2
+    /// for a midsagittal marker (x, y: no `_z` column), 1 for a channel.
     pub columns: Vec<usize>,
 }
 
 impl Source {
+    /// A 3D marker (`_x, _y, _z`).
     pub fn is_marker(&self) -> bool {
         self.columns.len() == 3
+    }
+
+    /// A 2D midsagittal marker (`_x, _y` and no `_z`, as in MOCHA-TIMIT's EMA).
+    pub fn is_marker_2d(&self) -> bool {
+        self.columns.len() == 2
     }
 }
 
@@ -214,8 +222,9 @@ fn value_range(col: &[(f64, f64)]) -> f64 {
     hi - lo
 }
 
-/// Groups `X_x, X_y, X_z` (adjacent or not, in any order) into marker `X`;
-/// any other column is a scalar channel. Every column belongs to exactly
+/// Groups `X_x, X_y, X_z` (adjacent or not, in any order) into marker `X`,
+/// and `X_x, X_y` with no `X_z` into the midsagittal 2D marker `X`; any
+/// other column is a scalar channel. Every column belongs to exactly
 /// one source; sources keep the order of their first column.
 pub fn group_sources(columns: &[String]) -> Vec<Source> {
     // The first column of each name: lookups stay linear in the column count.
@@ -223,10 +232,11 @@ pub fn group_sources(columns: &[String]) -> Vec<Source> {
     for (i, c) in columns.iter().enumerate() {
         first.entry(c.as_str()).or_insert(i);
     }
-    // Pass 1: the markers, each claiming its three columns (a column claimed
-    // already, by a repeated name, leaves the later `_x` a channel).
+    // Pass 1: the markers, each claiming its three columns, or two when it
+    // has no `_z` (a column claimed already, by a repeated name, leaves the
+    // later `_x` a channel).
     let mut marker_of: Vec<Option<usize>> = vec![None; columns.len()];
-    let mut markers: Vec<(String, [usize; 3])> = Vec::new();
+    let mut markers: Vec<(String, Vec<usize>)> = Vec::new();
     let mut name = String::new();
     for (i, c) in columns.iter().enumerate() {
         let Some(base) = c.strip_suffix("_x") else { continue };
@@ -236,23 +246,26 @@ pub fn group_sources(columns: &[String]) -> Vec<Source> {
             name.push_str(suffix);
             first.get(name.as_str()).copied()
         };
-        if let (Some(y), Some(z)) = (find("_y"), find("_z")) {
-            if [i, y, z].iter().all(|&k| marker_of[k].is_none()) {
-                for k in [i, y, z] {
-                    marker_of[k] = Some(markers.len());
-                }
-                markers.push((base.to_string(), [i, y, z]));
+        let cols: Vec<usize> = match (find("_y"), find("_z")) {
+            (Some(y), Some(z)) => vec![i, y, z],
+            (Some(y), None) => vec![i, y],
+            _ => continue,
+        };
+        if cols.iter().all(|&k| marker_of[k].is_none()) {
+            for &k in &cols {
+                marker_of[k] = Some(markers.len());
             }
+            markers.push((base.to_string(), cols));
         }
     }
     // Pass 2: sources in the order of their first column.
     let mut emitted = vec![false; markers.len()];
-    let mut sources: Vec<Source> = Vec::with_capacity(columns.len() - 2 * markers.len());
+    let mut sources: Vec<Source> = Vec::with_capacity(columns.len());
     for (i, c) in columns.iter().enumerate() {
         match marker_of[i] {
             Some(m) if !emitted[m] => {
                 emitted[m] = true;
-                sources.push(Source { name: markers[m].0.clone(), columns: markers[m].1.to_vec() });
+                sources.push(Source { name: markers[m].0.clone(), columns: markers[m].1.clone() });
             }
             Some(_) => {}
             None => sources.push(Source { name: c.clone(), columns: vec![i] }),
@@ -450,6 +463,24 @@ mod tests {
         let s = group_sources(&cols);
         assert_eq!(s.iter().map(|s| s.columns.len()).sum::<usize>(), 4);
         assert_eq!(s[1], Source { name: "A_x".into(), columns: vec![3] });
+    }
+
+    /// Midsagittal data (MOCHA-TIMIT's EMA: `_x, _y` only) groups into 2D
+    /// markers; a lone `_x` stays a channel, and a `_z` makes a 3D marker.
+    #[test]
+    fn xy_pairs_are_2d_markers() {
+        let t = parse("time_s,TT_x,TT_y,F0_x,UL_y,UL_x,LL_x,LL_y,LL_z\n0,1,2,3,4,5,6,7,8\n").unwrap();
+        assert_eq!(
+            t.sources,
+            vec![
+                Source { name: "TT".into(), columns: vec![0, 1] },
+                Source { name: "F0_x".into(), columns: vec![2] },
+                Source { name: "UL".into(), columns: vec![4, 3] },
+                Source { name: "LL".into(), columns: vec![5, 6, 7] },
+            ]
+        );
+        assert!(t.sources[0].is_marker_2d() && !t.sources[0].is_marker());
+        assert!(t.sources[3].is_marker());
     }
 
     /// A smooth trajectory with a spike, a step and a dropout to 0: the

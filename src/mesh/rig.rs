@@ -142,6 +142,27 @@ impl Similarity {
 
 const IDENTITY: [[f64; 3]; 3] = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
 
+/// The `z` "column" of a 2D midsagittal marker (`NAME_x, NAME_y` only, as in
+/// MOCHA-TIMIT): it reads 0, so the marker lies in the plane z = 0 of marker
+/// space, which the rig puts on the face's midline (see [`MarkerLayout::is_midsagittal`]).
+pub const MIDLINE: usize = usize::MAX;
+
+/// A marker's position in a frame row (`MIDLINE` reads 0).
+fn coords(c: &[usize; 3], row: &[f64]) -> [f64; 3] {
+    c.map(|i| if i == MIDLINE { 0.0 } else { row[i] })
+}
+
+/// `(name, [x, y, z])` of the markers among `sources`: the 3D ones when
+/// there are any (a stray `A_x, A_y` pair beside 3D markers is left a pair
+/// of channels), else the 2D `_x, _y` ones with `z` = [`MIDLINE`].
+fn marker_columns<'a>(sources: impl Iterator<Item = (&'a str, &'a [usize])> + Clone) -> (Vec<String>, Vec<[usize; 3]>) {
+    let want = if sources.clone().any(|(_, c)| c.len() == 3) { 3 } else { 2 };
+    sources
+        .filter(|(_, c)| c.len() == want)
+        .map(|(n, c)| (n.to_string(), [c[0], c[1], if want == 3 { c[2] } else { MIDLINE }]))
+        .unzip()
+}
+
 /// Where the markers are in a face vector: names and `x, y, z` column
 /// indices, the row width, and the marker units.
 #[derive(Debug, Clone, PartialEq)]
@@ -167,7 +188,7 @@ impl MarkerLayout {
             return Err(RigError::Usage("no markers (a rig needs at least one `NAME_x, NAME_y, NAME_z` triple)".into()));
         }
         for (n, c) in names.iter().zip(&columns) {
-            if let Some(&bad) = c.iter().find(|&&c| c >= width) {
+            if let Some(&bad) = c.iter().find(|&&c| c >= width && c != MIDLINE) {
                 return Err(RigError::Marker { name: n.clone(), msg: format!("column {bad} is out of range (rows have {width} values)") });
             }
         }
@@ -179,32 +200,37 @@ impl MarkerLayout {
     }
 
     /// The markers of face-vector column names (`NAME_x, NAME_y, NAME_z`
-    /// triples, as the tracks CSV groups them); scalar channels are skipped.
+    /// triples, as the tracks CSV groups them, or only `NAME_x, NAME_y`
+    /// pairs for midsagittal data); scalar channels are skipped.
     pub fn from_columns(columns: &[String], units: Option<&str>) -> Result<MarkerLayout, RigError> {
-        let (names, cols) = group_sources(columns)
-            .into_iter()
-            .filter(|s| s.is_marker())
-            .map(|s| (s.name, [s.columns[0], s.columns[1], s.columns[2]]))
-            .unzip();
+        let sources = group_sources(columns);
+        let (names, cols) = marker_columns(sources.iter().map(|s| (s.name.as_str(), s.columns.as_slice())));
         Self::new(names, cols, columns.len(), units)
     }
 
     /// The markers of a track (its rows are frames; `units` from the corpus manifest).
     pub fn from_track(track: &Track, units: Option<&str>) -> Result<MarkerLayout, RigError> {
-        let (names, cols) =
-            track.sources.iter().filter(|s| s.is_marker()).map(|s| (s.name.clone(), [s.columns[0], s.columns[1], s.columns[2]])).unzip();
+        let (names, cols) = marker_columns(track.sources.iter().map(|s| (s.name.as_str(), s.columns.as_slice())));
         Self::new(names, cols, track.width(), units)
     }
 
-    /// The markers of a model's face vector (rows of its estimates), in the model's units.
+    /// The markers of a model's face vector (rows of its estimates), in the
+    /// model's units. A 2-column source is a midsagittal marker only when
+    /// its columns are its `_x` and `_y` (a 3D marker whose constant `z` the
+    /// training dropped is left out).
     pub fn from_model(model: &FaceModel) -> Result<MarkerLayout, RigError> {
-        let (names, cols) = model
-            .sources
-            .iter()
-            .filter(|s| s.columns.len() == 3)
-            .map(|s| (s.name.clone(), [s.columns[0], s.columns[1], s.columns[2]]))
-            .unzip();
+        let xy = |s: &&crate::model::SourceInfo| {
+            s.columns.len() != 2
+                || (model.columns.get(s.columns[0]) == Some(&format!("{}_x", s.name))
+                    && model.columns.get(s.columns[1]) == Some(&format!("{}_y", s.name)))
+        };
+        let (names, cols) = marker_columns(model.sources.iter().filter(xy).map(|s| (s.name.as_str(), s.columns.as_slice())));
         Self::new(names, cols, model.columns.len(), Some(&model.units))
+    }
+
+    /// True when every marker is 2D (x, y in the midsagittal plane).
+    pub fn is_midsagittal(&self) -> bool {
+        !self.columns.is_empty() && self.columns.iter().all(|c| c[2] == MIDLINE)
     }
 
     /// Number of markers.
@@ -220,7 +246,7 @@ impl MarkerLayout {
     /// The marker positions of one row (marker units; NaN kept).
     pub fn frame(&self, row: &[f64]) -> Result<Vec<[f64; 3]>, RigError> {
         self.check_row(row)?;
-        Ok(self.columns.iter().map(|c| c.map(|i| row[i])).collect())
+        Ok(self.columns.iter().map(|c| coords(c, row)).collect())
     }
 
     /// The mean position of each marker over `rows` (frames × width,
@@ -235,7 +261,7 @@ impl MarkerLayout {
             let mut sum = [0.0f64; 3];
             let mut n = 0usize;
             for row in rows.chunks_exact(self.width) {
-                let p = c.map(|i| row[i]);
+                let p = coords(c, row);
                 if p.iter().all(|v| v.is_finite()) {
                     for k in 0..3 {
                         sum[k] += p[k];
@@ -258,7 +284,7 @@ impl MarkerLayout {
         if self.width == 0 || rows.len() % self.width != 0 {
             return Err(RigError::Usage(format!("{} values are not a whole number of frames of {} values", rows.len(), self.width)));
         }
-        let seen = |c: &[usize; 3]| rows.chunks_exact(self.width).any(|r| c.iter().all(|&i| r[i].is_finite()));
+        let seen = |c: &[usize; 3]| rows.chunks_exact(self.width).any(|r| coords(c, r).iter().all(|v| v.is_finite()));
         let (mut names, mut columns, mut absent) = (Vec::new(), Vec::new(), Vec::new());
         for (n, c) in self.names.iter().zip(&self.columns) {
             if seen(c) {
@@ -835,7 +861,7 @@ impl Rig {
         let mut disp = displacements_m;
         let mut pos = markers_m;
         for (j, m) in self.markers.iter().enumerate() {
-            let x = m.columns.map(|c| frame[c]);
+            let x = coords(&m.columns, frame);
             let x = if x.iter().all(|v| v.is_finite()) {
                 state.last_good[j] = x;
                 x
@@ -966,6 +992,40 @@ fn site_vertex(lm: &Landmarks, mesh: &CpuMesh, skin: usize, site: Site, toleranc
     None
 }
 
+/// The mesh's midline (mesh x, metres): the mean x of its midline sites
+/// (lip centres, nose, chin) that the landmarks give, else the skin's centre.
+fn midline_x_m(lm: &Landmarks, mesh: &CpuMesh, skin: usize, opts: &RigOptions) -> f64 {
+    let pos = &mesh.primitives[skin].positions_m;
+    let xs: Vec<f64> = [Site::UpperLip, Site::LowerLip, Site::Nose, Site::Chin]
+        .into_iter()
+        .filter_map(|s| site_vertex(lm, mesh, skin, s, opts.site_tolerance_m))
+        .map(|(v, _)| f64::from(pos[v][0]))
+        .collect();
+    if xs.is_empty() {
+        let (lo, hi) = pos.iter().fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), p| (lo.min(p[0]), hi.max(p[0])));
+        return f64::from(lo + hi) / 2.0;
+    }
+    xs.iter().sum::<f64>() / xs.len() as f64
+}
+
+/// `t` turned (by the least rotation) so that marker z, the normal of a
+/// midsagittal marker plane, points along mesh ±x, and shifted so that the
+/// plane z = 0 lands on mesh x = `midline_x_m`; where `centre` (marker
+/// space: the anchors' centroid) lands within the plane is kept.
+fn onto_midline(t: &Similarity, midline_x_m: f64, centre: [f64; 3]) -> Similarity {
+    let r = Matrix3::from_fn(|i, j| t.rotation[i][j]);
+    let n = r.column(2).into_owned();
+    let target = nalgebra::Vector3::new(if n[0] < 0.0 { -1.0 } else { 1.0 }, 0.0, 0.0);
+    let q = nalgebra::Rotation3::rotation_between(&n, &target)
+        .unwrap_or_else(|| nalgebra::Rotation3::from_axis_angle(&nalgebra::Vector3::y_axis(), std::f64::consts::PI));
+    let r2 = q.matrix() * r;
+    let turned = Similarity { rotation: [0, 1, 2].map(|i| [r2[(i, 0)], r2[(i, 1)], r2[(i, 2)]]), translation: [0.0; 3], ..*t };
+    let was = t.apply_point(centre);
+    let now = turned.apply_point(centre);
+    let goal = [midline_x_m, was[1], was[2]];
+    Similarity { translation: [0, 1, 2].map(|i| goal[i] - now[i]), ..turned }
+}
+
 fn dist3(a: [f64; 3], b: [f64; 3]) -> f64 {
     ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
 }
@@ -1035,6 +1095,13 @@ fn place_by_sites(
         .collect();
     let a_src: Vec<[f64; 3]> = anchors.iter().map(|&k| src[k]).collect();
     let a_dst: Vec<[f64; 3]> = anchors.iter().map(|&k| site_pos(vertex[k].unwrap_or(0))).collect();
+    // Midsagittal (x/y) data lies in a plane: fit it to the sites seen in
+    // the face's midline plane, where it is then put (see `onto_midline`).
+    let midline = layout.is_midsagittal().then(|| midline_x_m(lm, mesh, skin, opts));
+    let a_fit: Vec<[f64; 3]> = match midline {
+        Some(x) => a_dst.iter().map(|d| [x, d[1], d[2]]).collect(),
+        None => a_dst.clone(),
+    };
     let behind: Vec<usize> = (0..n).filter(|&k| site_of_marker[k].is_some_and(|s| s.is_intraoral() || s.is_jaw())).collect();
     let all_names = || (0..n).map(|k| format!("`{}`", name(k))).collect::<Vec<_>>().join(", ");
     let anchor_names = || anchors.iter().map(|&k| format!("`{}`", name(k))).collect::<Vec<_>>().join(", ");
@@ -1051,7 +1118,7 @@ fn place_by_sites(
         let base = Similarity { rotation: rot, scale, translation: [0.0; 3] };
         let m = a_src.len().max(1) as f64;
         let mut t = [0.0; 3];
-        for (s, d) in a_src.iter().zip(&a_dst) {
+        for (s, d) in a_src.iter().zip(&a_fit) {
             let q = base.apply_point(*s);
             for i in 0..3 {
                 t[i] += (d[i] - q[i]) / m;
@@ -1070,7 +1137,7 @@ fn place_by_sites(
             notes.push("the corpus's orientation is a left-handed frame: the placement mirrors it".into());
         }
         ("orientation", translate(r, scale))
-    } else if let Some(u) = umeyama(&a_src, &a_dst) {
+    } else if let Some(u) = umeyama(&a_src, &a_fit) {
         // The rotation of the fit; the scale from the units when known (the
         // motion keeps its size), the translation refitted for that scale.
         let u = match layout.metres_per_unit {
@@ -1093,7 +1160,7 @@ fn place_by_sites(
         let cue = [0, 1, 2].map(|i| behind.iter().map(|&k| src[k][i]).sum::<f64>() / n_b);
         let mid = [0, 1, 2].map(|i| (src[a][i] + src[b][i]) / 2.0);
         let w = [0, 1, 2].map(|i| mid[i] - cue[i]);
-        let r = frame_rotation(src[a], src[b], w, a_dst[0], a_dst[1], [0.0, 0.0, 1.0]).ok_or_else(|| {
+        let r = frame_rotation(src[a], src[b], w, a_fit[0], a_fit[1], [0.0, 0.0, 1.0]).ok_or_else(|| {
             refuse(format!("{} and the sensors behind them are in one line: the rotation is ambiguous", anchor_names()))
         })?;
         ("anatomical", translate(to_rows(r), scale))
@@ -1110,6 +1177,15 @@ fn place_by_sites(
         };
         return Err(refuse(why));
     };
+    let transform = match midline {
+        Some(x) => {
+            notes.push(format!("midsagittal (x, y) markers: placed in the face's midline plane, x = {:.1} mm", x * 1000.0));
+            let m = a_src.len().max(1) as f64;
+            let centre = [0, 1, 2].map(|i| a_src.iter().map(|p| p[i]).sum::<f64>() / m);
+            onto_midline(&transform, x, centre)
+        }
+        None => transform,
+    };
     // Anatomy: sensors behind the lips must land behind them.
     if fit != "orientation" && !behind.is_empty() {
         let z = |ks: &[usize]| ks.iter().map(|&k| transform.apply_point(src[k])[2]).sum::<f64>() / ks.len() as f64;
@@ -1117,7 +1193,8 @@ fn place_by_sites(
             return Err(refuse(format!("the {fit} fit on {} puts the tongue and jaw sensors in front of the lips", anchor_names())));
         }
     }
-    let dists: Vec<f64> = a_src.iter().zip(&a_dst).map(|(s, d)| dist3(transform.apply_point(*s), *d)).collect();
+    // (Midsagittal data: distances within the midline plane, to the sites' projections.)
+    let dists: Vec<f64> = a_src.iter().zip(&a_fit).map(|(s, d)| dist3(transform.apply_point(*s), *d)).collect();
     let rms = (dists.iter().map(|d| d * d).sum::<f64>() / dists.len().max(1) as f64).sqrt();
     if !(rms <= opts.max_rms_m) {
         let each: Vec<String> = anchors.iter().zip(&dists).map(|(&k, d)| format!("`{}` {:.1} mm", name(k), d * 1000.0)).collect();

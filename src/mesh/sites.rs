@@ -217,8 +217,9 @@ pub fn alias(name: &str) -> Option<Site> {
 /// Where each positive corpus axis points on the speaker (FORMAT.md v1.1
 /// `orientation`), as the rotation (or, for a left-handed corpus frame, the
 /// reflection) from corpus axes to mesh axes: mesh +X = the speaker's left,
-/// +Y = superior, +Z = anterior.
-pub fn mesh_from_orientation(x: &str, y: &str, z: &str) -> Result<[[f64; 3]; 3], String> {
+/// +Y = superior, +Z = anterior. Without `z` (midsagittal x/y data, whose
+/// z is 0) the z axis is the third body axis, completing a right-handed frame.
+pub fn mesh_from_orientation(x: &str, y: &str, z: Option<&str>) -> Result<[[f64; 3]; 3], String> {
     let dir = |s: &str| -> Result<[f64; 3], String> {
         Ok(match s {
             "left" => [1.0, 0.0, 0.0],
@@ -230,10 +231,17 @@ pub fn mesh_from_orientation(x: &str, y: &str, z: &str) -> Result<[[f64; 3]; 3],
             other => return Err(format!("`{other}` is not a direction (anterior, posterior, left, right, superior, inferior)")),
         })
     };
-    let (a, b, c) = (dir(x)?, dir(y)?, dir(z)?);
+    let (a, b) = (dir(x)?, dir(y)?);
     let axis = |v: [f64; 3]| v.iter().position(|&c| c != 0.0).unwrap_or(0);
-    if axis(a) == axis(b) || axis(b) == axis(c) || axis(a) == axis(c) {
-        return Err(format!("x = \"{x}\", y = \"{y}\", z = \"{z}\" do not name three different body axes"));
+    if axis(a) == axis(b) {
+        return Err(format!("x = \"{x}\" and y = \"{y}\" name the same body axis"));
+    }
+    let c = match z {
+        Some(z) => dir(z)?,
+        None => [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]],
+    };
+    if axis(b) == axis(c) || axis(a) == axis(c) {
+        return Err(format!("x = \"{x}\", y = \"{y}\", z = \"{}\" do not name three different body axes", z.unwrap_or("")));
     }
     // Columns are the mesh-frame directions of corpus x, y, z.
     Ok([0, 1, 2].map(|i| [a[i], b[i], c[i]]))
@@ -260,9 +268,14 @@ mod tests {
     #[test]
     fn orientation_rotation() {
         // Haskins/VTL: x anterior, y left, z superior: a proper rotation.
-        let r = mesh_from_orientation("anterior", "left", "superior").unwrap();
+        let r = mesh_from_orientation("anterior", "left", Some("superior")).unwrap();
         assert_eq!(r, [[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]]);
-        assert!(mesh_from_orientation("anterior", "posterior", "superior").is_err());
-        assert!(mesh_from_orientation("front", "left", "superior").is_err());
+        assert!(mesh_from_orientation("anterior", "posterior", Some("superior")).is_err());
+        assert!(mesh_from_orientation("front", "left", Some("superior")).is_err());
+        // Midsagittal (MOCHA: x anterior, y superior): z completes a right-handed
+        // frame, anterior × superior = the speaker's right (mesh -X).
+        let r = mesh_from_orientation("anterior", "superior", None).unwrap();
+        assert_eq!(r, [[0.0, 0.0, -1.0], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0]]);
+        assert!(mesh_from_orientation("anterior", "posterior", None).is_err());
     }
 }
