@@ -3,6 +3,8 @@
 //! anatomical fits, intraoral sensors, absent sensors, and refusals.
 
 mod common;
+#[path = "common/snapshot.rs"]
+mod snapshot;
 
 use std::path::Path;
 
@@ -305,7 +307,9 @@ fn rig_command_prints_the_table_and_writes_the_json() {
     ]);
     assert_eq!(code, 0, "{err}");
     let im = talkface::render::Image::read_png(&png).unwrap();
-    assert_eq!((im.width, im.height), (320, 120));
+    // Two views wide; two rows (neutral, widest jaw opening) with their titles.
+    assert_eq!(im.width, 320);
+    assert!(im.height > 240 && im.height < 320, "{}", im.height);
     // An existing --json is not overwritten without --force.
     let (code, _, err) = common::run_talkface(&["rig".as_ref(), "--corpus".as_ref(), corpus.as_os_str(), "--json".as_ref(), json.as_os_str()]);
     assert_ne!(code, 0);
@@ -356,5 +360,43 @@ fn ema_jaw_sensor_drives_the_chin_and_the_tongue_drives_nothing() {
         };
         assert!((moved("JAW") - 0.005).abs() < 1e-4, "{name}: chin moved {:.2} mm", moved("JAW") * 1000.0);
         assert!(moved("UL") < 1e-4, "{name}: the upper lip moved {:.2} mm", moved("UL") * 1000.0);
+    }
+}
+
+/// `talkface rig --out` of the shared EMA corpora on both faces: the neutral
+/// and the widest-open frame, front and profile, every marker labelled.
+/// Golden images (tests/snapshots/rig_*.png, looked at; tolerance in
+/// tests/common/snapshot.rs: lavapipe's edge rounding across Mesa builds).
+#[test]
+fn rig_pictures_of_the_shared_corpora_match_their_goldens() {
+    let test = "rig_pictures_of_the_shared_corpora_match_their_goldens";
+    let Some(shared) = common::shared_dir(test) else { return };
+    // The goldens are lavapipe renders (as tests/render.rs's).
+    let required = std::env::var("TALKFACE_REQUIRE_RENDER").is_ok_and(|v| v == "1");
+    match talkface::render::GpuContext::new_headless() {
+        Ok(g) if g.is_software() => {}
+        Ok(g) => return eprintln!("{test}: SKIPPED: goldens are lavapipe renders; this adapter is {}", g.adapter_name()),
+        Err(e) => {
+            assert!(!required, "{test}: {e}");
+            return eprintln!("{test}: SKIPPED: {e}");
+        }
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let ict = shared.join("meshes/ict-face/face.glb");
+    for corpus in ["haskins-ieee", "vtl-synth"] {
+        for (face, mesh) in [("builtin", None), ("ict", Some(&ict))] {
+            let png = dir.path().join(format!("{corpus}-{face}.png"));
+            let c = shared.join("data").join(corpus);
+            let mut args: Vec<&std::ffi::OsStr> =
+                vec!["rig".as_ref(), "--corpus".as_ref(), c.as_os_str(), "--size".as_ref(), "280x280".as_ref(), "--out".as_ref(), png.as_os_str()];
+            if let Some(m) = mesh {
+                args.extend(["--mesh".as_ref(), m.as_os_str()]);
+            }
+            let (code, out, err) = common::run_talkface(&args);
+            assert_eq!(code, 0, "{out}\n{err}");
+            assert!(out.contains("largest jaw opening:"), "{out}");
+            let im = talkface::render::Image::read_png(&png).unwrap();
+            snapshot::check(&format!("rig_{}_{face}", corpus.replace('-', "_")), &im);
+        }
     }
 }

@@ -123,8 +123,8 @@ pub fn run(args: RigArgs) -> anyhow::Result<ExitCode> {
     if let Some(out) = &args.out {
         #[cfg(feature = "viewer")]
         {
-            draw(&args, &mesh, &rig, out)?;
-            println!("{}: front and profile views", out.display());
+            draw(&args, &corpus, &sn, &mesh, &rig, out)?;
+            println!("{}: neutral and widest-open face, front and profile, labelled", out.display());
         }
         #[cfg(not(feature = "viewer"))]
         anyhow::bail!("{}: --out needs talkface built with the `viewer` feature (the renderer)", out.display());
@@ -132,41 +132,113 @@ pub fn run(args: RigArgs) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-/// Front and profile views of the neutral face with the rig's markers, side by side.
+/// The picture: the neutral face and the frame of largest jaw opening, each
+/// from the front and in profile, every marker labelled where it is.
 #[cfg(feature = "viewer")]
-fn draw(args: &RigArgs, mesh: &talkface::mesh::CpuMesh, rig: &Rig, out: &std::path::Path) -> anyhow::Result<()> {
-    use talkface::render::{Camera, MarkerCloud, MeshPose, Palette, Pane, Renderer, Scene};
+fn draw(args: &RigArgs, corpus: &Corpus, sn: &SpeakerNeutral, mesh: &talkface::mesh::CpuMesh, rig: &Rig, out: &std::path::Path) -> anyhow::Result<()> {
+    use talkface::mesh::deform::{DeformOptions, Deformer};
+    use talkface::mesh::rig::opening::OpeningSearch;
+    use talkface::mesh::rig::{RigState, marker_xyz};
+    use talkface::render::{Camera, MeshPose, Renderer};
+    use talkface::ui::rig_sheet::{SheetRow, rig_sheet_image};
     let (w, h) = super::render_cmd::parse_size(&args.size)?;
     let renderer = Renderer::headless(4)?;
     let gpu = renderer.upload(mesh, 1, None)?;
     let target = renderer.target(w, h)?;
-    let skin: Vec<[f32; 3]> = rig.sites_m();
-    let off: Vec<[f32; 3]> = rig.off_skin.iter().map(|m| m.position_m.map(|v| v as f32)).collect();
-    let mut camera = Camera::framing_face(mesh, &skin);
-    let mut images = Vec::new();
-    for yaw in [0.0f32, 90f32.to_radians()] {
-        camera.yaw = yaw;
-        let mut markers = vec![MarkerCloud { positions_m: skin.clone(), style: Palette::MEASURED }];
-        if !off.is_empty() {
-            markers.push(MarkerCloud { positions_m: off.clone(), style: Palette::for_source("off-skin", 0) });
+    let camera = Camera::framing_face(mesh, &rig.sites_m());
+    let shot = |pose: MeshPose, skin_m: Vec<[f32; 3]>, off_m: Vec<[f32; 3]>| -> anyhow::Result<Vec<talkface::ui::rig_sheet::SheetView>> {
+        [0.0f32, 90f32.to_radians()]
+            .into_iter()
+            .map(|yaw| rig_view(&renderer, &gpu, &target, rig, Camera { yaw, ..camera }, pose.clone(), &skin_m, &off_m))
+            .collect()
+    };
+    let off_neutral: Vec<[f32; 3]> = rig.off_skin.iter().map(|m| m.position_m.map(|v| v as f32)).collect();
+    let mut rows = vec![SheetRow {
+        title: format!("{} speaker {}: neutral (mean frame), front and from the speaker's left", corpus.name, sn.speaker),
+        views: shot(MeshPose::Neutral, rig.sites_m(), off_neutral)?,
+    }];
+    // The frame of largest jaw opening over the speaker's takes.
+    let takes: Vec<_> = corpus.utterances.iter().filter(|u| u.speaker == sn.speaker).collect();
+    if let Some(mut search) = OpeningSearch::new(rig) {
+        for (i, u) in takes.iter().enumerate() {
+            let t = corpus.load_track(u)?;
+            if t.columns == sn.columns {
+                search.scan(rig, i, &t.data)?;
+            }
         }
-        let scene = Scene {
-            panes: vec![Pane { pose: MeshPose::Neutral, markers }],
-            camera,
-            show_mesh: true,
-            show_wireframe: false,
-            show_markers: true,
-            background: [0.92, 0.92, 0.92],
-        };
-        images.push(renderer.render_image(Some(&gpu), &scene, &target)?);
-    }
-    let mut rgba = Vec::with_capacity((8 * w * h) as usize);
-    for row in 0..h as usize {
-        for im in &images {
-            let stride = 4 * im.width as usize;
-            rgba.extend_from_slice(&im.rgba[row * stride..(row + 1) * stride]);
+        if let Some(best) = search.best() {
+            let deformer = Deformer::new(mesh, rig, &DeformOptions::default())?;
+            let mut state = RigState::new(rig);
+            let d = rig.displacements_m(&best.row, &mut state)?;
+            let markers = rig.markers_m(&best.row, &mut RigState::new(rig))?;
+            let (mut positions, mut normals) = (vec![Vec::new(); mesh.primitives.len()], vec![Vec::new(); mesh.primitives.len()]);
+            deformer.apply_with_normals(&d, &mut positions, &mut normals)?;
+            let off: Vec<[f32; 3]> = rig
+                .off_skin
+                .iter()
+                .map(|m| {
+                    let p = marker_xyz(&m.columns, &best.row);
+                    let p = if p.iter().all(|v| v.is_finite()) { p } else { m.neutral };
+                    rig.mesh_from_markers.apply_point(p).map(|v| v as f32)
+                })
+                .collect();
+            let u = takes[best.take];
+            let time_s = corpus.load_track(u)?.times_s.get(best.frame).copied().unwrap_or(f64::NAN);
+            println!("largest jaw opening: {} at {time_s:.2} s ({:.1} mm below neutral, relative to the upper lip)", u.id, best.opening_m * 1000.0);
+            rows.push(SheetRow {
+                title: format!("largest jaw opening: {} at {time_s:.2} s, {:.1} mm below neutral", u.id, best.opening_m * 1000.0),
+                views: shot(MeshPose::Cpu { positions, normals }, markers, off)?,
+            });
         }
+    } else {
+        println!("note: no jaw or lower-lip marker: the picture has no jaw-opening row");
     }
-    talkface::render::Image { width: 2 * w, height: h, rgba }.write_png(out)?;
+    rig_sheet_image(&renderer.ctx, &rows)?.write_png(out)?;
     Ok(())
+}
+
+/// One rendered view with its labels: skin markers black, off-skin ones
+/// (tongue, incisors, references) blue.
+#[cfg(feature = "viewer")]
+#[allow(clippy::too_many_arguments)]
+fn rig_view(
+    renderer: &talkface::render::Renderer,
+    gpu: &talkface::render::GpuMesh,
+    target: &talkface::render::OffscreenTarget,
+    rig: &Rig,
+    camera: talkface::render::Camera,
+    pose: talkface::render::MeshPose,
+    skin_m: &[[f32; 3]],
+    off_m: &[[f32; 3]],
+) -> anyhow::Result<talkface::ui::rig_sheet::SheetView> {
+    use talkface::render::{MarkerCloud, Palette, Pane, Scene, srgb_encode};
+    use talkface::ui::rig_sheet::{SheetLabel, SheetView};
+    let off_style = Palette::for_source("off-skin", 0);
+    let mut markers = vec![MarkerCloud { positions_m: skin_m.to_vec(), style: Palette::MEASURED }];
+    if !off_m.is_empty() {
+        markers.push(MarkerCloud { positions_m: off_m.to_vec(), style: off_style });
+    }
+    let scene = Scene {
+        panes: vec![Pane { pose, markers }],
+        camera,
+        show_mesh: true,
+        show_wireframe: false,
+        show_markers: true,
+        background: [0.92, 0.92, 0.92],
+    };
+    let image = renderer.render_image(Some(gpu), &scene, target)?;
+    let (w, h) = (image.width, image.height);
+    let blue = off_style.color.map(|c| (srgb_encode(f64::from(c)) * 255.0).round() as u8);
+    let mut labels = Vec::new();
+    for (m, at) in rig.markers.iter().zip(skin_m) {
+        if let Some(px) = camera.project_to_pixels(*at, w, h) {
+            labels.push(SheetLabel { text: m.name.clone(), at_px: px, color: [0, 0, 0] });
+        }
+    }
+    for (m, at) in rig.off_skin.iter().zip(off_m) {
+        if let Some(px) = camera.project_to_pixels(*at, w, h) {
+            labels.push(SheetLabel { text: m.name.clone(), at_px: px, color: [blue[0], blue[1], blue[2]] });
+        }
+    }
+    Ok(SheetView { image, labels })
 }

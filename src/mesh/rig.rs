@@ -59,6 +59,7 @@
 //! so that the caller can report it.
 
 pub(crate) mod nearest;
+pub mod opening;
 
 use std::collections::HashMap;
 use std::path::PathBuf;
@@ -147,8 +148,9 @@ const IDENTITY: [[f64; 3]; 3] = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.
 /// space, which the rig puts on the face's midline (see [`MarkerLayout::is_midsagittal`]).
 pub const MIDLINE: usize = usize::MAX;
 
-/// A marker's position in a frame row (`MIDLINE` reads 0).
-fn coords(c: &[usize; 3], row: &[f64]) -> [f64; 3] {
+/// A marker's position in a frame row, from its `x, y, z` columns (marker
+/// units; [`MIDLINE`] reads 0).
+pub fn marker_xyz(c: &[usize; 3], row: &[f64]) -> [f64; 3] {
     c.map(|i| if i == MIDLINE { 0.0 } else { row[i] })
 }
 
@@ -246,7 +248,7 @@ impl MarkerLayout {
     /// The marker positions of one row (marker units; NaN kept).
     pub fn frame(&self, row: &[f64]) -> Result<Vec<[f64; 3]>, RigError> {
         self.check_row(row)?;
-        Ok(self.columns.iter().map(|c| coords(c, row)).collect())
+        Ok(self.columns.iter().map(|c| marker_xyz(c, row)).collect())
     }
 
     /// The mean position of each marker over `rows` (frames × width,
@@ -261,7 +263,7 @@ impl MarkerLayout {
             let mut sum = [0.0f64; 3];
             let mut n = 0usize;
             for row in rows.chunks_exact(self.width) {
-                let p = coords(c, row);
+                let p = marker_xyz(c, row);
                 if p.iter().all(|v| v.is_finite()) {
                     for k in 0..3 {
                         sum[k] += p[k];
@@ -284,7 +286,7 @@ impl MarkerLayout {
         if self.width == 0 || rows.len() % self.width != 0 {
             return Err(RigError::Usage(format!("{} values are not a whole number of frames of {} values", rows.len(), self.width)));
         }
-        let seen = |c: &[usize; 3]| rows.chunks_exact(self.width).any(|r| coords(c, r).iter().all(|v| v.is_finite()));
+        let seen = |c: &[usize; 3]| rows.chunks_exact(self.width).any(|r| marker_xyz(c, r).iter().all(|v| v.is_finite()));
         let (mut names, mut columns, mut absent) = (Vec::new(), Vec::new(), Vec::new());
         for (n, c) in self.names.iter().zip(&self.columns) {
             if seen(c) {
@@ -861,7 +863,7 @@ impl Rig {
         let mut disp = displacements_m;
         let mut pos = markers_m;
         for (j, m) in self.markers.iter().enumerate() {
-            let x = coords(&m.columns, frame);
+            let x = marker_xyz(&m.columns, frame);
             let x = if x.iter().all(|v| v.is_finite()) {
                 state.last_good[j] = x;
                 x

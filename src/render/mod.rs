@@ -175,6 +175,17 @@ impl Camera {
         let proj = glam::camera::rh::proj::directx::perspective(self.fov_y, aspect, near, far);
         proj * view
     }
+
+    /// Where a point lands on a `width` × `height` image of this camera
+    /// (pixels from the top-left; `None` behind the camera).
+    pub fn project_to_pixels(&self, p_m: [f32; 3], width: u32, height: u32) -> Option<[f32; 2]> {
+        let clip = self.view_proj(width as f32 / height.max(1) as f32) * glam::Vec4::new(p_m[0], p_m[1], p_m[2], 1.0);
+        if clip.w <= 0.0 {
+            return None;
+        }
+        let (x, y) = (clip.x / clip.w, clip.y / clip.w);
+        Some([(x + 1.0) * 0.5 * width as f32, (1.0 - y) * 0.5 * height as f32])
+    }
 }
 
 /// What to draw.

@@ -13,6 +13,7 @@ pub mod panes;
 pub mod playback;
 pub mod session;
 pub mod state;
+pub mod rig_sheet;
 pub mod study_chart;
 pub mod waveform;
 pub mod app;
