@@ -2,6 +2,7 @@
 //! Every error is printed on one line and exits with status 2.
 
 mod bench;
+mod blend_table;
 mod corpus_cmd;
 mod demo;
 mod deform_bench;
@@ -16,6 +17,8 @@ mod mesh_cmd;
 mod model_cmd;
 #[cfg(feature = "viewer")]
 mod render_bench;
+#[cfg(feature = "viewer")]
+mod render_blend;
 #[cfg(feature = "viewer")]
 mod render_cmd;
 mod rig_cmd;

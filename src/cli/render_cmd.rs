@@ -89,13 +89,13 @@ struct Source {
     track: Track,
 }
 
-fn to_track(path: &Path, times: &[f64], columns: &[String], x: &DMatrix<f64>) -> Track {
+pub(super) fn to_track(path: &Path, times: &[f64], columns: &[String], x: &DMatrix<f64>) -> Track {
     let data: Vec<f64> = (0..x.nrows()).flat_map(|r| x.row(r).iter().copied().collect::<Vec<_>>()).collect();
     Track::from_columns(path.to_owned(), times.to_vec(), columns.to_vec(), data)
 }
 
 /// The measured track restricted to (and ordered as) `columns`.
-fn select_columns(track: &Track, columns: &[String]) -> anyhow::Result<Track> {
+pub(super) fn select_columns(track: &Track, columns: &[String]) -> anyhow::Result<Track> {
     let missing: Vec<&String> = columns.iter().filter(|c| !track.columns.contains(c)).collect();
     if !missing.is_empty() {
         bail!(
@@ -158,6 +158,10 @@ pub fn run(args: RenderArgs) -> anyhow::Result<ExitCode> {
     // The corpus the tracks belong to (`<corpus>/tracks/<id>.csv`): its
     // units, `orientation` and `[markers]` place the markers (FORMAT.md v1.1).
     let corpus = args.tracks.as_deref().and_then(corpus_of_tracks);
+    // A blendshape corpus (or a model trained on one) poses the face by morph weights.
+    if super::render_blend::applies(model.as_ref(), measured.as_ref(), corpus.as_ref()) {
+        return super::render_blend::run(&args, mesh, model.as_ref(), measured.as_ref(), corpus.as_ref());
+    }
     let rig_options = corpus.as_ref().map(RigOptions::for_corpus).unwrap_or_default();
     let (columns, layout, neutral) = match (&model, &measured) {
         (Some(m), _) => (m.columns.clone(), MarkerLayout::from_model(m)?, MarkerLayout::from_model(m)?.model_mean(m)?),

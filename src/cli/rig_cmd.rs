@@ -60,6 +60,10 @@ pub fn run(args: RigArgs) -> anyhow::Result<ExitCode> {
         }
     };
     let corpus = Corpus::open(&args.corpus)?;
+    // A blendshape corpus has no markers to place: its channel -> morph target table instead.
+    if talkface::mesh::blendshapes::is_weight_units(&corpus.units) {
+        return super::blend_table::run(&corpus, &mesh, &mesh_name, args.speaker.as_deref(), args.json.as_deref(), args.out.as_deref());
+    }
     let sn = SpeakerNeutral::of_corpus(&corpus, args.speaker.as_deref()).map_err(|e| anyhow::anyhow!("{e}"))?;
     let rig = Rig::new(&sn.layout, &sn.neutral, &mesh, landmarks.as_ref(), &RigOptions::for_corpus(&corpus))
         .with_context(|| format!("{} speaker {} on {mesh_name}", corpus.root.display(), sn.speaker))?;

@@ -51,6 +51,9 @@ struct RawManifest {
     /// FORMAT.md v1.1: each marker's anatomical site.
     #[serde(default)]
     markers: Option<Spanned<BTreeMap<String, String>>>,
+    /// talkface extension: channel -> morph target of a blendshape corpus.
+    #[serde(default)]
+    blendshapes: Option<Spanned<toml::Table>>,
     #[serde(default)]
     regions: Option<Spanned<toml::Table>>,
     /// Sentinel value(s) a tracker writes for a lost marker: a number or a
@@ -178,6 +181,9 @@ pub struct Corpus {
     pub orientation: Option<[[f64; 3]; 3]>,
     /// The manifest's optional `[markers]` table: marker name -> site.
     pub marker_sites: BTreeMap<String, crate::mesh::sites::Site>,
+    /// The manifest's optional `[blendshapes]` table (a talkface extension):
+    /// channel -> morph target, see [`crate::mesh::blendshapes`].
+    pub blendshapes: BTreeMap<String, crate::mesh::blendshapes::Override>,
     pub regions: Vec<Region>,
     pub utterances: Vec<Utterance>,
     /// Values that mean "not measured" in this corpus's tracks (the
@@ -382,8 +388,16 @@ impl Corpus {
                 marker_sites.insert(name.clone(), s);
             }
         }
+        let mut blendshapes = BTreeMap::new();
+        if let Some(b) = &raw.blendshapes {
+            for (channel, v) in b.get_ref() {
+                let o = crate::mesh::blendshapes::Override::from_toml(channel, v).map_err(|e| err(b.span().start, e.to_string()))?;
+                blendshapes.insert(channel.clone(), o);
+            }
+        }
         let corpus = Corpus {
             orientation,
+            blendshapes,
             marker_sites,
             missing_values,
             root: dir.to_owned(),

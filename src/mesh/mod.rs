@@ -2,7 +2,8 @@
 //! glTF import and export ([`gltf`]), a structural glTF validator
 //! ([`gltf_check`]), Wavefront OBJ import with blendshapes ([`obj`]), the
 //! marker-site file format ([`landmarks`]), a CPU preview rasteriser
-//! ([`preview`]) and the project's own procedural head ([`procedural`]).
+//! ([`preview`]), the project's own procedural head ([`procedural`]) and the
+//! blendshape-corpus name map ([`blendshapes`]).
 //!
 //! Frame: metres, +Y up, the face looking along +Z, the subject's right at
 //! -X (the frame of the ICT-FaceKit face in `../shared/meshes/ict-face`).
@@ -10,6 +11,7 @@
 //! mesh with weights `w` has positions `p + sum_t w[t] * dp[t]`.
 
 pub mod base64;
+pub mod blendshapes;
 pub mod default_face;
 pub mod deform;
 pub mod gltf;

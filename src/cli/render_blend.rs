@@ -1,0 +1,123 @@
+//! `talkface render` for a blendshape corpus (`units = "weight"`): the face
+//! is posed by morph weights made from the channel values
+//! ([`talkface::mesh::blendshapes`]), measured and estimated alike, instead
+//! of by the marker rig. No markers are drawn (there are none).
+
+use std::collections::BTreeMap;
+use std::process::ExitCode;
+
+use anyhow::Context;
+use nalgebra::DMatrix;
+
+use talkface::corpus::{Corpus, Track};
+use talkface::features::FrameTimes;
+use talkface::mesh::blendshapes::{is_weight_units, BlendPoser};
+use talkface::mesh::{default_face, CpuMesh};
+use talkface::model::FaceModel;
+use talkface::render::{Camera, MeshPose, Pane, Renderer, Scene};
+
+use super::render_cmd::{parse_size, select_columns, to_track, Layout, RenderArgs};
+
+/// True when the face should be posed by weights: the model's units are
+/// weights, or (without a model) the corpus's are, or (without a corpus
+/// manifest) the tracks hold scalar channels and no 3D marker.
+pub(crate) fn applies(model: Option<&FaceModel>, measured: Option<&Track>, corpus: Option<&Corpus>) -> bool {
+    match (model, corpus, measured) {
+        (Some(m), _, _) => is_weight_units(&m.units),
+        (None, Some(c), _) => is_weight_units(&c.units),
+        (None, None, Some(t)) => !t.sources.is_empty() && t.sources.iter().all(|s| !s.is_marker()),
+        (None, None, None) => false,
+    }
+}
+
+pub(crate) fn run(
+    args: &RenderArgs,
+    mesh: CpuMesh,
+    model: Option<&FaceModel>,
+    measured: Option<&Track>,
+    corpus: Option<&Corpus>,
+) -> anyhow::Result<ExitCode> {
+    let (width, height) = parse_size(&args.size)?;
+    let columns = match (model, measured) {
+        (Some(m), _) => m.columns.clone(),
+        (None, Some(t)) => t.columns.clone(),
+        (None, None) => anyhow::bail!("nothing to draw: give --tracks and/or --model with --audio"),
+    };
+    let empty = BTreeMap::new();
+    let overrides = corpus.map(|c| &c.blendshapes).unwrap_or(&empty);
+    let mesh_name = args.mesh.as_ref().map(|p| p.display().to_string()).unwrap_or_else(|| default_face::NAME.into());
+    let mut poser = BlendPoser::new(mesh, &columns, overrides).with_context(|| format!("blendshape channels on {mesh_name}"))?;
+    for note in poser.map.notes() {
+        eprintln!("talkface: note: {note}");
+    }
+    let mut sources: Vec<(&str, Track)> = Vec::new();
+    if let Some(t) = measured {
+        sources.push(("measured", select_columns(t, &columns)?));
+    }
+    let mut timeline: Vec<f64> = measured.map(|t| t.times_s.clone()).unwrap_or_default();
+    if let (Some(m), Some(audio)) = (model, &args.audio) {
+        let f = talkface::features::features_of_wav(audio, 0, &m.features, &FrameTimes::Fixed)?;
+        let inputs = DMatrix::from_row_slice(f.frames(), f.dims(), &f.data);
+        for est in m.estimators() {
+            let x = talkface::pipeline::estimate(m, &inputs, est)?;
+            sources.push((est.name(), to_track(audio, &f.times_s, &columns, &x)));
+        }
+        timeline = f.times_s.clone();
+    }
+    let times = frame_times(args, &timeline)?;
+    let resampled: Vec<Track> = sources.iter().map(|(_, t)| t.resample_at(&times)).collect();
+    let renderer = Renderer::headless(4)?;
+    let panes_needed = if args.layout == Layout::Side { sources.len() } else { 1 };
+    let gpu_mesh = renderer.upload(&poser.mesh, panes_needed, None)?;
+    let target = renderer.target(width, height)?;
+    let camera = Camera::framing_face(&poser.mesh, &poser.moving_vertices_m(0.002));
+    let frame_path = |k: usize| if args.all { args.out.join(format!("frame_{k:05}.png")) } else { args.out.clone() };
+    for k in 0..times.len() {
+        super::refuse_overwrite(&frame_path(k), args.force)?;
+    }
+    if args.all {
+        std::fs::create_dir_all(&args.out).with_context(|| format!("{}: cannot create", args.out.display()))?;
+    }
+    let (mut positions, mut normals) = (Vec::new(), Vec::new());
+    for k in 0..times.len() {
+        let mut panes = Vec::new();
+        for r in &resampled {
+            poser.pose_into(r.row(k), &mut positions, &mut normals)?;
+            panes.push(Pane { pose: MeshPose::Cpu { positions: positions.clone(), normals: normals.clone() }, markers: vec![] });
+        }
+        // Overlay: one face (measured if given, else the first estimate); weights have no markers to overlay.
+        panes.truncate(panes_needed.max(1));
+        let scene = Scene {
+            panes,
+            camera,
+            show_mesh: !args.no_mesh,
+            show_wireframe: args.wireframe,
+            show_markers: false,
+            background: [0.92, 0.92, 0.92],
+        };
+        renderer.render_image(Some(&gpu_mesh), &scene, &target)?.write_png(&frame_path(k))?;
+    }
+    let what: Vec<&str> = sources.iter().map(|(n, _)| *n).collect();
+    println!(
+        "{}: {} frame(s) {width}x{height} of {} on {mesh_name} (morph weights of {} channels, {} unmapped)",
+        args.out.display(),
+        times.len(),
+        what.join(" | "),
+        poser.map.mapped.len(),
+        poser.map.unmapped.len()
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
+/// The times to draw: every 1/60 s with --all, --time, else --frame N of the timeline.
+fn frame_times(args: &RenderArgs, timeline: &[f64]) -> anyhow::Result<Vec<f64>> {
+    Ok(if args.all {
+        let end = timeline.last().copied().unwrap_or(0.0);
+        (0..).map(|k| k as f64 / 60.0).take_while(|t| *t <= end + 1e-9).collect()
+    } else if let Some(t) = args.time {
+        vec![t]
+    } else {
+        let n = args.frame.unwrap_or(0);
+        vec![*timeline.get(n).with_context(|| format!("--frame {n}: the timeline has {} frames", timeline.len()))?]
+    })
+}
