@@ -403,6 +403,7 @@ fn long_view() -> UtteranceView {
         estimates,
         marker_units: None,
         rig_options: Default::default(),
+        blendshapes: Default::default(),
     }
 }
 

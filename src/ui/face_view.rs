@@ -37,6 +37,8 @@ pub struct FaceView {
     mesh_generation: u64,
     pub mesh_name: String,
     rigged: Option<Rigged>,
+    /// The face posed by weights, for a blendshape corpus (then `rigged` is None).
+    blend: Option<super::face_blend::BlendFace>,
     target: Option<OffscreenTarget>,
     texture: Option<egui::TextureId>,
     pose: Pose,
@@ -68,7 +70,7 @@ pub fn available_sources(view: &UtteranceView, wanted: &[String]) -> Vec<String>
         .collect()
 }
 
-fn source_data<'a>(view: &'a UtteranceView, name: &str) -> Option<&'a DMatrix<f64>> {
+pub(super) fn source_data<'a>(view: &'a UtteranceView, name: &str) -> Option<&'a DMatrix<f64>> {
     match name {
         "measured" => view.measured.as_ref(),
         other => view.estimates.iter().find(|e| e.estimator.name() == other).map(|e| &e.data),
@@ -104,6 +106,7 @@ impl FaceView {
             mesh_generation: 1,
             mesh_name: mesh_name.to_string(),
             rigged: None,
+            blend: None,
             target: None,
             texture: None,
             pose: Pose::default(),
@@ -121,12 +124,19 @@ impl FaceView {
         self.mesh_generation += 1;
         self.mesh_name = name.to_string();
         self.rigged = None;
+        self.blend = None;
         self.drawn = None;
     }
 
     /// Rigs the mesh to the utterance's columns (neutral: the model's mean
     /// face, else the measured mean), when not already rigged to them.
     fn ensure_rig(&mut self, view: &UtteranceView, model: Option<&FaceModel>, panes: usize) -> Result<(), String> {
+        if super::face_blend::is_weight_view(view, model) {
+            self.rigged = None;
+            let renderer = self.renderer.as_ref().ok_or_else(|| self.renderer_error.clone().unwrap_or_else(|| "no GPU".into()));
+            return super::face_blend::BlendFace::ensure(&mut self.blend, renderer, &self.mesh, self.mesh_generation, view, panes);
+        }
+        self.blend = None;
         let key = (self.mesh_generation, view.columns.clone(), view.marker_units.clone(), view.rig_options.clone());
         if self.rigged.as_ref().is_some_and(|r| r.key == key && r.gpu.panes >= panes) {
             return Ok(());
@@ -165,6 +175,9 @@ impl FaceView {
 
     /// The scene of frame `frame` of `view` as the settings ask.
     fn scene(&mut self, view: &UtteranceView, state: &State, frame: usize) -> Result<Scene, String> {
+        if let Some(b) = self.blend.as_mut() {
+            return b.scene(view, state, frame);
+        }
         let sources = available_sources(view, &state.panes);
         let rigged = self.rigged.as_mut().ok_or("not rigged")?;
         let mut panes = Vec::new();
@@ -254,6 +267,9 @@ impl FaceView {
                     let text = egui::RichText::new(n.as_str()).size(12.0).color(egui::Color32::DARK_RED);
                     ui.put(at, egui::Label::new(text).halign(egui::Align::LEFT).truncate());
                 }
+                if let Some(b) = &self.blend {
+                    b.label(ui, rect);
+                }
             }
             Err(e) => {
                 self.error = Some(e.clone());
@@ -291,8 +307,11 @@ impl FaceView {
             self.target = Some(renderer.target(w, h).map_err(|e| e.to_string())?);
         }
         let target = self.target.as_ref().expect("just made");
-        let rigged = self.rigged.as_ref().ok_or("not rigged")?;
-        renderer.render(Some(&rigged.gpu), &scene, target).map_err(|e| e.to_string())?;
+        let gpu = match &self.blend {
+            Some(b) => &b.gpu,
+            None => &self.rigged.as_ref().ok_or("not rigged")?.gpu,
+        };
+        renderer.render(Some(gpu), &scene, target).map_err(|e| e.to_string())?;
         let mut egui_renderer = rs.renderer.write();
         let id = match self.texture {
             Some(id) => {
@@ -322,10 +341,13 @@ impl FaceView {
             self.export_renderer = Some(Renderer::new(gpu.clone(), 4).map_err(|e| e.to_string())?);
         }
         let r = self.export_renderer.as_ref().expect("just made");
-        let rigged = self.rigged.as_ref().ok_or("not rigged")?;
+        let mesh = match &self.blend {
+            Some(b) => &b.poser.mesh,
+            None => &self.rigged.as_ref().ok_or("not rigged")?.animator.mesh,
+        };
         // The rigged mesh was uploaded for the interactive renderer; upload
         // once more for this one (same device, other pipelines).
-        let gpu = r.upload(&rigged.animator.mesh, scene.panes.len(), None).map_err(|e| e.to_string())?;
+        let gpu = r.upload(mesh, scene.panes.len(), None).map_err(|e| e.to_string())?;
         let target = r.target(width, height).map_err(|e| e.to_string())?;
         r.render_image(Some(&gpu), &scene, &target).map_err(|e| e.to_string())
     }

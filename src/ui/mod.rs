@@ -5,6 +5,7 @@
 //! `update` only lays them out. Persisted settings live in [`state::State`].
 
 pub mod clock;
+pub mod face_blend;
 pub mod face_view;
 pub mod figure;
 pub mod notices;

@@ -43,6 +43,8 @@ pub struct UtteranceView {
     /// `orientation` and `[markers]` (FORMAT.md v1.1); default without one.
     pub marker_units: Option<String>,
     pub rig_options: crate::mesh::rig::RigOptions,
+    /// A blendshape corpus's `[blendshapes]` table (channel -> morph target).
+    pub blendshapes: std::collections::BTreeMap<String, crate::mesh::blendshapes::Override>,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -124,6 +126,7 @@ impl UtteranceView {
             estimates,
             marker_units: None,
             rig_options: crate::mesh::rig::RigOptions::default(),
+            blendshapes: Default::default(),
         })
     }
 
@@ -141,6 +144,7 @@ impl UtteranceView {
         let mut view = Self::build(id, &u.audio_path, audio, model, Some(&track), Some(u.speaker.clone()), Some(role))?;
         view.marker_units = Some(corpus.units.clone());
         view.rig_options = crate::mesh::rig::RigOptions::for_corpus(corpus);
+        view.blendshapes = corpus.blendshapes.clone();
         Ok(view)
     }
 
