@@ -375,3 +375,48 @@ fn the_viewer_poses_a_blendshape_corpus_by_weights() {
     let text = format!("{label:?}");
     assert!(text.contains("23 of 38") && text.contains("tooth_d_d"), "{text}");
 }
+
+/// A model trained on facegood's training takes predicts weights, and
+/// `talkface render --model --audio` poses the face by them: the neural and
+/// linear panes at the test take's widest measured opening (12.73 s of
+/// 1114_3_16) differ from the same panes at 0.5 s (before the speech) in the
+/// mouth region and not above the nose.
+#[cfg(feature = "viewer")]
+#[test]
+fn render_poses_the_face_by_predicted_weights() {
+    use talkface::corpus::HoldOut;
+    let Some((shared, c)) = facegood("render_predicted") else { return };
+    if !gpu_available() {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let mut f = talkface::features::FeatureConfig::default();
+    f.frame_rate_hz = c.frame_rate_hz;
+    let data = talkface::pipeline::SpeakerData::load(&c, "P1", &f, HoldOut::Largest).unwrap();
+    let model = talkface::model::TrainParams::default().fit(&data.train_set().unwrap(), &talkface::model::Quiet).unwrap();
+    assert_eq!(model.units, "weight");
+    let m = dir.path().join("p1.tfmodel");
+    model.save(&m).unwrap();
+    let wav = shared.join("data/facegood/audio/1114_3_16.wav");
+    let mesh = shared.join("meshes/ict-face/face.glb");
+    let mut images = Vec::new();
+    for t in ["0.5", "12.7333"] {
+        let png = dir.path().join(format!("t{t}.png"));
+        let (code, out, err) = run(&[
+            "render".as_ref(), "--model".as_ref(), m.as_os_str(), "--audio".as_ref(), wav.as_os_str(), "--mesh".as_ref(), mesh.as_os_str(),
+            "--time".as_ref(), t.as_ref(), "--size".as_ref(), "480x240".as_ref(), "--out".as_ref(), png.as_os_str(),
+        ]);
+        assert_eq!(code, 0, "{err}");
+        assert!(out.contains("neural | linear") && out.contains("morph weights of 15 channels"), "{out}");
+        images.push(talkface::render::Image::read_png(&png).unwrap());
+    }
+    // Measured: neural 7.4 levels, linear 1.5 (the linear estimate already
+    // parts the lips at 0.5 s, in silence, as the PNGs show), top 0.001.
+    for (pane, x, min) in [("neural", (0.2, 0.3), 3.0), ("linear", (0.7, 0.8), 0.5)] {
+        let mouth = mean_diff(&images[0], &images[1], x, (0.5, 0.75));
+        let top = mean_diff(&images[0], &images[1], (0.0, 1.0), (0.0, 0.3));
+        eprintln!("{pane}: mean |difference| 12.73 s vs 0.5 s: mouth box {mouth:.2}, top 30% {top:.3}");
+        assert!(mouth > min, "{pane}: the predicted weights barely move the mouth: {mouth}");
+        assert!(top < 0.05, "{pane}: the face changed above the nose: {top}");
+    }
+}
