@@ -374,6 +374,15 @@ fn the_viewer_poses_a_blendshape_corpus_by_weights() {
     let label = h.query_by_label_contains("channels not shown on this face").expect("no label names the unmapped channels");
     let text = format!("{label:?}");
     assert!(text.contains("23 of 38") && text.contains("tooth_d_d"), "{text}");
+    // The window as drawn at the take's widest opening (12.73 s), to look
+    // at (not compared: no golden for shared data).
+    h.state_mut().seek(12.7333);
+    h.run();
+    assert!(h.query_by_label_contains("face view:").is_none(), "the face pane shows an error at 12.73 s");
+    let image = h.render().unwrap();
+    let png = std::env::temp_dir().join("talkface_blend_viewer.png");
+    talkface::render::Image { width: image.width(), height: image.height(), rgba: image.into_raw() }.write_png(&png).unwrap();
+    eprintln!("viewer window: {}", png.display());
 }
 
 /// A model trained on facegood's training takes predicts weights, and
