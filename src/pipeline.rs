@@ -24,7 +24,7 @@ use crate::audio::Signal;
 use crate::corpus::{Corpus, CorpusError, Folds, HoldOut, Role, Track, Utterance};
 use crate::eval::{self, EstimatorResult, FoldDetail, Report, UtteranceScore};
 use crate::features::{self, FeatureConfig, FeatureError, Features, FrameTimes};
-use crate::model::{Estimator, FaceModel, ModelError, Progress, RegionInfo, Sequence, Smoothing, SourceInfo, TakeFrames, TrainParams, TrainSet};
+use crate::model::{Estimator, FaceModel, ModelError, Progress, RegionInfo, Sequence, Smoothing, SourceInfo, Step, TakeFrames, TrainParams, TrainSet};
 use crate::smooth::{SmoothError, ZeroPhaseLowpass};
 
 #[derive(Debug, thiserror::Error)]
@@ -96,6 +96,13 @@ impl SpeakerData {
     /// [`SpeakerData::load`] with the role of every corpus utterance given
     /// (a cross-validation fold, [`Corpus::fold_roles`]).
     pub fn load_with_roles(corpus: &Corpus, speaker: &str, config: &FeatureConfig, roles: Vec<Role>) -> Result<Self, PipelineError> {
+        Self::load_watched(corpus, speaker, config, roles, &crate::model::Quiet)
+    }
+
+    /// [`SpeakerData::load_with_roles`] telling `progress` how many
+    /// utterances are analysed ([`Step::Features`]) and stopping with
+    /// [`ModelError::Cancelled`] when it is cancelled.
+    pub fn load_watched(corpus: &Corpus, speaker: &str, config: &FeatureConfig, roles: Vec<Role>, progress: &dyn Progress) -> Result<Self, PipelineError> {
         config.validate().map_err(|error| PipelineError::Feature { path: corpus.manifest_path.clone(), error })?;
         let picked: Vec<(&Utterance, Role)> =
             corpus.utterances.iter().zip(roles).filter(|(u, _)| u.speaker == speaker).collect();
@@ -106,8 +113,21 @@ impl SpeakerData {
                 corpus.speakers().join(", ")
             )));
         }
-        let loaded: Vec<(Features, Track)> =
-            picked.par_iter().map(|(u, _)| load_utterance(corpus, u, config, 0)).collect::<Result<_, _>>()?;
+        let total = picked.len();
+        let analysed = std::sync::atomic::AtomicUsize::new(0);
+        progress.step(Step::Features { done: 0, total });
+        let loaded: Vec<(Features, Track)> = picked
+            .par_iter()
+            .map(|(u, _)| {
+                if progress.cancelled() {
+                    return Err(ModelError::Cancelled.into());
+                }
+                let r = load_utterance(corpus, u, config, 0)?;
+                let done = analysed.fetch_add(1, std::sync::atomic::Ordering::SeqCst) + 1;
+                progress.step(Step::Features { done, total });
+                Ok(r)
+            })
+            .collect::<Result<_, PipelineError>>()?;
         // Every track must have the first one's columns.
         let columns = loaded[0].1.columns.clone();
         for ((u, _), (_, t)) in picked.iter().zip(&loaded) {
@@ -447,4 +467,74 @@ pub fn evaluate_model(model: &FaceModel, model_path: &Path, corpus: &Corpus, hol
     data.regions = model.regions.clone();
     let results = score(model, &data)?;
     Ok((Report::new(&corpus.name, results), data.warnings))
+}
+
+/// The feature settings `talkface train` uses on `corpus` by default: the
+/// paper's ([`FeatureConfig::default`]) at the corpus frame rate, one
+/// feature frame per face frame.
+pub fn paper_features(corpus: &Corpus) -> FeatureConfig {
+    FeatureConfig { frame_rate_hz: corpus.frame_rate_hz, ..FeatureConfig::default() }
+}
+
+/// Where the viewer keeps a corpus's models: `<corpus>/models/<speaker>.tfmodel`.
+pub fn corpus_model_path(corpus: &Corpus, speaker: &str) -> std::path::PathBuf {
+    corpus.root.join("models").join(format!("{speaker}.tfmodel"))
+}
+
+impl PipelineError {
+    /// True when training stopped because its progress sink was cancelled.
+    pub fn is_cancelled(&self) -> bool {
+        matches!(self, PipelineError::Model(ModelError::Cancelled))
+    }
+}
+
+/// One speaker's model trained as `talkface train --corpus C --speaker S`
+/// trains it with `params` (the paper's: [`TrainParams::default`]), the
+/// [`paper_features`] and the default hold-out, with the warnings of
+/// loading its data. `progress` sees the front end and every step, and
+/// can cancel ([`PipelineError::is_cancelled`]).
+pub fn train_speaker(corpus: &Corpus, speaker: &str, params: &TrainParams, progress: &dyn Progress) -> Result<(FaceModel, Vec<String>), PipelineError> {
+    let roles = corpus.split(HoldOut::default());
+    let data = SpeakerData::load_watched(corpus, speaker, &paper_features(corpus), roles, progress)?;
+    let model = params.fit(&data.train_set()?, progress).map_err(|e| match e {
+        ModelError::Data(m) => PipelineError::Data(format!("speaker {speaker}: {m}")),
+        other => other.into(),
+    })?;
+    Ok((model, data.warnings))
+}
+
+/// Trains the paper's models for `speakers` of `corpus`, one after the
+/// other, and saves each at [`corpus_model_path`] (creating `models/`) as
+/// soon as it is trained, calling `saved` with the speaker and the file.
+/// A file that exists is never replaced: that is an error before any
+/// training. A cancel stops the run before its next save, so no file of an
+/// unfinished model is ever written (and each save is atomic: temporary
+/// file, then rename); the models saved before it stay.
+pub fn train_into_corpus(
+    corpus: &Corpus,
+    speakers: &[String],
+    params: &TrainParams,
+    progress: &dyn Progress,
+    saved: &mut dyn FnMut(&str, &Path, &[String]),
+) -> Result<(), PipelineError> {
+    params.check()?;
+    for s in speakers {
+        let path = corpus_model_path(corpus, s);
+        if path.exists() {
+            return Err(PipelineError::Data(format!("{}: exists; not replaced (open it, or move it away to train again)", path.display())));
+        }
+    }
+    for (i, speaker) in speakers.iter().enumerate() {
+        progress.stage(&format!("speaker {speaker}"), i, speakers.len());
+        let (model, warnings) = train_speaker(corpus, speaker, params, progress)?;
+        if progress.cancelled() {
+            return Err(ModelError::Cancelled.into());
+        }
+        let path = corpus_model_path(corpus, speaker);
+        let dir = path.parent().expect("a file in models/");
+        std::fs::create_dir_all(dir).map_err(|error| ModelError::Io { path: dir.to_owned(), error })?;
+        model.save(&path)?;
+        saved(speaker, &path, &warnings);
+    }
+    Ok(())
 }

@@ -18,60 +18,67 @@ use talkface::pipeline::{self, SpeakerData};
 /// Default context ±k of the ridge map and the MLP (frames).
 pub const DEFAULT_CONTEXT: usize = 5;
 
-/// The estimators' settings; defaults are the paper's (and MATLAB trainlm's).
+/// The paper's settings, the one source of the defaults below
+/// ([`TrainParams::default`], which the viewer trains with too).
+fn paper() -> TrainParams {
+    TrainParams::default()
+}
+
+/// The estimators' settings; defaults are the paper's (and MATLAB trainlm's),
+/// taken from [`paper`] (the unit test below checks that no flag strays).
 #[derive(Debug, Args, Clone)]
 pub struct TrainArgs {
     /// Keep the PCA components reaching this fraction of the variance.
-    #[arg(long, default_value_t = 0.99, value_name = "FRACTION")]
+    #[arg(long, default_value_t = paper().pca.variance_fraction, value_name = "FRACTION")]
     pub variance: f64,
     /// Keep exactly K PCA components instead.
     #[arg(long, value_name = "K")]
     pub components: Option<usize>,
     /// Ridge penalty of the linear map (0 = least squares, the paper).
-    #[arg(long, default_value_t = 0.0, value_name = "LAMBDA")]
+    #[arg(long, default_value_t = paper().linear.ridge, value_name = "LAMBDA")]
     pub ridge: f64,
     /// Hidden units per net.
-    #[arg(long, default_value_t = 10, value_name = "Q")]
+    #[arg(long, default_value_t = paper().neural.hidden, value_name = "Q")]
     pub hidden: usize,
     /// Levenberg-Marquardt epoch cap.
-    #[arg(long, default_value_t = 100)]
+    #[arg(long, default_value_t = paper().neural.epochs)]
     pub epochs: usize,
     /// Initial mu of Levenberg-Marquardt.
-    #[arg(long, default_value_t = 1e-3)]
+    #[arg(long, default_value_t = paper().neural.mu_init)]
     pub mu: f64,
-    #[arg(long, default_value_t = 0.1)]
+    #[arg(long, default_value_t = paper().neural.mu_dec)]
     pub mu_dec: f64,
-    #[arg(long, default_value_t = 10.0)]
+    #[arg(long, default_value_t = paper().neural.mu_inc)]
     pub mu_inc: f64,
-    #[arg(long, default_value_t = 1e10)]
+    #[arg(long, default_value_t = paper().neural.mu_max)]
     pub mu_max: f64,
-    #[arg(long, default_value_t = 1e-7)]
+    #[arg(long, default_value_t = paper().neural.min_grad)]
     pub min_grad: f64,
     /// Epochs without a better validation error before stopping.
-    #[arg(long, default_value_t = 6)]
+    #[arg(long, default_value_t = paper().neural.max_fail)]
     pub max_fail: usize,
     /// Fraction of the training frames held back for early stopping and the
     /// ridge penalty by blocks and tail (takes hold back whole takes); 0 =
     /// no validation at all.
-    #[arg(long, default_value_t = 0.15, value_name = "FRACTION")]
+    #[arg(long, default_value_t = paper().split.fraction, value_name = "FRACTION")]
     pub val_fraction: f64,
     /// Which training frames validate: takes (one training take of each
     /// sentence with 3 or more; blocks where none has), blocks (evenly
     /// spaced blocks within every training take) or tail (the last frames,
     /// contiguous: the old way).
-    #[arg(long, value_enum, default_value_t = ValSplit::Takes, value_name = "METHOD")]
+    #[arg(long, value_enum, default_value_t = paper().split.method, value_name = "METHOD")]
     pub val_split: ValSplit,
     /// Length of a validation block of `--val-split blocks` (seconds).
-    #[arg(long, default_value_t = 1.0, value_name = "SECS")]
+    #[arg(long, default_value_t = paper().split.block_secs, value_name = "SECS")]
     pub val_block_secs: f64,
     /// Seed of the nets' initial weights.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = paper().neural.seed)]
     pub seed: u64,
     /// Cut-off of the zero-phase Butterworth smoothing of the trajectories (Hz).
-    #[arg(long, default_value_t = 8.0, value_name = "HZ")]
+    #[arg(long, default_value_t = paper().smoothing.cutoff_hz.expect("the paper smooths"), value_name = "HZ")]
     pub smooth_hz: f64,
     /// Order of the smoothing filter.
-    #[arg(long, default_value_t = 4)]
+    #[arg(long, default_value_t = paper().smoothing.order)]
     pub smooth_order: usize,
     /// Do not smooth the recovered trajectories.
     #[arg(long)]
@@ -88,16 +95,16 @@ pub struct TrainArgs {
     #[arg(long, default_value_t = DEFAULT_CONTEXT, value_name = "K")]
     pub context: usize,
     /// Hidden layers of the MLP.
-    #[arg(long, default_value_t = 2)]
+    #[arg(long, default_value_t = talkface::model::mlp::MlpParams::default().layers)]
     pub mlp_layers: usize,
     /// Units per hidden layer of the MLP.
-    #[arg(long, default_value_t = 64)]
+    #[arg(long, default_value_t = talkface::model::mlp::MlpParams::default().width)]
     pub mlp_width: usize,
     /// Channels of the TCN.
-    #[arg(long, default_value_t = 32)]
+    #[arg(long, default_value_t = talkface::model::tcn::TcnParams::default().channels)]
     pub tcn_channels: usize,
     /// Residual blocks of the TCN (dilations 1, 2, 4, ...; receptive field 2^(B+1) − 1 frames).
-    #[arg(long, default_value_t = 3)]
+    #[arg(long, default_value_t = talkface::model::tcn::TcnParams::default().blocks)]
     pub tcn_blocks: usize,
     /// Feature settings. `--rate` defaults to the corpus frame rate here:
     /// one feature frame per face frame, as in the paper.
@@ -466,3 +473,32 @@ pub fn predict(args: PredictCmd) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[derive(Parser)]
+    struct Cli {
+        #[command(flatten)]
+        train: TrainArgs,
+    }
+
+    /// `talkface train` with no setting flags trains with the core's
+    /// defaults, which the viewer uses: the flags' literals (the feature
+    /// settings, `--test-take`, `--estimators`) cannot drift from them.
+    #[test]
+    fn clap_defaults_are_the_core_defaults() {
+        let args = Cli::try_parse_from(["train"]).unwrap().train;
+        assert_eq!(args.params(), TrainParams::default());
+        assert_eq!(args.features, FeatureConfig::default());
+        assert_eq!(args.test_take, HoldOut::default());
+        // One flag sets both fractions: they must agree in the core too.
+        assert_eq!(paper().neural.val_fraction, paper().split.fraction);
+        // And a flag that is given does change its setting.
+        let args = Cli::try_parse_from(["train", "--hidden", "7", "--no-smooth"]).unwrap().train;
+        assert_eq!(args.params().neural.hidden, 7);
+        assert_eq!(args.params().smoothing.cutoff_hz, None);
+    }
+}

@@ -18,6 +18,7 @@ pub mod linear;
 pub mod mlp;
 pub mod neural;
 pub mod pca;
+pub mod progress;
 pub mod ridge;
 pub mod split;
 pub mod tcn;
@@ -32,6 +33,7 @@ use crate::features::context;
 pub use linear::{Linear, LinearParams};
 pub use neural::{Neural, NeuralParams, Progress, Quiet};
 pub use pca::{Pca, PcaParams};
+pub use progress::{Status, Step, Watch};
 pub use split::{Split, SplitParams, TakeFrames, ValSplit};
 
 /// Errors of the model module.
@@ -45,6 +47,9 @@ pub enum ModelError {
     File { path: PathBuf, msg: String },
     #[error("{path}: {error}")]
     Io { path: PathBuf, error: std::io::Error },
+    /// The progress sink asked training to stop ([`Progress::cancelled`]).
+    #[error("training cancelled")]
+    Cancelled,
 }
 
 /// The estimators a model can hold.
@@ -200,6 +205,11 @@ pub struct TrainParams {
     pub tcn: Option<tcn::TcnParams>,
 }
 
+/// The paper's settings, which are `talkface train`'s defaults (the CLI's
+/// flags take their defaults from here) and what the viewer trains with:
+/// PCA to 99% of the variance, the least-squares linear map, 10-unit nets
+/// trained by LM as MATLAB's `trainlm`, validation on whole takes, 8 Hz
+/// order-4 smoothing, and no estimator beyond the paper's two.
 impl Default for TrainParams {
     fn default() -> Self {
         Self {
@@ -302,6 +312,9 @@ impl TrainParams {
     /// each utterance's runs of complete frames, cut where the split
     /// changes.
     pub fn fit_estimator(&self, est: Estimator, data: &TrainSet, pca: &Pca, split: &Split, progress: &dyn Progress) -> Result<Fitted, ModelError> {
+        if progress.cancelled() {
+            return Err(ModelError::Cancelled);
+        }
         let val = &split.val;
         match est {
             Estimator::Linear => Ok(Fitted::Linear(self.linear.fit(&data.inputs, &pca.project(&data.targets))?)),
@@ -440,9 +453,15 @@ impl TrainParams {
         if data.targets.nrows() != n || data.targets.ncols() != data.columns.len() {
             return Err(ModelError::Data("training inputs and targets do not match".into()));
         }
+        let step = |s: Step| {
+            progress.step(s);
+            if progress.cancelled() { Err(ModelError::Cancelled) } else { Ok(()) }
+        };
+        step(Step::Pca)?;
         let pca = self.pca.fit(&data.targets)?;
         let coefs = pca.project(&data.targets);
         let split = self.split_of(data)?;
+        step(Step::Linear)?;
         let linear = self.linear.fit(&data.inputs, &coefs)?;
         let neural = self.neural.fit_split(&data.inputs, &coefs, &split.val, progress)?;
         let (mut ridge, mut mlp, mut tcn) = (None, None, None);
@@ -450,6 +469,7 @@ impl TrainParams {
         extra.sort();
         extra.dedup();
         for est in extra {
+            progress.step(Step::Extra(est));
             match self.fit_estimator(est, data, &pca, &split, progress)? {
                 Fitted::Ridge(l) => ridge = Some(l),
                 Fitted::Mlp(m) => mlp = Some(m),

@@ -91,6 +91,17 @@ pub trait Progress: Sync {
     fn stage(&self, _what: &str, _done: usize, _total: usize) {}
     /// An epoch of an Adam-trained estimator (`label`: mlp, tcn) ended.
     fn adam_epoch(&self, _label: &str, _epoch: usize, _max: usize, _train_mse: f64, _val_mse: Option<f64>) {}
+    /// A step of one model's training begins (features, PCA, the linear
+    /// map, the nets, an estimator beyond the paper's).
+    fn step(&self, _step: super::progress::Step) {}
+    /// True once the user asked training to stop. Training reads it between
+    /// LM epochs, before each net, between estimators and between
+    /// utterances of the front end, and then returns
+    /// [`ModelError::Cancelled`]; it never changes what a run that is not
+    /// cancelled computes.
+    fn cancelled(&self) -> bool {
+        false
+    }
 }
 
 /// No display.
@@ -220,16 +231,17 @@ impl NeuralParams {
         let (f_train, f_val) = (input_scaling.apply(&f_train), input_scaling.apply(&f_val));
         let (p_train, p_val) = (target_scaling.apply(&p_train), target_scaling.apply(&p_val));
         use rayon::prelude::*;
+        progress.step(super::progress::Step::Nets { nets: p.ncols(), epochs: self.epochs });
         let nets: Vec<Net> = (0..p.ncols())
             .into_par_iter()
             .map(|k| {
                 let t_train = p_train.column(k).into_owned();
                 let t_val = p_val.column(k).into_owned();
-                let net = self.train_one(k, &f_train, &t_train, &f_val, &t_val, progress);
+                let net = self.train_one(k, &f_train, &t_train, &f_val, &t_val, progress)?;
                 progress.done(k, &net.report);
-                net
+                Ok(net)
             })
-            .collect();
+            .collect::<Result<_, ModelError>>()?;
         Ok(Neural { inputs: d, hidden: self.hidden, input_scaling, target_scaling, nets })
     }
 
@@ -269,7 +281,7 @@ impl NeuralParams {
         f_val: &DMatrix<f64>,
         t_val: &DVector<f64>,
         progress: &dyn Progress,
-    ) -> Net {
+    ) -> Result<Net, ModelError> {
         let d = f.ncols();
         let q = self.hidden;
         let n_w = self.weights_per_net(d);
@@ -291,6 +303,9 @@ impl NeuralParams {
         let mut a = DMatrix::zeros(n_w, n_w);
         let mut epoch = 0;
         let stop = loop {
+            if progress.cancelled() {
+                return Err(ModelError::Cancelled);
+            }
             // Gradient and Gauss-Newton matrix at x.
             let r = &y - t;
             normal.compute(&x, f, &h, &r);
@@ -367,7 +382,7 @@ impl NeuralParams {
         let (w1, rest) = best_x.split_at(q * d);
         let (b1, rest) = rest.split_at(q);
         let (w2, b2) = rest.split_at(q);
-        Net { w1: w1.to_vec(), b1: b1.to_vec(), w2: w2.to_vec(), b2: b2[0], report }
+        Ok(Net { w1: w1.to_vec(), b1: b1.to_vec(), w2: w2.to_vec(), b2: b2[0], report })
     }
 }
 
