@@ -179,6 +179,7 @@ pub struct TalkfaceApp {
     table: Table3Bars,
     panes: super::panes::PanePicker,
     browser: Browser,
+    train: super::train_panel::TrainPanel,
     transport: Transport,
     clock: Clock,
     playback: Playback,
@@ -209,6 +210,7 @@ impl TalkfaceApp {
             table: Table3Bars::default(),
             panes: super::panes::PanePicker,
             browser: Browser::default(),
+            train: Default::default(),
             transport: Transport::default(),
             clock: Clock::new(0.0),
             playback,
@@ -263,6 +265,7 @@ impl TalkfaceApp {
         self.models.retain(|(_, m)| m.speaker != model.speaker || m.corpus != model.corpus);
         self.models.push((path.to_owned(), model));
         self.test_set = None;
+        self.refresh_train_offer();
         if let Some(id) = self.view.as_ref().map(|v| v.id.clone()) {
             if self.corpus.is_some() {
                 return self.select_utterance(&id);
@@ -285,11 +288,63 @@ impl TalkfaceApp {
         let first = utterance.map(str::to_string).or_else(|| {
             corpus.utterances.iter().zip(&roles).find(|(_, r)| **r == Role::Test).or(corpus.utterances.iter().zip(&roles).next()).map(|(u, _)| u.id.clone())
         });
+        self.load_corpus_models(&corpus);
         self.corpus = Some(corpus);
         self.test_set = None;
-        match first {
+        let r = match first {
             Some(id) => self.select_utterance(&id),
             None => Ok(()),
+        };
+        self.refresh_train_offer();
+        r
+    }
+
+    /// Loads the models saved next to `corpus` (`<corpus>/models/<speaker>.tfmodel`,
+    /// where the training panel saves them) for speakers without a model.
+    fn load_corpus_models(&mut self, corpus: &Corpus) {
+        for s in corpus.speakers() {
+            let path = crate::pipeline::corpus_model_path(corpus, &s);
+            if path.is_file() && !self.models.iter().any(|(_, m)| m.speaker == s) {
+                match FaceModel::load(&path) {
+                    Ok(m) => self.models.push((path, m)),
+                    Err(e) => self.errors.push(e.to_string()),
+                }
+            }
+        }
+    }
+
+    /// Offers training for the open corpus's speakers without a model,
+    /// the one on screen first.
+    fn refresh_train_offer(&mut self) {
+        let Some(corpus) = &self.corpus else { return };
+        let shown = self.view.as_ref().and_then(|v| v.speaker.clone());
+        let mut missing: Vec<String> = corpus.speakers().into_iter().filter(|s| !self.models.iter().any(|(_, m)| &m.speaker == s)).collect();
+        missing.sort_by_key(|s| Some(s) != shown.as_ref());
+        self.train.set_offer(corpus, missing);
+    }
+
+    /// True while the training panel's run is on its thread.
+    pub fn is_training(&self) -> bool {
+        self.train.is_training()
+    }
+
+    /// Cancels the training panel's run (as its Cancel button does).
+    pub fn cancel_training(&mut self) {
+        self.train.cancel();
+    }
+
+    fn train_events(&mut self, events: Vec<super::train_panel::TrainEvent>) {
+        use super::train_panel::TrainEvent;
+        for e in events {
+            match e {
+                TrainEvent::Saved { path, warnings, .. } => {
+                    self.errors.extend(warnings.into_iter().map(|w| format!("warning: {w}")));
+                    let r = self.open_model(&path);
+                    self.report(r);
+                    self.status = format!("trained {}", path.display());
+                }
+                TrainEvent::Failed(e) => self.errors.push(e),
+            }
         }
     }
 
@@ -319,6 +374,7 @@ impl TalkfaceApp {
             }
         }
         self.set_view(view);
+        self.refresh_train_offer();
         Ok(())
     }
 
@@ -656,6 +712,10 @@ impl eframe::App for TalkfaceApp {
         self.tick();
         let t = self.position();
         egui::Panel::top("menu").show(ui, |ui| self.menu(ui));
+        if self.train.shown() {
+            let events = egui::Panel::top("train").show(ui, |ui| self.train.ui(ui)).inner;
+            self.train_events(events);
+        }
         let actions = egui::Panel::bottom("transport")
             .show(ui, |ui| {
                 let actions = self.transport.ui(ui, &self.clock, t, self.state.loop_selection, self.loop_range);

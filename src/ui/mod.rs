@@ -14,6 +14,7 @@ pub mod playback;
 pub mod session;
 pub mod state;
 pub mod study_chart;
+pub mod train_panel;
 pub mod waveform;
 pub mod app;
 
