@@ -96,6 +96,20 @@ fn models_trained_for_the_viewer_are_those_of_talkface_train() {
     assert_eq!(files_under(&c.join("models")).len(), 2, "only the two models in models/");
 }
 
+/// `talkface train --out DIR` on a one-speaker corpus, DIR an existing
+/// folder: DIR/<speaker>.tfmodel (it was "Is a directory"), the file the
+/// viewer's models/ folder holds too.
+#[test]
+fn train_into_an_existing_folder_names_the_file_by_speaker() {
+    let dir = tempfile::tempdir().unwrap();
+    let c = synth_corpus(dir.path(), 1);
+    let out = dir.path().join("models");
+    std::fs::create_dir(&out).unwrap();
+    let st = common::talkface().args(["train", "--corpus"]).arg(&c).arg("--out").arg(&out).output().unwrap();
+    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    assert_eq!(files_under(&out), [out.join("spk1.tfmodel")]);
+}
+
 #[test]
 fn cancel_stops_the_nets_within_an_epoch_and_writes_no_file() {
     let dir = tempfile::tempdir().unwrap();

@@ -276,8 +276,8 @@ pub struct TrainCmd {
     /// Train for this speaker only (one model per speaker, as in the paper).
     #[arg(long)]
     pub speaker: Option<String>,
-    /// Model file; with several speakers and no --speaker, a folder that
-    /// receives <speaker>.tfmodel for each.
+    /// Model file; with several speakers and no --speaker, or when it is
+    /// a folder that exists, a folder that receives <speaker>.tfmodel for each.
     #[arg(long, short)]
     pub out: PathBuf,
     /// Replace model files that exist.
@@ -295,7 +295,9 @@ pub fn train(args: TrainCmd) -> anyhow::Result<ExitCode> {
         Some(s) => vec![s.clone()],
         None => corpus.speakers(),
     };
-    let to_folder = speakers.len() > 1;
+    // A folder that exists receives <speaker>.tfmodel even for one speaker
+    // (it was an "Is a directory" error), as `view --model` reads folders.
+    let to_folder = speakers.len() > 1 || args.out.is_dir();
     let path_of = |speaker: &str| if to_folder { args.out.join(format!("{speaker}.tfmodel")) } else { args.out.clone() };
     for speaker in &speakers {
         super::refuse_overwrite(&path_of(speaker), args.force)?;
