@@ -16,6 +16,7 @@ pub mod session;
 pub mod state;
 pub mod rig_sheet;
 pub mod study_chart;
+pub mod train_panel;
 pub mod waveform;
 pub mod app;
 
