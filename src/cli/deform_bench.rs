@@ -60,6 +60,7 @@ pub fn bench_deform(mesh_path: &Path) -> anyhow::Result<()> {
         talkface::mesh::rig::RigMethod::Procrustes { matched, .. } => format!("Procrustes on {} names", matched.len()),
         talkface::mesh::rig::RigMethod::Cloud => "cloud alignment".to_string(),
         talkface::mesh::rig::RigMethod::Sites { fit, anchors, .. } => format!("sites ({fit} on {} anchors)", anchors.len()),
+        talkface::mesh::rig::RigMethod::RigFile { markers, .. } => format!("rig file ({} markers)", markers.len()),
     };
     println!(
         "bench deform: {} — {} vertices, {} triangles, {} primitives; {} markers (rig: {method})",

@@ -182,6 +182,7 @@ pub fn run(args: DemoArgs) -> anyhow::Result<ExitCode> {
             out: frames.clone(),
             // The demo owns its folder: it replaces its own earlier frames.
             force: true,
+            no_rig_file: false,
         })?;
     }
     #[cfg(feature = "viewer")]

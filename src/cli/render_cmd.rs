@@ -71,6 +71,9 @@ pub struct RenderArgs {
     /// Replace output files that exist.
     #[arg(long)]
     pub force: bool,
+    /// Ignore the corpus's rig file (<corpus>/rig/<mesh stem>.toml): the automatic placement.
+    #[arg(long)]
+    pub no_rig_file: bool,
 }
 
 pub(crate) fn parse_size(s: &str) -> anyhow::Result<(u32, u32)> {
@@ -158,7 +161,8 @@ pub fn run(args: RenderArgs) -> anyhow::Result<ExitCode> {
     // The corpus the tracks belong to (`<corpus>/tracks/<id>.csv`): its
     // units, `orientation` and `[markers]` place the markers (FORMAT.md v1.1).
     let corpus = args.tracks.as_deref().and_then(corpus_of_tracks);
-    let rig_options = corpus.as_ref().map(RigOptions::for_corpus).unwrap_or_default();
+    let mesh_name = args.mesh.as_ref().map(|p| p.display().to_string()).unwrap_or_else(|| default_face::NAME.into());
+    let rig_options = corpus.as_ref().map(RigOptions::for_corpus).unwrap_or_default().with_rig_file(&mesh, &mesh_name, !args.no_rig_file)?;
     let (columns, layout, neutral) = match (&model, &measured) {
         (Some(m), _) => (m.columns.clone(), MarkerLayout::from_model(m)?, MarkerLayout::from_model(m)?.model_mean(m)?),
         (None, Some(t)) => {
@@ -190,6 +194,9 @@ pub fn run(args: RenderArgs) -> anyhow::Result<ExitCode> {
     let mut animator = Animator::with_options(mesh, &layout, &neutral, landmarks.as_ref(), args.deform, &rig_options)?;
     for note in &animator.rig.notes {
         eprintln!("talkface: note: {note}");
+    }
+    if let talkface::mesh::rig::RigMethod::RigFile { path, markers, .. } = &animator.rig.method {
+        eprintln!("talkface: rig file: {} ({} markers)", path.display(), markers.len());
     }
     // Frames to draw.
     let times: Vec<f64> = if args.all {

@@ -39,6 +39,9 @@ pub struct RigArgs {
     /// Overwrite an existing --json or --out file.
     #[arg(long)]
     pub force: bool,
+    /// Ignore the corpus's rig file (<corpus>/rig/<mesh stem>.toml): show the automatic placement.
+    #[arg(long)]
+    pub no_rig_file: bool,
 }
 
 pub fn run(args: RigArgs) -> anyhow::Result<ExitCode> {
@@ -61,17 +64,26 @@ pub fn run(args: RigArgs) -> anyhow::Result<ExitCode> {
     };
     let corpus = Corpus::open(&args.corpus)?;
     let sn = SpeakerNeutral::of_corpus(&corpus, args.speaker.as_deref()).map_err(|e| anyhow::anyhow!("{e}"))?;
-    let rig = Rig::new(&sn.layout, &sn.neutral, &mesh, landmarks.as_ref(), &RigOptions::for_corpus(&corpus))
+    let opts = RigOptions::for_corpus(&corpus).with_rig_file(&mesh, &mesh_name, !args.no_rig_file)?;
+    let rig = Rig::new(&sn.layout, &sn.neutral, &mesh, landmarks.as_ref(), &opts)
         .with_context(|| format!("{} speaker {} on {mesh_name}", corpus.root.display(), sn.speaker))?;
-    let method = match &rig.method {
+    let automatic = match &rig.method {
+        RigMethod::RigFile { automatic, .. } => automatic.as_ref(),
+        m => m,
+    };
+    let method = match automatic {
         RigMethod::Sites { fit, anchors, rms_m, .. } => {
             format!("sites: {fit} fit on {} ({:.2} mm RMS)", anchors.join(", "), rms_m * 1000.0)
         }
         RigMethod::Landmarks { .. } => "every marker named in the landmarks file".into(),
         RigMethod::Procrustes { matched, .. } => format!("similarity on {} named markers, the rest snapped", matched.len()),
         RigMethod::Cloud => "cloud alignment without names (last resort)".into(),
+        RigMethod::RigFile { .. } => "rig file".into(),
     };
     println!("{}: speaker {} on {mesh_name}", corpus.name, sn.speaker);
+    if let RigMethod::RigFile { path, markers, .. } = &rig.method {
+        println!("rig file: {} ({} markers)", path.display(), markers.len());
+    }
     println!("placement: {method}");
     for n in &rig.notes {
         println!("note: {n}");

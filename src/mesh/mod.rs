@@ -19,6 +19,7 @@ pub mod obj;
 pub mod preview;
 pub mod procedural;
 pub mod rig;
+pub mod rig_file;
 pub mod sites;
 
 use std::collections::HashMap;

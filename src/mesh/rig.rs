@@ -89,6 +89,9 @@ pub enum RigError {
     /// Bad arguments: lengths that do not match, a transform that is not a rotation.
     #[error("{0}")]
     Usage(String),
+    /// The corpus's rig file does not fit (see [`crate::mesh::rig_file`]).
+    #[error(transparent)]
+    RigFile(#[from] super::rig_file::RigFileError),
 }
 
 /// A similarity transform `p -> scale * R p + t` (serde-serialisable).
@@ -335,7 +338,12 @@ impl SpeakerNeutral {
 impl RigOptions {
     /// The default options with a corpus's `orientation` and `[markers]`.
     pub fn for_corpus(corpus: &crate::corpus::Corpus) -> RigOptions {
-        RigOptions { orientation: corpus.orientation, marker_sites: corpus.marker_sites.clone(), ..Default::default() }
+        RigOptions {
+            orientation: corpus.orientation,
+            marker_sites: corpus.marker_sites.clone(),
+            corpus_root: Some(corpus.root.clone()),
+            ..Default::default()
+        }
     }
 }
 
@@ -435,6 +443,11 @@ pub struct RigOptions {
     /// The largest RMS distance (metres) of the anchor markers from their
     /// sites that a site placement accepts (default 5 mm).
     pub max_rms_m: f64,
+    /// The corpus folder, whose `rig/` holds its rig files (set by [`RigOptions::for_corpus`]).
+    pub corpus_root: Option<PathBuf>,
+    /// The placement read from the corpus's rig file for this mesh
+    /// ([`RigOptions::with_rig_file`]): its markers override the automatic placement.
+    pub rig_file: Option<super::rig_file::RigFile>,
 }
 
 impl Default for RigOptions {
@@ -448,6 +461,8 @@ impl Default for RigOptions {
             orientation: None,
             marker_sites: Default::default(),
             max_rms_m: MAX_RMS_M,
+            corpus_root: None,
+            rig_file: None,
         }
     }
 }
@@ -468,6 +483,9 @@ pub enum RigMethod {
     /// units, translation fitted), `umeyama` (3 or more anchors) or
     /// `anatomical` (2 anchors and the intraoral/jaw sensors behind them).
     Sites { path: PathBuf, fit: String, anchors: Vec<String>, rms_m: f64 },
+    /// The automatic placement, then the `markers` of the corpus's rig file
+    /// at `path` put where it says ([`crate::mesh::rig_file`]).
+    RigFile { path: PathBuf, markers: Vec<String>, automatic: Box<RigMethod> },
 }
 
 /// The default bound on the anchors' RMS distance from their sites after
@@ -575,8 +593,23 @@ impl RigState {
 impl Rig {
     /// Ties `layout`'s markers, whose neutral positions are `neutral` (one per
     /// layout marker, marker units), to `mesh`, using `landmarks` when given
-    /// (see [`RigMode`] for how).
+    /// (see [`RigMode`] for how), then the rig file of `opts` when it has one.
     pub fn new(
+        layout: &MarkerLayout,
+        neutral: &[[f64; 3]],
+        mesh: &CpuMesh,
+        landmarks: Option<&Landmarks>,
+        opts: &RigOptions,
+    ) -> Result<Rig, RigError> {
+        let rig = Self::automatic(layout, neutral, mesh, landmarks, opts)?;
+        match &opts.rig_file {
+            Some(file) => Ok(file.apply(rig, mesh)?),
+            None => Ok(rig),
+        }
+    }
+
+    /// [`Rig::new`] without the rig file.
+    fn automatic(
         layout: &MarkerLayout,
         neutral: &[[f64; 3]],
         mesh: &CpuMesh,
