@@ -18,6 +18,7 @@ pub mod landmarks;
 pub mod obj;
 pub mod preview;
 pub mod procedural;
+pub mod pick;
 pub mod rig;
 pub mod rig_file;
 pub mod sites;

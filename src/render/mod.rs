@@ -175,6 +175,30 @@ impl Camera {
         let proj = glam::camera::rh::proj::directx::perspective(self.fov_y, aspect, near, far);
         proj * view
     }
+
+    /// Where the renderer draws world point `p_m` in a pane of `size`
+    /// (width, height; pixels or points, x right, y down, from the pane's
+    /// top-left): [`Camera::view_proj`] of the pane's aspect, as the
+    /// renderer's viewport maps it. `None` behind the eye.
+    pub fn project(&self, p_m: [f32; 3], size: [f32; 2]) -> Option<[f32; 2]> {
+        let clip = self.view_proj(size[0] / size[1]) * glam::Vec4::new(p_m[0], p_m[1], p_m[2], 1.0);
+        if !(clip.w > 0.0) {
+            return None;
+        }
+        let (x, y) = (clip.x / clip.w, clip.y / clip.w);
+        Some([(x + 1.0) * 0.5 * size[0], (1.0 - y) * 0.5 * size[1]])
+    }
+
+    /// The ray through `at` of a pane of `size` (as [`Camera::project`]):
+    /// its origin (the eye, metres) and unit direction; every point of it
+    /// in front of the eye projects back to `at`.
+    pub fn ray(&self, at: [f32; 2], size: [f32; 2]) -> ([f32; 3], [f32; 3]) {
+        let inv = self.view_proj(size[0] / size[1]).inverse();
+        let ndc = glam::Vec2::new(2.0 * at[0] / size[0] - 1.0, 1.0 - 2.0 * at[1] / size[1]);
+        let far = inv.project_point3(glam::Vec3::new(ndc.x, ndc.y, 1.0));
+        let eye = self.eye();
+        (eye.to_array(), (far - eye).normalize().to_array())
+    }
 }
 
 /// What to draw.

@@ -334,6 +334,11 @@ impl TalkfaceApp {
         self.view.as_ref()
     }
 
+    /// The face view (its markers' screen positions, the placement editor).
+    pub fn face(&self) -> &FaceView {
+        &self.face
+    }
+
     pub fn clock_mut(&mut self) -> &mut Clock {
         &mut self.clock
     }
@@ -556,6 +561,7 @@ impl TalkfaceApp {
                 ui.checkbox(&mut self.state.show_mesh, "mesh");
                 ui.checkbox(&mut self.state.show_markers, "markers");
                 ui.checkbox(&mut self.state.show_wireframe, "wireframe");
+                self.face.menu_items(ui, &mut self.state);
                 ui.separator();
                 ui.checkbox(&mut self.state.show_browser, "utterance browser");
                 ui.checkbox(&mut self.state.show_table, "Table 3 bars");

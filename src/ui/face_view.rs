@@ -1,7 +1,10 @@
 //! The face view: the renderer draws into its own colour + depth texture on
 //! eframe's wgpu device, and the texture is shown as an egui image (which
 //! also works under egui_kittest, whose pass has no depth attachment).
-//! Drag to orbit, scroll to zoom, double-click to reset.
+//! Drag to orbit, scroll to zoom, double-click to reset. Marker labels
+//! (a toggle) name each drawn marker; "edit placement" shows the neutral
+//! face, and a marker dragged onto the skin is tied to the skin vertex
+//! under the pointer (see [`PlacementEdit`]), saved as the corpus's rig file.
 
 use nalgebra::DMatrix;
 
@@ -9,15 +12,16 @@ use super::session::UtteranceView;
 use super::state::{FaceLayout, State};
 use crate::animate::{Animator, DeformMode, Pose};
 use crate::mesh::landmarks::Landmarks;
-use crate::mesh::rig::{MarkerLayout, RigState};
+use crate::mesh::rig::{MarkerLayout, RigOptions, RigState};
+use crate::mesh::rig_file::{self, RigFile};
 use crate::mesh::CpuMesh;
 use crate::model::FaceModel;
 use crate::render::{Camera, GpuContext, GpuMesh, Image, MarkerCloud, MeshPose, OffscreenTarget, Palette, Pane, Renderer, Scene};
 
 /// A rigged mesh for one marker layout.
 struct Rigged {
-    /// Mesh generation, columns, and how the markers are placed.
-    key: (u64, Vec<String>, Option<String>, crate::mesh::rig::RigOptions),
+    /// Mesh generation, columns, how the markers are placed, placement edits.
+    key: (u64, Vec<String>, Option<String>, RigOptions, u64),
     animator: Animator,
     gpu: GpuMesh,
     states: Vec<RigState>,
@@ -48,6 +52,42 @@ pub struct FaceView {
     pub render_scale: f32,
     /// What the texture shows now (to skip redrawing an unchanged frame).
     drawn: Option<String>,
+    /// Dragging markers to place them.
+    pub edit: PlacementEdit,
+    /// The markers of the scene last drawn (labels and picking).
+    drawn_markers: Option<DrawnMarkers>,
+    /// Where the view was last laid out (points).
+    last_rect: Option<egui::Rect>,
+}
+
+/// The placement editor: while `active`, the view shows the neutral face
+/// with the rig's sites; a marker dragged (picked within [`PICK_RADIUS`]
+/// points of where it is drawn) and dropped on the skin goes to the skin
+/// vertex nearest the point the ray through the pointer hits first, and the
+/// rig is rebuilt with it. "Save placement" writes `<corpus>/rig/<mesh
+/// stem>.toml`; "Revert" goes back to the file on disk (or the automatic
+/// placement).
+#[derive(Debug, Default)]
+pub struct PlacementEdit {
+    pub active: bool,
+    /// Edits not saved yet (None: the rig file on disk, or none).
+    pub pending: Option<RigFile>,
+    /// Bumped by every change, so that the rig is rebuilt.
+    generation: u64,
+    drag: Option<(String, egui::Pos2)>,
+    /// What the editor did last (saved where, refused why), shown in its bar.
+    pub notice: Option<String>,
+}
+
+/// How near (points) the press must be to a drawn marker to pick it.
+pub const PICK_RADIUS: f32 = 12.0;
+
+/// The rig markers as the last scene drew them.
+struct DrawnMarkers {
+    camera: Camera,
+    names: Vec<String>,
+    /// Per pane, the positions of its first marker cloud (one per name).
+    panes: Vec<Vec<[f32; 3]>>,
 }
 
 /// eframe's device as a [`GpuContext`]: its capabilities read, and wgpu
@@ -111,6 +151,9 @@ impl FaceView {
             last_render_ms: 0.0,
             render_scale: 1.0,
             drawn: None,
+            edit: PlacementEdit::default(),
+            drawn_markers: None,
+            last_rect: None,
         }
     }
 
@@ -122,12 +165,14 @@ impl FaceView {
         self.mesh_name = name.to_string();
         self.rigged = None;
         self.drawn = None;
+        self.edit.pending = None;
+        self.edit.generation += 1;
     }
 
     /// Rigs the mesh to the utterance's columns (neutral: the model's mean
     /// face, else the measured mean), when not already rigged to them.
     fn ensure_rig(&mut self, view: &UtteranceView, model: Option<&FaceModel>, panes: usize) -> Result<(), String> {
-        let key = (self.mesh_generation, view.columns.clone(), view.marker_units.clone(), view.rig_options.clone());
+        let key = (self.mesh_generation, view.columns.clone(), view.marker_units.clone(), view.rig_options.clone(), self.edit.generation);
         if self.rigged.as_ref().is_some_and(|r| r.key == key && r.gpu.panes >= panes) {
             return Ok(());
         }
@@ -150,8 +195,9 @@ impl FaceView {
                 (layout, neutral)
             }
         };
-        // A corpus's orientation and [markers] place the markers, as in `render`.
-        let mut animator = Animator::with_options(self.mesh.clone(), &layout, &neutral, self.landmarks.as_ref(), DeformMode::Markers, &view.rig_options)
+        // A corpus's orientation, [markers] and rig file place the markers, as in `render`.
+        let opts = self.rig_options(view)?;
+        let mut animator = Animator::with_options(self.mesh.clone(), &layout, &neutral, self.landmarks.as_ref(), DeformMode::Markers, &opts)
             .map_err(|e| e.to_string())?;
         for a in &left_out {
             animator.rig.notes.push(format!("marker `{a}`: no value in this take: left out of the face"));
@@ -165,6 +211,9 @@ impl FaceView {
 
     /// The scene of frame `frame` of `view` as the settings ask.
     fn scene(&mut self, view: &UtteranceView, state: &State, frame: usize) -> Result<Scene, String> {
+        if self.edit.active {
+            return self.edit_scene(view, state);
+        }
         let sources = available_sources(view, &state.panes);
         let rigged = self.rigged.as_mut().ok_or("not rigged")?;
         let mut panes = Vec::new();
@@ -212,8 +261,10 @@ impl FaceView {
         let scale = ui.pixels_per_point() * self.render_scale;
         let (w, h) = ((size.x * scale).round() as u32, (size.y * scale).round() as u32);
         let (rect, response) = ui.allocate_exact_size(size, egui::Sense::click_and_drag());
+        self.last_rect = Some(rect);
         let mut changed = false;
-        if response.dragged() {
+        let placing = self.placement_drag(ui, &response, rect, view);
+        if response.dragged() && !placing {
             let d = response.drag_delta();
             state.camera_yaw -= d.x * 0.01;
             state.camera_pitch = (state.camera_pitch + d.y * 0.01).clamp(-1.2, 1.2);
@@ -245,6 +296,8 @@ impl FaceView {
             Ok(texture) => {
                 self.error = None;
                 egui::Image::new((texture, size)).paint_at(ui, rect);
+                self.paint_labels(ui, rect, state);
+                self.placement_bar(ui, rect, view);
                 // Sensors left out of this take's face say so.
                 let left_out: Vec<&String> =
                     self.rigged.iter().flat_map(|r| r.animator.rig.notes.iter()).filter(|n| n.contains("left out")).collect();
@@ -266,7 +319,9 @@ impl FaceView {
     fn draw(&mut self, view: &UtteranceView, state: &State, frame: usize, w: u32, h: u32) -> Result<egui::TextureId, String> {
         // An unchanged frame (paused, same settings and size) is not drawn again.
         let what = format!(
-            "{}|{}|{frame}|{w}x{h}|{:?}|{}{}{}|{:?}|{}|{}|{}|{}",
+            "{}|{}|{}|{}|{frame}|{w}x{h}|{:?}|{}{}{}|{:?}|{}|{}|{}|{}",
+            self.edit.active,
+            self.edit.generation,
             self.mesh_generation,
             view.id,
             state.layout,
@@ -284,6 +339,7 @@ impl FaceView {
         }
         let t0 = std::time::Instant::now();
         let scene = self.scene(view, state, frame)?;
+        self.remember_markers(&scene);
         let renderer = self.renderer.as_ref().ok_or_else(|| self.renderer_error.clone().unwrap_or_else(|| "no GPU".into()))?;
         let rs = self.render_state.as_ref().ok_or("no GPU")?;
         let resize = self.target.as_ref().is_none_or(|t| t.width != w || t.height != h);
@@ -328,5 +384,277 @@ impl FaceView {
         let gpu = r.upload(&rigged.animator.mesh, scene.panes.len(), None).map_err(|e| e.to_string())?;
         let target = r.target(width, height).map_err(|e| e.to_string())?;
         r.render_image(Some(&gpu), &scene, &target).map_err(|e| e.to_string())
+    }
+}
+
+/// Marker labels and the placement editor (kept apart from the drawing above).
+impl FaceView {
+    /// The View menu's entries of the face view.
+    pub fn menu_items(&mut self, ui: &mut egui::Ui, state: &mut State) {
+        ui.checkbox(&mut state.show_marker_labels, "marker labels");
+        if ui.checkbox(&mut self.edit.active, "edit placement").changed() {
+            self.edit.drag = None;
+        }
+    }
+
+    /// The rig options of `view` on this mesh: its corpus's rig file, then
+    /// the unsaved edits.
+    fn rig_options(&self, view: &UtteranceView) -> Result<RigOptions, String> {
+        let mut opts = view.rig_options.clone().with_rig_file(&self.mesh, &self.mesh_name, true).map_err(|e| e.to_string())?;
+        if let Some(p) = &self.edit.pending {
+            opts.rig_file = Some(p.clone());
+        }
+        Ok(opts)
+    }
+
+    /// Where the rig file of `view`'s corpus on this mesh is (None: no corpus).
+    pub fn rig_file_path(&self, view: &UtteranceView) -> Option<std::path::PathBuf> {
+        view.rig_options.corpus_root.as_ref().map(|root| rig_file::rig_file_path(root, &self.mesh_name))
+    }
+
+    /// Editing: the neutral face in every pane, markers at their sites.
+    fn edit_scene(&mut self, view: &UtteranceView, state: &State) -> Result<Scene, String> {
+        let rigged = self.rigged.as_ref().ok_or("not rigged")?;
+        let n = available_sources(view, &state.panes).len().max(1);
+        let n = if state.layout == FaceLayout::Overlay { 1 } else { n };
+        let cloud = MarkerCloud { positions_m: rigged.animator.rig.sites_m(), style: Palette::MEASURED };
+        let mut camera = rigged.camera;
+        camera.yaw = state.camera_yaw;
+        camera.pitch = state.camera_pitch;
+        camera.distance_m = rigged.camera.distance_m / state.camera_zoom.max(0.05);
+        Ok(Scene {
+            panes: (0..n).map(|_| Pane { pose: MeshPose::Neutral, markers: vec![cloud.clone()] }).collect(),
+            camera,
+            show_mesh: state.show_mesh,
+            show_wireframe: state.show_wireframe,
+            show_markers: true,
+            background: [0.92, 0.92, 0.92],
+        })
+    }
+
+    fn remember_markers(&mut self, scene: &Scene) {
+        let Some(rigged) = &self.rigged else { return };
+        self.drawn_markers = Some(DrawnMarkers {
+            camera: scene.camera,
+            names: rigged.animator.rig.markers.iter().map(|m| m.name.clone()).collect(),
+            panes: scene.panes.iter().map(|p| p.markers.first().map(|c| c.positions_m.clone()).unwrap_or_default()).collect(),
+        });
+    }
+
+    /// Screen positions (points) of the drawn markers: (pane, marker index, position).
+    fn marker_screen_positions(&self, rect: egui::Rect) -> Vec<(usize, usize, egui::Pos2)> {
+        let Some(d) = &self.drawn_markers else { return Vec::new() };
+        let pane_w = rect.width() / d.panes.len().max(1) as f32;
+        let mut out = Vec::new();
+        for (pi, pane) in d.panes.iter().enumerate() {
+            for (k, p) in pane.iter().enumerate().take(d.names.len()) {
+                if let Some([x, y]) = d.camera.project(*p, [pane_w, rect.height()]) {
+                    let at = rect.min + egui::vec2(pi as f32 * pane_w + x, y);
+                    if rect.contains(at) {
+                        out.push((pi, k, at));
+                    }
+                }
+            }
+        }
+        out
+    }
+
+    /// Where marker `name` was last drawn in pane `pane` (screen points).
+    pub fn marker_screen_position(&self, name: &str, pane: usize) -> Option<egui::Pos2> {
+        let k = self.drawn_markers.as_ref()?.names.iter().position(|n| n == name)?;
+        self.marker_screen_positions(self.last_rect?).into_iter().find(|&(p, j, _)| p == pane && j == k).map(|(_, _, at)| at)
+    }
+
+    /// Where mesh point `p_m` is drawn in pane `pane` by the last scene (screen points).
+    pub fn screen_position_of(&self, p_m: [f32; 3], pane: usize) -> Option<egui::Pos2> {
+        let (d, rect) = (self.drawn_markers.as_ref()?, self.last_rect?);
+        let pane_w = rect.width() / d.panes.len().max(1) as f32;
+        let [x, y] = d.camera.project(p_m, [pane_w, rect.height()])?;
+        Some(rect.min + egui::vec2(pane as f32 * pane_w + x, y))
+    }
+
+    /// Where the view was last laid out (screen points).
+    pub fn view_rect(&self) -> Option<egui::Rect> {
+        self.last_rect
+    }
+
+    /// The rig the view draws (None before the first frame).
+    pub fn rig(&self) -> Option<&crate::mesh::rig::Rig> {
+        self.rigged.as_ref().map(|r| &r.animator.rig)
+    }
+
+    /// Each drawn marker's name beside the face, joined to it by a thin line:
+    /// markers left of the pane's middle marker are named on the left, the
+    /// others on the right, in order of height, pushed apart so that no two
+    /// names overlap. Labels, not painted text, so that they can be read and tested.
+    fn paint_labels(&self, ui: &mut egui::Ui, rect: egui::Rect, state: &State) {
+        if !(state.show_marker_labels && (state.show_markers || self.edit.active)) {
+            return;
+        }
+        let Some(d) = &self.drawn_markers else { return };
+        let font = egui::FontId::proportional(11.0);
+        let color = egui::Color32::from_rgb(20, 20, 90);
+        let all = self.marker_screen_positions(rect);
+        for pane in 0..d.panes.len() {
+            let mut pts: Vec<(usize, egui::Pos2)> = all.iter().filter(|p| p.0 == pane).map(|p| (p.1, p.2)).collect();
+            if pts.is_empty() {
+                continue;
+            }
+            let mut xs: Vec<f32> = pts.iter().map(|p| p.1.x).collect();
+            xs.sort_by(f32::total_cmp);
+            let mid = xs[xs.len() / 2];
+            pts.sort_by(|a, b| a.1.y.total_cmp(&b.1.y));
+            // Markers on the middle line go to either side in turn.
+            let mut turn = false;
+            let sides: Vec<bool> = pts
+                .iter()
+                .map(|p| {
+                    if (p.1.x - mid).abs() > 0.5 {
+                        return p.1.x > mid;
+                    }
+                    turn = !turn;
+                    turn
+                })
+                .collect();
+            for right in [false, true] {
+                let side: Vec<(usize, egui::Pos2)> = pts.iter().zip(&sides).filter(|(_, s)| **s == right).map(|(p, _)| *p).collect();
+                let Some(edge) = side.iter().map(|p| p.1.x).reduce(if right { f32::max } else { f32::min }) else { continue };
+                let x = if right { edge + 16.0 } else { edge - 16.0 };
+                let galleys: Vec<_> = side.iter().map(|&(k, _)| ui.painter().layout_no_wrap(d.names[k].clone(), font.clone(), color)).collect();
+                // Centres: at the marker's height, pushed down past the one above,
+                // then the column moved up if it runs past the bottom of the view.
+                let mut ys = Vec::with_capacity(side.len());
+                let mut bottom = f32::NEG_INFINITY;
+                for (&(_, at), g) in side.iter().zip(&galleys) {
+                    let y = at.y.max(bottom + g.size().y * 0.5 + 1.0);
+                    bottom = y + g.size().y * 0.5;
+                    ys.push(y);
+                }
+                let top = ys.first().zip(galleys.first()).map(|(y, g)| y - g.size().y * 0.5).unwrap_or(rect.min.y);
+                let lift = (bottom - (rect.max.y - 2.0)).max(0.0).min((top - rect.min.y).max(0.0));
+                for ((&(k, at), g), y) in side.iter().zip(&galleys).zip(ys) {
+                    let size = g.size();
+                    let y = y - lift;
+                    let min = if right { egui::pos2(x, y - size.y * 0.5) } else { egui::pos2(x - size.x, y - size.y * 0.5) };
+                    let r = egui::Rect::from_min_size(min, size);
+                    let end = if right { r.left_center() } else { r.right_center() };
+                    ui.painter().line_segment([at, end], egui::Stroke::new(0.75, color.gamma_multiply(0.6)));
+                    let text = egui::RichText::new(&d.names[k]).font(font.clone()).color(color);
+                    ui.put(r, egui::Label::new(text).selectable(false).extend().sense(egui::Sense::hover()));
+                }
+            }
+        }
+    }
+
+    /// Picks, follows and drops a marker while editing; true while a marker is held.
+    fn placement_drag(&mut self, ui: &egui::Ui, response: &egui::Response, rect: egui::Rect, view: Option<&UtteranceView>) -> bool {
+        if !self.edit.active {
+            self.edit.drag = None;
+            return false;
+        }
+        if response.drag_started() {
+            let origin = ui.input(|i| i.pointer.press_origin());
+            self.edit.drag = origin.and_then(|o| {
+                let d = self.drawn_markers.as_ref()?;
+                let (_, k, at) = self.marker_screen_positions(rect).into_iter().min_by(|a, b| a.2.distance(o).total_cmp(&b.2.distance(o)))?;
+                (at.distance(o) <= PICK_RADIUS).then(|| (d.names[k].clone(), o))
+            });
+        }
+        let Some((_, at)) = self.edit.drag.as_mut() else { return false };
+        if let Some(p) = response.interact_pointer_pos().or_else(|| ui.input(|i| i.pointer.latest_pos())) {
+            *at = p;
+        }
+        ui.painter().circle_stroke(*at, 6.0, egui::Stroke::new(2.0, egui::Color32::from_rgb(200, 60, 0)));
+        if response.drag_stopped() {
+            let (name, at) = self.edit.drag.take().expect("held");
+            self.edit.notice = Some(match view {
+                Some(v) => self.drop_marker(v, &name, at, rect),
+                None => "nothing to place".into(),
+            });
+        }
+        true
+    }
+
+    /// Ties marker `name` to the skin vertex under `at`; returns what happened.
+    fn drop_marker(&mut self, view: &UtteranceView, name: &str, at: egui::Pos2, rect: egui::Rect) -> String {
+        let (Some(d), Some(rigged)) = (&self.drawn_markers, &self.rigged) else { return "not rigged".into() };
+        let pane_w = rect.width() / d.panes.len().max(1) as f32;
+        let pane = (((at.x - rect.min.x) / pane_w).floor().max(0.0) as usize).min(d.panes.len().saturating_sub(1));
+        let local = [at.x - rect.min.x - pane as f32 * pane_w, at.y - rect.min.y];
+        let (origin, dir) = d.camera.ray(local, [pane_w, rect.height()]);
+        let rig = &rigged.animator.rig;
+        let prim = &rigged.animator.mesh.primitives[rig.skin_primitive];
+        let Some(hit) = crate::mesh::pick::ray_mesh(&prim.positions_m, &prim.indices, origin, dir) else {
+            return format!("`{name}` dropped off the skin: it stays where it was");
+        };
+        let v = hit.nearest_vertex;
+        let p = prim.positions_m[v];
+        if let Some(other) = rig.markers.iter().find(|m| m.name != name && m.site_m == p) {
+            return format!("vertex {v} is `{}`'s: `{name}` stays where it was", other.name);
+        }
+        let path = self.rig_file_path(view).unwrap_or_default();
+        let mut file = self.edit.pending.take().unwrap_or_else(|| RigFile::from_rig(rig, &rigged.animator.mesh, &self.mesh_name, &path));
+        file.set_vertex(name, v, &rigged.animator.mesh);
+        self.edit.pending = Some(file);
+        self.edit.generation += 1;
+        format!("`{name}` on vertex {v} (not saved)")
+    }
+
+    fn placement_bar_items(&self, ui: &mut egui::Ui, save: &mut bool, revert: &mut bool) {
+        ui.label("Edit placement: drag a marker onto the skin");
+        *save = ui.button("Save placement").clicked();
+        *revert = ui.add_enabled(self.edit.pending.is_some(), egui::Button::new("Revert")).clicked();
+        if let Some(n) = &self.edit.notice {
+            ui.label(egui::RichText::new(n).color(egui::Color32::DARK_BLUE));
+        }
+    }
+
+    /// Writes the placement shown (edits included) as the corpus's rig file.
+    pub fn save_placement(&mut self, view: &UtteranceView) -> Result<std::path::PathBuf, String> {
+        let path = self.rig_file_path(view).ok_or("no corpus: a placement is saved in its corpus's rig/ folder")?;
+        let rigged = self.rigged.as_ref().ok_or("not rigged")?;
+        let mut file = match self.edit.pending.take() {
+            Some(f) => f,
+            None => RigFile::from_rig(&rigged.animator.rig, &rigged.animator.mesh, &self.mesh_name, &path),
+        };
+        file.path = path.clone();
+        file.save().map_err(|e| e.to_string())?;
+        self.edit.generation += 1;
+        Ok(path)
+    }
+
+    /// Drops the unsaved edits.
+    pub fn revert_placement(&mut self) {
+        self.edit.pending = None;
+        self.edit.generation += 1;
+    }
+
+    /// The editor's bar over the top right of the view: hint, Save, Revert, notice.
+    fn placement_bar(&mut self, ui: &mut egui::Ui, rect: egui::Rect, view: &UtteranceView) {
+        if !self.edit.active {
+            return;
+        }
+        // At the top of the view (over the forehead, where no marker is),
+        // below the notes of sensors left out; wrapped onto more rows when narrow.
+        let notes = self.rigged.iter().flat_map(|r| r.animator.rig.notes.iter()).filter(|n| n.contains("left out")).count();
+        let top = rect.min.y + 4.0 + 14.0 * notes as f32;
+        let bar = egui::Rect::from_min_max(egui::pos2(rect.min.x + 4.0, top), egui::pos2(rect.max.x - 4.0, rect.max.y));
+        let mut save = false;
+        let mut revert = false;
+        ui.scope_builder(egui::UiBuilder::new().max_rect(bar).layout(egui::Layout::top_down(egui::Align::Min)), |ui| {
+            egui::Frame::new().fill(egui::Color32::from_white_alpha(200)).inner_margin(3.0).corner_radius(3.0).show(ui, |ui| {
+                ui.horizontal_wrapped(|ui| self.placement_bar_items(ui, &mut save, &mut revert));
+            });
+        });
+        if save {
+            self.edit.notice = Some(match self.save_placement(view) {
+                Ok(p) => format!("saved placement to {}", p.display()),
+                Err(e) => format!("not saved: {e}"),
+            });
+        }
+        if revert {
+            self.revert_placement();
+            self.edit.notice = Some("reverted".into());
+        }
     }
 }
