@@ -52,8 +52,17 @@ fn light(n: vec3<f32>, view: vec3<f32>, dir: vec3<f32>, color: vec3<f32>, rough:
     return color * diffuse + color * s;
 }
 
+// The cut-away view: every part of the head loses the half beyond the
+// midsagittal plane on the camera's side, so the mouth is seen in section.
+fn cut_away(world: vec3<f32>) {
+    if (frame.cut.x > 0.5 && (world.x - frame.cut.y) * frame.cut.z > 0.0) {
+        discard;
+    }
+}
+
 @fragment
 fn fs_main(in: VertexOut, @builtin(front_facing) front: bool) -> @location(0) vec4<f32> {
+    cut_away(in.world);
     var n = normalize(in.normal);
     if (!front) {
         n = -n;
@@ -88,5 +97,6 @@ fn vs_lines(v: VertexIn) -> VertexOut {
 
 @fragment
 fn fs_lines(in: VertexOut) -> @location(0) vec4<f32> {
+    cut_away(in.world);
     return output(vec3<f32>(0.30, 0.25, 0.24));
 }

@@ -13,6 +13,9 @@ struct Frame {
     // x: line depth offset (clip space), y: marker depth pull (m),
     // z: 1 = encode sRGB here (a plain Rgba8Unorm target), 0 = the target does, w unused
     params: vec4<f32>,
+    // The cut-away: x: 1 = on, y: the plane's x (m), z: the side removed
+    // (+1: x > plane, -1: x < plane), w unused.
+    cut: vec4<f32>,
 };
 
 @group(0) @binding(0) var<uniform> frame: Frame;

@@ -37,6 +37,11 @@ pub struct Pose {
     pub normals: Vec<Vec<[f32; 3]>>,
     pub markers_m: Vec<[f32; 3]>,
     pub displacements_m: Vec<[f32; 3]>,
+    /// The intraoral sensors (tongue, incisors), as the deformer's
+    /// [`crate::mesh::deform::Mouth::sensors`]: their displacements and
+    /// where they are drawn (on the tongue where tied to it).
+    pub intraoral_displacements_m: Vec<[f32; 3]>,
+    pub intraoral_m: Vec<[f32; 3]>,
 }
 
 /// A mesh rigged to a marker layout.
@@ -96,13 +101,22 @@ impl Animator {
         pose.positions.resize(prims, Vec::new());
         pose.normals.resize(prims, Vec::new());
         match &mut self.morph {
-            None => self.deformer.apply_with_normals(&pose.displacements_m, &mut pose.positions, &mut pose.normals)?,
+            None => {
+                let mouth = self.deformer.mouth();
+                mouth.displacements_m_into(row, &mut pose.intraoral_displacements_m)?;
+                self.deformer.apply_frame(&pose.displacements_m, &pose.intraoral_displacements_m, &mut pose.positions, &mut pose.normals)?;
+                pose.intraoral_m = mouth.sensors_m(&pose.intraoral_displacements_m, &pose.positions);
+            }
             Some(fitter) => {
                 fitter.fit(&pose.displacements_m, &mut self.weights)?;
                 for (i, p) in self.mesh.primitives.iter().enumerate() {
                     p.morph_positions_into(&self.weights, &mut pose.positions[i]);
                     p.morph_normals_into(&self.weights, &pose.positions[i], &mut pose.normals[i]);
                 }
+                // Morph targets have no tongue: the sensors are drawn where placed.
+                let mouth = self.deformer.mouth();
+                mouth.displacements_m_into(row, &mut pose.intraoral_displacements_m)?;
+                pose.intraoral_m = mouth.sensors_m(&pose.intraoral_displacements_m, &[]);
             }
         }
         Ok(())

@@ -62,6 +62,7 @@ fn suite(r: &Renderer, tag: &str, mesh: &CpuMesh, lm: &Landmarks) {
         show_wireframe: false,
         show_markers: true,
         background: [0.92, 0.92, 0.92],
+        cutaway: None,
     };
     let square = r.target(360, 400).unwrap();
     snapshot::check(&format!("{tag}_neutral"), &r.render_image(Some(&gpu), &base, &square).unwrap());
@@ -137,6 +138,7 @@ fn snapshot_comparison_catches_changes() {
         show_wireframe: false,
         show_markers: true,
         background: [0.92, 0.92, 0.92],
+        cutaway: None,
     };
     let t = r.target(200, 220).unwrap();
     let a = r.render_image(Some(&gpu), &scene, &t).unwrap();
@@ -179,6 +181,7 @@ fn gpu_deformation_matches_cpu_deformation() {
         show_wireframe: false,
         show_markers: true,
         background: [0.92, 0.92, 0.92],
+        cutaway: None,
     };
     let t = r.target(240, 260).unwrap();
     let cpu_img = r.render_image(Some(&gpu), &scene(MeshPose::Cpu { positions: pos, normals: nrm }), &t).unwrap();
@@ -243,6 +246,7 @@ fn no_msaa_adapter_renders_single_sampled() {
         show_wireframe: false,
         show_markers: true,
         background: [0.92, 0.92, 0.92],
+        cutaway: None,
     };
     let img = r.render_image(Some(&gpu), &scene, &r.target(360, 400).unwrap()).unwrap();
     let golden = talkface::render::Image::read_png(&root.join("tests/snapshots/default_neutral.png")).unwrap();

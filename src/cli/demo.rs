@@ -179,6 +179,7 @@ pub fn run(args: DemoArgs) -> anyhow::Result<ExitCode> {
             wireframe: false,
             no_mesh: false,
             no_markers: false,
+            cutaway: false,
             out: frames.clone(),
             // The demo owns its folder: it replaces its own earlier frames.
             force: true,

@@ -81,6 +81,7 @@ pub fn bench_render(mesh_path: Option<&Path>, frames: usize) -> anyhow::Result<(
             show_wireframe: false,
             show_markers: true,
             background: [0.92, 0.92, 0.92],
+            cutaway: None,
         };
         let mut state = RigState::new(&rig);
         let n = rig.len();

@@ -14,7 +14,7 @@ use talkface::features::FrameTimes;
 use talkface::mesh::rig::{MarkerLayout, RigOptions};
 use talkface::mesh::{default_face, CpuMesh};
 use talkface::model::FaceModel;
-use talkface::render::{Camera, MarkerCloud, MeshPose, Palette, Pane, Renderer, Scene};
+use talkface::render::{Camera, CutAway, MarkerCloud, MeshPose, Palette, Pane, Renderer, Scene};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum Layout {
@@ -65,6 +65,10 @@ pub struct RenderArgs {
     pub no_mesh: bool,
     #[arg(long)]
     pub no_markers: bool,
+    /// Cut the face open at the midsagittal plane and look from the speaker's left:
+    /// the tongue, the teeth and the intraoral sensors (teal) show.
+    #[arg(long)]
+    pub cutaway: bool,
     /// Output PNG (or, with --all, a folder that receives frame_NNNNN.png).
     #[arg(long, short)]
     pub out: PathBuf,
@@ -124,6 +128,19 @@ fn load_tracks(path: &Path) -> anyhow::Result<Track> {
     } else {
         Ok(tracks::read_csv(path)?)
     }
+}
+
+/// The frontal framing turned to the profile from the speaker's left
+/// (+X), aimed at the mouth, for the cut-away view.
+fn profile_camera(front: Camera, sites_m: &[[f32; 3]]) -> Camera {
+    let mut c = front;
+    c.yaw = std::f32::consts::FRAC_PI_2;
+    let n = sites_m.len().max(1) as f32;
+    let mean = |k: usize| sites_m.iter().map(|p| p[k]).sum::<f32>() / n;
+    // The mouth and its 8 cm behind the lips fill the view.
+    c.target_m = if sites_m.is_empty() { front.target_m } else { [mean(0), mean(1) + 0.01, mean(2) - 0.035] };
+    c.distance_m = 0.32;
+    c
 }
 
 pub fn run(args: RenderArgs) -> anyhow::Result<ExitCode> {
@@ -206,7 +223,10 @@ pub fn run(args: RenderArgs) -> anyhow::Result<ExitCode> {
     let panes_needed = if args.layout == Layout::Side { sources.len() } else { 1 };
     let gpu_mesh = renderer.upload(&animator.mesh, panes_needed, None)?;
     let target = renderer.target(width, height)?;
-    let camera = Camera::framing_face(&animator.mesh, &animator.rig.sites_m());
+    let mut camera = Camera::framing_face(&animator.mesh, &animator.rig.sites_m());
+    if args.cutaway {
+        camera = profile_camera(camera, &animator.rig.sites_m());
+    }
     let mut states: Vec<_> = sources.iter().map(|_| animator.state()).collect();
     let frame_path = |k: usize| if args.all { args.out.join(format!("frame_{k:05}.png")) } else { args.out.clone() };
     for k in 0..if args.all { times.len() } else { 1 } {
@@ -223,14 +243,18 @@ pub fn run(args: RenderArgs) -> anyhow::Result<ExitCode> {
         for (i, s) in sources.iter().enumerate() {
             animator.pose_into(resampled[i].row(k), &mut states[i], &mut pose)?;
             let cloud = MarkerCloud { positions_m: pose.markers_m.clone(), style: Palette::for_source(s.name, 0) };
+            // Intraoral sensors show only in the cut-away (the skin hides them otherwise).
+            let inner = (args.cutaway && !pose.intraoral_m.is_empty())
+                .then(|| MarkerCloud { positions_m: pose.intraoral_m.clone(), style: Palette::intraoral(cloud.style) });
             let mesh_pose = MeshPose::Cpu { positions: pose.positions.clone(), normals: pose.normals.clone() };
             match args.layout {
-                Layout::Side => panes.push(Pane { pose: mesh_pose, markers: vec![cloud] }),
+                Layout::Side => panes.push(Pane { pose: mesh_pose, markers: [Some(cloud), inner].into_iter().flatten().collect() }),
                 Layout::Overlay => {
                     if overlay_pose.is_none() {
                         overlay_pose = Some(mesh_pose);
                     }
                     clouds.push(cloud);
+                    clouds.extend(inner);
                 }
             }
         }
@@ -244,6 +268,7 @@ pub fn run(args: RenderArgs) -> anyhow::Result<ExitCode> {
             show_wireframe: args.wireframe,
             show_markers: !args.no_markers,
             background: [0.92, 0.92, 0.92],
+            cutaway: args.cutaway.then(|| CutAway::midsagittal(&animator.mesh)),
         };
         let image = renderer.render_image(Some(&gpu_mesh), &scene, &target)?;
         image.write_png(&frame_path(k))?;

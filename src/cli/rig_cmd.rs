@@ -157,6 +157,7 @@ fn draw(args: &RigArgs, mesh: &talkface::mesh::CpuMesh, rig: &Rig, out: &std::pa
             show_wireframe: false,
             show_markers: true,
             background: [0.92, 0.92, 0.92],
+            cutaway: None,
         };
         images.push(renderer.render_image(Some(&gpu), &scene, &target)?);
     }

@@ -67,6 +67,7 @@
 mod graph;
 pub mod morph;
 pub mod nnls;
+pub mod tongue;
 
 use std::time::Instant;
 
@@ -78,6 +79,7 @@ use super::rig::{Rig, weld_representatives};
 use super::{CpuMesh, Primitive};
 use graph::SurfaceGraph;
 pub use morph::{MorphFit, MorphFitOptions, MorphFitter};
+pub use tongue::{Mouth, Tongue, TongueOptions, TongueTie};
 
 /// Errors of the deformation; each names the marker, primitive or argument.
 #[derive(Debug, thiserror::Error)]
@@ -162,6 +164,8 @@ pub struct DeformOptions {
     /// (default: the mean site height of the markers named `…corner…`, else
     /// `…lip…`, else of the markers that are not jaw markers).
     pub mouth_line_y_m: Option<f32>,
+    /// How the tongue is found and how its sensors move it ([`tongue`]).
+    pub tongue: TongueOptions,
 }
 
 impl Default for DeformOptions {
@@ -175,6 +179,7 @@ impl Default for DeformOptions {
             parts: Vec::new(),
             jaw_markers: None,
             mouth_line_y_m: None,
+            tongue: TongueOptions::default(),
         }
     }
 }
@@ -238,6 +243,7 @@ pub struct Deformer {
     skin: usize,
     prims: Vec<PrimDeform>,
     stats: DeformStats,
+    mouth: Mouth,
 }
 
 const CHUNK: usize = 1024;
@@ -335,23 +341,25 @@ impl Deformer {
                 })
                 .collect(),
         };
-        let jaw = (!jaw_ids.is_empty()).then(|| {
+        // The mouth line: between the upper and lower parts (and below the palate).
+        let split = {
             let mean_y = |f: &dyn Fn(&str) -> bool| {
                 let ys: Vec<f64> =
                     rig.markers.iter().filter(|mk| f(&semantic_name(mk))).map(|mk| f64::from(mk.site_m[1])).collect();
                 (!ys.is_empty()).then(|| ys.iter().sum::<f64>() / ys.len() as f64)
             };
             let not_jaw = |n: &str| !(n.contains("chin") || n.contains("jaw"));
-            let split = opts
+            opts
                 .mouth_line_y_m
                 .map(f64::from)
                 .or_else(|| mean_y(&|n| n.contains("corner")))
                 .or_else(|| mean_y(&|n| n.contains("lip")))
                 .or_else(|| mean_y(&not_jaw))
                 .or_else(|| mean_y(&|_| true))
-                .unwrap_or(0.0);
-            (jaw_ids.clone(), split)
-        });
+                .unwrap_or(0.0)
+        };
+        let jaw = (!jaw_ids.is_empty()).then(|| (jaw_ids.clone(), split));
+        let mouth = tongue::Mouth::new(mesh, rig, split, &opts.tongue)?;
 
         let radii: Vec<f64> = (0..m).map(|j| if jaw_ids.contains(&j) { radius.max(opts.jaw_support_radius_m) } else { radius }).collect();
         // Per node: (marker, φ) for the markers whose support holds it.
@@ -520,7 +528,11 @@ impl Deformer {
                 };
                 (Some(mode), rows)
             };
-            prims.push(prim_deform(p, mode, rows));
+            let forced: &[u32] = match &mouth.tongue {
+                Some(t) if t.primitive == pi && !mouth.ties.is_empty() => &t.vertices,
+                _ => &[],
+            };
+            prims.push(prim_deform(p, mode, rows, forced));
         }
         let mut stats = DeformStats { condition, ..Default::default() };
         for p in &prims {
@@ -533,7 +545,7 @@ impl Deformer {
             stats.normal_vertices += p.dirty.len();
         }
         stats.precompute_secs = t0.elapsed().as_secs_f64();
-        Ok(Deformer { names: rig.markers.iter().map(|mk| mk.name.clone()).collect(), skin: skin_i, prims, stats })
+        Ok(Deformer { names: rig.markers.iter().map(|mk| mk.name.clone()).collect(), skin: skin_i, prims, stats, mouth })
     }
 
     /// Number of markers (length of a displacement slice).
@@ -673,6 +685,27 @@ impl Deformer {
         self.normals_into(out_positions, out_normals)
     }
 
+    /// The intraoral sensors, the tongue found and the ties ([`tongue`]).
+    pub fn mouth(&self) -> &Mouth {
+        &self.mouth
+    }
+
+    /// One frame with the mouth: the skin markers' `displacements_m` move
+    /// the mesh ([`Deformer::apply`]), then the intraoral sensors'
+    /// `intraoral_m` ([`Mouth::displacements_m_into`]) move the tongue and
+    /// the lower teeth ([`Mouth::apply`]; never the skin), then the normals.
+    pub fn apply_frame(
+        &self,
+        displacements_m: &[[f32; 3]],
+        intraoral_m: &[[f32; 3]],
+        out_positions: &mut [Vec<[f32; 3]>],
+        out_normals: &mut [Vec<[f32; 3]>],
+    ) -> Result<(), DeformError> {
+        self.apply(displacements_m, out_positions)?;
+        self.mouth.apply(intraoral_m, &|p| &self.prims[p].neutral, out_positions)?;
+        self.normals_into(out_positions, out_normals)
+    }
+
     /// A copy of `mesh` (the mesh the deformer was built on) deformed by
     /// `displacements_m`, normals included, without morph targets.
     pub fn deformed_mesh(&self, mesh: &CpuMesh, displacements_m: &[[f32; 3]]) -> Result<CpuMesh, DeformError> {
@@ -802,7 +835,8 @@ fn components(p: &Primitive) -> Vec<usize> {
 }
 
 /// CSR rows and the normal-update tables of one primitive.
-fn prim_deform(p: &Primitive, mode: Option<PartMode>, rows: Vec<Vec<(u32, f32)>>) -> PrimDeform {
+/// `forced`: vertices whose normals are recomputed whatever their rows (the tongue).
+fn prim_deform(p: &Primitive, mode: Option<PartMode>, rows: Vec<Vec<(u32, f32)>>, forced: &[u32]) -> PrimDeform {
     let n = p.vertex_count();
     let mut row_start = Vec::with_capacity(n + 1);
     row_start.push(0u32);
@@ -824,6 +858,11 @@ fn prim_deform(p: &Primitive, mode: Option<PartMode>, rows: Vec<Vec<(u32, f32)>>
             for v in [a, b, c] {
                 group_dirty[reps[v]] = true;
             }
+        }
+    }
+    for &v in forced {
+        if let Some(&r) = reps.get(v as usize) {
+            group_dirty[r] = true;
         }
     }
     let dirty: Vec<u32> = (0..n as u32).filter(|&v| group_dirty[reps[v as usize]]).collect();

@@ -70,6 +70,9 @@ impl Palette {
     pub const MEASURED: MarkerStyle = MarkerStyle { color: [0.0, 0.0, 0.0, 1.0], radius_m: 0.0016, ring: false };
     pub const NEURAL: MarkerStyle = MarkerStyle { color: [0.0, 0.0, 0.0, 1.0], radius_m: 0.0028, ring: true };
     pub const LINEAR: MarkerStyle = MarkerStyle { color: [0.33, 0.33, 0.33, 1.0], radius_m: 0.0021, ring: false };
+    /// Intraoral sensors (tongue, incisors), drawn in the cut-away view:
+    /// a saturated teal no other source uses, seen against tongue and gums.
+    pub const INTRAORAL: [f32; 4] = [0.0, 0.62, 0.70, 1.0];
     /// Further estimators (beyond the paper's), in turn.
     pub const OTHERS: [[f32; 4]; 4] = [
         [0.02, 0.22, 0.65, 1.0],
@@ -77,6 +80,11 @@ impl Palette {
         [0.05, 0.45, 0.12, 1.0],
         [0.55, 0.25, 0.60, 1.0],
     ];
+
+    /// A source's style for its intraoral sensors: its shape and size in [`Palette::INTRAORAL`].
+    pub fn intraoral(source: MarkerStyle) -> MarkerStyle {
+        MarkerStyle { color: Self::INTRAORAL, ..source }
+    }
 
     /// The style for a source name: "measured", "neural", "linear", or another estimator.
     pub fn for_source(name: &str, other_index: usize) -> MarkerStyle {
@@ -177,6 +185,29 @@ impl Camera {
     }
 }
 
+/// The cut-away view: the face is cut at the midsagittal plane `x = plane_x_m`
+/// (mesh space) and the half on the camera's side is not drawn, so that the
+/// tongue, the teeth and the intraoral sensors show (shaders/face.wgsl).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CutAway {
+    pub plane_x_m: f32,
+}
+
+impl CutAway {
+    /// The plane through the middle of `mesh`'s bounds (both faces are symmetric about x = 0).
+    pub fn midsagittal(mesh: &CpuMesh) -> CutAway {
+        CutAway { plane_x_m: mesh.bounds().map_or(0.0, |b| b.center()[0]) }
+    }
+
+    /// The frame uniform: on, the plane, and the side of `eye` (+1 when the eye is on the plane).
+    fn uniform(cut: Option<CutAway>, eye: Vec3) -> [f32; 4] {
+        match cut {
+            None => [0.0; 4],
+            Some(c) => [1.0, c.plane_x_m, if eye.x < c.plane_x_m { -1.0 } else { 1.0 }, 0.0],
+        }
+    }
+}
+
 /// What to draw.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Scene {
@@ -188,6 +219,8 @@ pub struct Scene {
     pub show_markers: bool,
     /// Linear RGB background.
     pub background: [f32; 3],
+    /// Draw the face cut open at the midsagittal plane (None: whole).
+    pub cutaway: Option<CutAway>,
 }
 
 /// Linear light to the sRGB transfer curve (IEC 61966-2-1), as
@@ -337,6 +370,7 @@ impl Renderer {
             fill_color: [0.30, 0.33, 0.38, 0.0],
             ambient: [0.16, 0.16, 0.18, 0.0],
             params: [2e-5, 0.001, if self.pipelines.color == ColorPath::ShaderEncoded { 1.0 } else { 0.0 }, 0.0],
+            cut: CutAway::uniform(scene.cutaway, eye),
         };
         self.ctx.queue.write_buffer(&self.frame_buf, 0, bytemuck::bytes_of(&uniforms));
         // Marker instances of every pane, with each pane's range.

@@ -23,6 +23,9 @@ pub struct FrameUniforms {
     /// x: wireframe depth pull (clip space), y: marker pull towards the camera (m),
     /// z: 1 = the shaders encode sRGB ([`ColorPath::ShaderEncoded`]).
     pub params: [f32; 4],
+    /// The cut-away ([`super::CutAway`]): x: 1 = on, y: the plane's x (m),
+    /// z: the side removed (+1: x > plane, −1: x < plane), w unused.
+    pub cut: [f32; 4],
 }
 
 /// Per primitive and pane. Keep in sync with `Material` in shaders/face.wgsl.

@@ -556,6 +556,7 @@ impl TalkfaceApp {
                 ui.checkbox(&mut self.state.show_mesh, "mesh");
                 ui.checkbox(&mut self.state.show_markers, "markers");
                 ui.checkbox(&mut self.state.show_wireframe, "wireframe");
+                super::face_view::cutaway_toggle(ui, &mut self.state);
                 ui.separator();
                 ui.checkbox(&mut self.state.show_browser, "utterance browser");
                 ui.checkbox(&mut self.state.show_table, "Table 3 bars");
@@ -727,6 +728,7 @@ impl eframe::App for TalkfaceApp {
                 ui.checkbox(&mut self.state.show_mesh, "mesh");
                 ui.checkbox(&mut self.state.show_markers, "markers");
                 ui.checkbox(&mut self.state.show_wireframe, "wireframe");
+                super::face_view::cutaway_toggle(ui, &mut self.state);
                 if let Some(v) = &self.view {
                     ui.separator();
                     self.panes.ui(ui, &mut self.state, v);

@@ -12,7 +12,7 @@ use crate::mesh::landmarks::Landmarks;
 use crate::mesh::rig::{MarkerLayout, RigState};
 use crate::mesh::CpuMesh;
 use crate::model::FaceModel;
-use crate::render::{Camera, GpuContext, GpuMesh, Image, MarkerCloud, MeshPose, OffscreenTarget, Palette, Pane, Renderer, Scene};
+use crate::render::{Camera, CutAway, GpuContext, GpuMesh, Image, MarkerCloud, MeshPose, OffscreenTarget, Palette, Pane, Renderer, Scene};
 
 /// A rigged mesh for one marker layout.
 struct Rigged {
@@ -48,6 +48,17 @@ pub struct FaceView {
     pub render_scale: f32,
     /// What the texture shows now (to skip redrawing an unchanged frame).
     drawn: Option<String>,
+}
+
+/// The cut-away toggle of the face view's toolbar (persisted in [`State::cutaway`]).
+pub fn cutaway_toggle(ui: &mut egui::Ui, state: &mut State) {
+    ui.checkbox(&mut state.cutaway, "cut-away")
+        .on_hover_text("Cut the face open at the midsagittal plane: the tongue, the teeth and the intraoral sensors (teal) show");
+}
+
+/// The intraoral sensors of `pose` in the cut-away view (none otherwise, where the skin hides them).
+fn intraoral_cloud(pose: &Pose, style: crate::render::MarkerStyle, cutaway: bool) -> Option<MarkerCloud> {
+    (cutaway && !pose.intraoral_m.is_empty()).then(|| MarkerCloud { positions_m: pose.intraoral_m.clone(), style: Palette::intraoral(style) })
 }
 
 /// eframe's device as a [`GpuContext`]: its capabilities read, and wgpu
@@ -180,12 +191,14 @@ impl FaceView {
             let st = &mut rigged.states[i.min(7)];
             rigged.animator.pose_into(&row, st, &mut self.pose).map_err(|e| e.to_string())?;
             let cloud = MarkerCloud { positions_m: self.pose.markers_m.clone(), style: Palette::for_source(name, i) };
+            let inner = intraoral_cloud(&self.pose, cloud.style, state.cutaway);
             let pose = MeshPose::Cpu { positions: self.pose.positions.clone(), normals: self.pose.normals.clone() };
             match state.layout {
-                FaceLayout::SideBySide => panes.push(Pane { pose, markers: vec![cloud] }),
+                FaceLayout::SideBySide => panes.push(Pane { pose, markers: [Some(cloud), inner].into_iter().flatten().collect() }),
                 FaceLayout::Overlay => {
                     overlay_pose.get_or_insert(pose);
                     clouds.push(cloud);
+                    clouds.extend(inner);
                 }
             }
         }
@@ -203,6 +216,7 @@ impl FaceView {
             show_wireframe: state.show_wireframe,
             show_markers: state.show_markers,
             background: [0.92, 0.92, 0.92],
+            cutaway: state.cutaway.then(|| CutAway::midsagittal(&rigged.animator.mesh)),
         })
     }
 
@@ -266,13 +280,14 @@ impl FaceView {
     fn draw(&mut self, view: &UtteranceView, state: &State, frame: usize, w: u32, h: u32) -> Result<egui::TextureId, String> {
         // An unchanged frame (paused, same settings and size) is not drawn again.
         let what = format!(
-            "{}|{}|{frame}|{w}x{h}|{:?}|{}{}{}|{:?}|{}|{}|{}|{}",
+            "{}|{}|{frame}|{w}x{h}|{:?}|{}{}{}{}|{:?}|{}|{}|{}|{}",
             self.mesh_generation,
             view.id,
             state.layout,
             state.show_mesh,
             state.show_markers,
             state.show_wireframe,
+            state.cutaway,
             state.panes,
             state.camera_yaw,
             state.camera_pitch,

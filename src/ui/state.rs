@@ -27,6 +27,8 @@ pub struct State {
     pub show_mesh: bool,
     pub show_markers: bool,
     pub show_wireframe: bool,
+    /// The face cut open at the midsagittal plane (tongue and teeth in view).
+    pub cutaway: bool,
     /// Sources shown as faces, in order (measured, neural, linear, ...).
     pub panes: Vec<String>,
     /// Playback speed, 0.25–2.
@@ -53,6 +55,7 @@ impl Default for State {
             show_mesh: true,
             show_markers: true,
             show_wireframe: false,
+            cutaway: false,
             panes: vec!["measured".into(), "neural".into(), "linear".into()],
             speed: 1.0,
             loop_selection: false,

@@ -1,0 +1,165 @@
+//! Inside the mouth: the tongue found in both faces, tongue sensors tied
+//! to it, moving it and never the skin, the tongue staying in the mouth
+//! over real takes, and the cut-away render.
+
+mod common;
+
+use std::path::Path;
+
+use talkface::animate::{Animator, DeformMode, Pose};
+use talkface::corpus::{Corpus, tracks};
+use talkface::mesh::deform::{Mouth, tongue};
+use talkface::mesh::landmarks::Landmarks;
+use talkface::mesh::rig::{MarkerLayout, RigOptions};
+use talkface::mesh::sites::Site;
+use talkface::mesh::{CpuMesh, default_face, gltf};
+
+fn ict(test: &str) -> Option<(CpuMesh, Landmarks)> {
+    let dir = common::shared_dir(test)?.join("meshes/ict-face");
+    Some((gltf::load(&dir.join("face.glb")).unwrap(), Landmarks::load(&dir.join("landmarks.toml")).unwrap()))
+}
+
+fn faces(test: &str) -> Vec<(&'static str, CpuMesh, Landmarks)> {
+    let (m, l) = default_face::load().unwrap();
+    let mut out = vec![("built-in", m, l)];
+    if let Some((m, l)) = ict(test) {
+        out.push(("ict", m, l));
+    }
+    out
+}
+
+/// A take's animator (neutral = the take's mean, as `render` places it) and its track.
+fn rigged(corpus_dir: &Path, id: &str, mesh: CpuMesh, lm: &Landmarks) -> (Animator, talkface::corpus::Track) {
+    let corpus = Corpus::open(corpus_dir).unwrap();
+    let track = tracks::read_csv(&corpus_dir.join(format!("tracks/{id}.csv"))).unwrap();
+    let full = MarkerLayout::from_track(&track, Some(corpus.units.as_str())).unwrap();
+    let (layout, _) = full.without_absent(&track.data).unwrap();
+    let neutral = layout.mean_frame(&track.data).unwrap();
+    let a = Animator::with_options(mesh, &layout, &neutral, Some(lm), DeformMode::Markers, &RigOptions::for_corpus(&corpus)).unwrap();
+    (a, track)
+}
+
+fn mm(p: [f32; 3]) -> String {
+    format!("({:.1}, {:.1}, {:.1}) mm", p[0] * 1e3, p[1] * 1e3, p[2] * 1e3)
+}
+
+/// The mean y of the lip-corner landmarks: the deformer's mouth line for these faces.
+fn mouth_line(lm: &Landmarks) -> f64 {
+    let ys: Vec<f64> = ["lip_corner_left", "lip_corner_right"].iter().filter_map(|n| lm.marker(n)).map(|m| f64::from(m.position_m[1])).collect();
+    ys.iter().sum::<f64>() / ys.len() as f64
+}
+
+/// Both faces have a tongue: its count, and every vertex inside the mouth
+/// (behind the incisors' front, between the cheeks' inner walls, below the
+/// palate, above the chin).
+#[test]
+fn tongue_found_in_both_faces() {
+    for (name, mesh, lm) in faces("tongue_found_in_both_faces") {
+        let split = mouth_line(&lm);
+        let t = tongue::find_tongue(&mesh, 0, split, &Default::default()).unwrap_or_else(|| panic!("{name}: no tongue"));
+        let p = &mesh.primitives[t.primitive];
+        let teeth = mesh.primitives.iter().find(|p| p.name.contains("teeth")).unwrap().bounds().unwrap();
+        let b = talkface::mesh::Bounds::of_points(t.vertices.iter().map(|&v| &p.positions_m[v as usize])).unwrap();
+        let tip = t.profile[0].0;
+        eprintln!(
+            "{name}: tongue in primitive {} `{}`: {} of its {} vertices, x {:.1}..{:.1}, y {:.1}..{:.1}, z {:.1}..{:.1} mm; tip {}; upper midline {:.1} mm long ({} points); teeth z {:.1}..{:.1}, mouth line y {:.1} mm",
+            t.primitive,
+            p.name,
+            t.vertices.len(),
+            p.vertex_count(),
+            b.min[0] * 1e3,
+            b.max[0] * 1e3,
+            b.min[1] * 1e3,
+            b.max[1] * 1e3,
+            b.min[2] * 1e3,
+            b.max[2] * 1e3,
+            mm(tip),
+            t.profile.last().unwrap().1 * 1e3,
+            t.profile.len(),
+            teeth.min[2] * 1e3,
+            teeth.max[2] * 1e3,
+            split * 1e3
+        );
+        // The built-in face's cavity is coarse (24 segments a loop): its floor behind the teeth is its tongue.
+        let least = if name == "ict" { 500 } else { 60 };
+        assert!(t.vertices.len() >= least, "{name}: only {} tongue vertices", t.vertices.len());
+        // Inside the mouth: within the dental arch's width, behind its front, below the mouth line + 5 mm.
+        assert!(b.min[0] >= teeth.min[0] && b.max[0] <= teeth.max[0], "{name}: tongue wider than the teeth");
+        assert!(b.max[2] < teeth.max[2], "{name}: the tongue reaches past the incisors");
+        assert!(f64::from(b.max[1]) < split + 0.005 + 1e-6, "{name}: tongue above the mouth line");
+        let chin = lm.marker("chin_upper").unwrap().position_m;
+        assert!(b.min[1] > chin[1], "{name}: tongue bottom {:.1} mm below the chin skin marker {:.1} mm", b.min[1] * 1e3, chin[1] * 1e3);
+        // The tip is on the midline, the profile runs backwards from it, and
+        // it is the upper surface: no tongue vertex near the midline lies
+        // more than 1 mm above it (a vertex 1 mm from the midline may, on a curved top).
+        assert_eq!(tip[0], 0.0);
+        assert!(t.profile.windows(2).all(|w| w[1].0[2] < w[0].0[2] && w[1].1 > w[0].1));
+        for &v in &t.vertices {
+            let q = p.positions_m[v as usize];
+            if q[0].abs() > 0.0005 {
+                continue;
+            }
+            if let Some((s, _)) = t.profile.iter().find(|(s, _)| (s[2] - q[2]).abs() < 0.00025) {
+                assert!(q[1] <= s[1] + 0.001, "{name}: vertex {v} at {} above the profile {}", mm(q), mm(*s));
+            }
+        }
+    }
+}
+
+fn mouth_of(a: &Animator) -> &Mouth {
+    a.deformer.mouth()
+}
+
+/// A +5 mm forward (anterior) displacement of the tongue-tip sensor moves
+/// the tongue tip 5 mm forward, the rest of the tongue less, and leaves
+/// every skin vertex exactly where a still frame puts it.
+#[test]
+fn tongue_tip_sensor_moves_the_tip_and_never_the_skin() {
+    let Some(dir) = common::shared_dir("tongue_tip_sensor_moves_the_tip_and_never_the_skin") else { return };
+    for (name, mesh, lm) in faces("tongue_tip_sensor_moves_the_tip_and_never_the_skin") {
+        let (mut a, track) = rigged(&dir.join("data/haskins-ieee"), "F01_B01_S01_R01_N", mesh, &lm);
+        let m = mouth_of(&a).clone();
+        for tie in &m.ties {
+            eprintln!("{name}: {} ({}) tied to vertex {} at {}", tie.name, tie.site, tie.vertex, mm(tie.point_m));
+        }
+        assert_eq!(m.ties.len(), 3, "{name}: TT, TB, TR tied");
+        let tt = m.ties.iter().find(|t| t.site == Site::TongueTip).unwrap();
+        let tongue = m.tongue.as_ref().unwrap();
+        // The neutral row (the take's mean), then TT moved 5 mm anterior (haskins +x).
+        let mut still: Vec<f64> = (0..track.columns.len()).map(|c| {
+            let col: Vec<f64> = (0..track.frames()).map(|f| track.row(f)[c]).filter(|v| v.is_finite()).collect();
+            if col.is_empty() { f64::NAN } else { col.iter().sum::<f64>() / col.len() as f64 }
+        }).collect();
+        let layout_cols = &m.sensors[tt.sensor].columns;
+        // The layout's columns index the track's columns here (no columns were dropped before TT).
+        let tt_x = track.columns.iter().position(|c| c == "TT_x").unwrap();
+        assert_eq!(layout_cols[0], tt_x);
+        let mut st = a.state();
+        let mut p0 = Pose::default();
+        a.pose_into(&still, &mut st, &mut p0).unwrap();
+        still[tt_x] += 5.0;
+        let mut p1 = Pose::default();
+        a.pose_into(&still, &mut st, &mut p1).unwrap();
+        let skin = a.rig.skin_primitive;
+        assert_eq!(p0.positions[skin], p1.positions[skin], "{name}: a tongue sensor moved the skin");
+        for (pi, (x, y)) in p0.positions.iter().zip(&p1.positions).enumerate() {
+            if pi != tongue.primitive {
+                assert_eq!(x, y, "{name}: a tongue sensor moved primitive {pi}");
+            }
+        }
+        let v = tt.vertex as usize;
+        let d: Vec<f32> = (0..3).map(|k| p1.positions[tongue.primitive][v][k] - p0.positions[tongue.primitive][v][k]).collect();
+        eprintln!("{name}: tip moved ({:.3}, {:.3}, {:.3}) mm", d[0] * 1e3, d[1] * 1e3, d[2] * 1e3);
+        assert!((d[2] - 0.005).abs() < 1e-5 && d[0].abs() < 1e-5 && d[1].abs() < 1e-5, "{name}: tip moved {d:?}");
+        // Every other tongue vertex moves forward by less (and by no more than 5 mm).
+        let mut moved = 0;
+        for &u in &tongue.vertices {
+            let dz = p1.positions[tongue.primitive][u as usize][2] - p0.positions[tongue.primitive][u as usize][2];
+            assert!(dz <= 0.005 + 1e-5, "{name}: vertex {u} moved {dz} m");
+            moved += usize::from(dz.abs() > 1e-4);
+        }
+        eprintln!("{name}: {moved} of {} tongue vertices moved more than 0.1 mm", tongue.vertices.len());
+        // The drawn sensor sits on the moved tip.
+        assert_eq!(p1.intraoral_m[tt.sensor], p1.positions[tongue.primitive][v]);
+    }
+}
