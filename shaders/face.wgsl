@@ -72,6 +72,11 @@ fn fs_main(in: VertexOut, @builtin(front_facing) front: bool) -> @location(0) ve
     if (material.params.z > 0.5) {
         albedo = albedo * in.color.rgb;
     }
+    // In the cut-away, the inside of the far half (back faces) is shaded
+    // darker, so that it does not read as the outside of a whole head.
+    if (frame.cut.x > 0.5 && !front) {
+        albedo = albedo * 0.62;
+    }
     let rough = material.params.x;
     let spec = material.params.y;
     let lit = frame.ambient.rgb

@@ -163,3 +163,77 @@ fn tongue_tip_sensor_moves_the_tip_and_never_the_skin() {
         assert_eq!(p1.intraoral_m[tt.sensor], p1.positions[tongue.primitive][v]);
     }
 }
+
+/// Over whole real takes (haskins-ieee F01, vtl-synth JD3) the tongue stays
+/// inside the mouth on both faces: every tongue vertex, every frame, behind
+/// the front of the (moved) teeth, within 3 mm of the dental arch's width,
+/// below the palate (mouth line + 12 mm) and above the chin skin marker.
+#[test]
+fn tongue_stays_inside_the_mouth_over_real_takes() {
+    let Some(dir) = common::shared_dir("tongue_stays_inside_the_mouth_over_real_takes") else { return };
+    for (corpus, id) in [("haskins-ieee", "F01_B01_S01_R01_N"), ("vtl-synth", "JD3_S01_T1")] {
+        for (name, mesh, lm) in faces("tongue_stays_inside_the_mouth_over_real_takes") {
+            let split = mouth_line(&lm);
+            let chin_y = lm.marker("chin_upper").unwrap().position_m[1];
+            let (mut a, track) = rigged(&dir.join("data").join(corpus), id, mesh, &lm);
+            let m = mouth_of(&a).clone();
+            assert!(!m.ties.is_empty(), "{corpus} on {name}: no tongue sensor tied");
+            let t = m.tongue.clone().unwrap();
+            let teeth = a.mesh.primitives.iter().position(|p| p.name.contains("teeth")).unwrap();
+            let mut st = a.state();
+            let mut pose = Pose::default();
+            let (mut worst_front, mut worst_side, mut worst_top, mut worst_bottom) = (f32::MIN, f32::MIN, f32::MIN, f32::MAX);
+            let mut most_m = 0.0f32;
+            let mut worst_palate = f32::MIN;
+            let in_tongue: std::collections::HashSet<u32> = t.vertices.iter().copied().collect();
+            let top = t.vertices.iter().map(|&v| a.mesh.primitives[t.primitive].positions_m[v as usize][1]).fold(f32::MIN, f32::max);
+            for f in 0..track.frames() {
+                a.pose_into(track.row(f), &mut st, &mut pose).unwrap();
+                let tb = talkface::mesh::Bounds::of_points(&pose.positions[teeth]).unwrap();
+                // The palate: per 2 mm cell of (x, z), the lowest vertex of the tongue's
+                // primitive that stood above the whole tongue in the neutral mesh.
+                let mut palate: std::collections::HashMap<(i32, i32), f32> = std::collections::HashMap::new();
+                let cell = |q: [f32; 3]| ((q[0] / 0.002).floor() as i32, (q[2] / 0.002).floor() as i32);
+                for (v, q) in pose.positions[t.primitive].iter().enumerate() {
+                    if !in_tongue.contains(&(v as u32)) && a.mesh.primitives[t.primitive].positions_m[v][1] > top {
+                        let e = palate.entry(cell(*q)).or_insert(f32::MAX);
+                        *e = e.min(q[1]);
+                    }
+                }
+                for &v in &t.vertices {
+                    let q = pose.positions[t.primitive][v as usize];
+                    if let Some(&py) = palate.get(&cell(q)) {
+                        worst_palate = worst_palate.max(q[1] - py);
+                    }
+                }
+                for (&v, q0) in t.vertices.iter().zip(t.vertices.iter().map(|&v| a.mesh.primitives[t.primitive].positions_m[v as usize])) {
+                    let q = pose.positions[t.primitive][v as usize];
+                    most_m = most_m.max((0..3).map(|k| (q[k] - q0[k]).powi(2)).sum::<f32>().sqrt());
+                    worst_front = worst_front.max(q[2] - tb.max[2]);
+                    worst_side = worst_side.max(q[0].abs() - tb.max[0].min(-tb.min[0]));
+                    worst_top = worst_top.max(q[1] - split as f32);
+                    worst_bottom = worst_bottom.min(q[1] - chin_y);
+                }
+            }
+            eprintln!(
+                "{corpus} {id} on {name}: {} frames; tongue vertices moved up to {:.1} mm; margins: palate {:.1} mm, front of the teeth {:.1} mm, arch side {:.1} mm, mouth line {:.1} mm, chin {:.1} mm",
+                track.frames(),
+                most_m * 1e3,
+                -worst_palate * 1e3,
+                -worst_front * 1e3,
+                -worst_side * 1e3,
+                -worst_top * 1e3,
+                worst_bottom * 1e3
+            );
+            assert!(most_m > 0.002, "{corpus} on {name}: the tongue hardly moved");
+            // Kept 1 mm below the palate (Mouth's contact rule), to rounding.
+            assert!(worst_palate <= -0.001 + 1e-5, "{corpus} on {name}: the tongue went {:.1} mm into the palate", (worst_palate + 0.001) * 1e3);
+            assert!(worst_front < 0.0, "{corpus} on {name}: the tongue passed the front teeth by {:.1} mm", worst_front * 1e3);
+            // The cheeks' inner walls lie outside the teeth; the palate is
+            // more than 12 mm above the mouth line on both faces (ICT: 21 mm at the midline).
+            assert!(worst_side < 0.003, "{corpus} on {name}: the tongue left the arch by {:.1} mm", worst_side * 1e3);
+            assert!(worst_top < 0.020, "{corpus} on {name}: the tongue rose {:.1} mm above the mouth line", worst_top * 1e3);
+            assert!(worst_bottom > 0.0, "{corpus} on {name}: the tongue fell below the chin");
+        }
+    }
+}

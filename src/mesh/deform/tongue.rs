@@ -48,6 +48,13 @@
 //! rigidly by its displacement; an `upper_incisor` one is a head reference
 //! and moves nothing. Only the tongue vertices and the lower teeth change:
 //! the skin is never touched.
+//!
+//! **Contact.** The speaker's palate is not the mesh's: a tongue tip raised
+//! 13 mm for a /t/ went 3.8 mm into the ICT face's alveolar ridge. So a
+//! moved tongue vertex is kept [`PALATE_CLEARANCE_M`] (1 mm) below the
+//! palate over it: the lowest neutral vertex of the tongue's primitive
+//! above the neutral tongue's highest vertex, in its [`PALATE_CELL_M`]
+//! (2 mm) cell of (x, z).
 
 use nalgebra::DMatrix;
 
@@ -136,6 +143,18 @@ pub struct Mouth {
     width: usize,
     /// What the builder decided (no tongue found, a sensor left untied, ...).
     pub notes: Vec<String>,
+    /// The palate over the tongue: per [`PALATE_CELL_M`] cell of (x, z), the
+    /// lowest neutral vertex of the tongue's primitive above the highest tongue vertex.
+    palate: std::collections::HashMap<(i32, i32), f32>,
+}
+
+/// Cell size of the palate height map (metres).
+pub const PALATE_CELL_M: f32 = 0.002;
+/// How far below the palate the tongue is kept (metres).
+pub const PALATE_CLEARANCE_M: f32 = 0.001;
+
+fn palate_cell(q: [f32; 3]) -> (i32, i32) {
+    ((q[0] / PALATE_CELL_M).floor() as i32, (q[2] / PALATE_CELL_M).floor() as i32)
 }
 
 fn is_teeth(name: &str) -> bool {
@@ -339,6 +358,7 @@ impl Mouth {
             linear,
             width: rig.width,
             notes: Vec::new(),
+            palate: Default::default(),
         };
         let wants_tongue = mouth.sensors.iter().any(|s| s.site.and_then(tongue_rank).is_some());
         mouth.lower_incisor = mouth.sensors.iter().position(|s| s.site == Some(Site::LowerIncisor));
@@ -369,6 +389,17 @@ impl Mouth {
             mouth.ties.push(TongueTie { name: s.name.clone(), site, sensor: si, vertex, point_m: p.positions_m[vertex as usize] });
         }
         mouth.weights = tongue_weights(p, &tongue.vertices, &mouth.ties, opts.support_radius_m)?;
+        let mut in_tongue = vec![false; p.vertex_count()];
+        for &v in &tongue.vertices {
+            in_tongue[v as usize] = true;
+        }
+        let top = tongue.vertices.iter().map(|&v| p.positions_m[v as usize][1]).fold(f32::MIN, f32::max);
+        for (v, q) in p.positions_m.iter().enumerate() {
+            if !in_tongue[v] && q[1] > top {
+                let e = mouth.palate.entry(palate_cell(*q)).or_insert(f32::MAX);
+                *e = e.min(q[1]);
+            }
+        }
         mouth.tongue = Some(tongue);
         Ok(mouth)
     }
@@ -440,6 +471,9 @@ impl Mouth {
                 o[0] += wj * rj[0];
                 o[1] += wj * rj[1];
                 o[2] += wj * rj[2];
+            }
+            if let Some(&py) = self.palate.get(&palate_cell(*o)) {
+                o[1] = o[1].min(py - PALATE_CLEARANCE_M);
             }
         }
         Ok(())
