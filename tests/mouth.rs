@@ -237,3 +237,92 @@ fn tongue_stays_inside_the_mouth_over_real_takes() {
         }
     }
 }
+
+/// The cut-away render (from the speaker's left, haskins-ieee F01 on the
+/// ICT face and the built-in face) against the same frame uncut: where the
+/// tongue's midline surface projects, the uncut image shows the cheek's
+/// skin and the cut-away shows the tongue (red, not skin), and the tongue-tip
+/// sensor is drawn there in the intraoral teal. Thresholds by hue, since the
+/// lighting scales all three channels: skin (0.80, 0.58, 0.48 linear) lit
+/// has green above 0.78 of red in sRGB (0.86 measured), the ICT gums and
+/// tongue (0.62, 0.20, 0.22) and the built-in cavity's tongue band, dark
+/// red with grey ambient light, below 0.70 of it (0.66 measured at most);
+/// teal (0, 0.62, 0.70) has green and blue far above red.
+#[test]
+fn cutaway_render_shows_the_tongue() {
+    let Some(dir) = common::shared_dir("cutaway_render_shows_the_tongue") else { return };
+    let r = match talkface::render::Renderer::headless(4) {
+        Ok(r) => r,
+        Err(e) => {
+            assert!(!std::env::var("TALKFACE_REQUIRE_RENDER").is_ok_and(|v| v == "1"), "{e}");
+            eprintln!("cutaway_render_shows_the_tongue: SKIPPED: {e}");
+            return;
+        }
+    };
+    use talkface::render::{Camera, CutAway, MarkerCloud, MeshPose, Palette, Pane, Scene};
+    for (name, mesh, lm) in faces("cutaway_render_shows_the_tongue") {
+        let (mut a, track) = rigged(&dir.join("data/haskins-ieee"), "F01_B01_S01_R01_N", mesh, &lm);
+        let m = mouth_of(&a).clone();
+        let t = m.tongue.clone().unwrap();
+        let mut st = a.state();
+        let mut pose = Pose::default();
+        a.pose_into(track.row(100), &mut st, &mut pose).unwrap();
+        let sites = a.rig.sites_m();
+        let n = sites.len() as f32;
+        let c = |k: usize| sites.iter().map(|p| p[k]).sum::<f32>() / n;
+        let camera = Camera { target_m: [c(0), c(1) + 0.01, c(2) - 0.035], distance_m: 0.32, yaw: std::f32::consts::FRAC_PI_2, pitch: 0.0, fov_y: 30f32.to_radians() };
+        let gpu = r.upload(&a.mesh, 1, None).unwrap();
+        let (w, h) = (480u32, 360u32);
+        let target = r.target(w, h).unwrap();
+        let scene = |cut: bool| Scene {
+            panes: vec![Pane {
+                pose: MeshPose::Cpu { positions: pose.positions.clone(), normals: pose.normals.clone() },
+                markers: vec![
+                    MarkerCloud { positions_m: pose.markers_m.clone(), style: Palette::MEASURED },
+                    MarkerCloud { positions_m: pose.intraoral_m.clone(), style: Palette::intraoral(Palette::MEASURED) },
+                ],
+            }],
+            camera,
+            show_mesh: true,
+            show_wireframe: false,
+            show_markers: true,
+            background: [0.92, 0.92, 0.92],
+            cutaway: cut.then(|| CutAway::midsagittal(&a.mesh)),
+        };
+        let whole = r.render_image(Some(&gpu), &scene(false), &target).unwrap();
+        let cut = r.render_image(Some(&gpu), &scene(true), &target).unwrap();
+        let out = std::env::temp_dir().join(format!("talkface_mouth_cutaway_{name}.png"));
+        cut.write_png(&out).unwrap();
+        let vp = camera.view_proj(w as f32 / h as f32);
+        let pixel = |img: &talkface::render::Image, p: [f32; 3]| {
+            let q = vp.project_point3(glam::Vec3::from(p));
+            let (x, y) = (((q.x + 1.0) * 0.5 * w as f32) as u32, ((1.0 - q.y) * 0.5 * h as f32) as u32);
+            let i = ((y * w + x) * 4) as usize;
+            [img.rgba[i] as i32, img.rgba[i + 1] as i32, img.rgba[i + 2] as i32]
+        };
+        // Points on the chord between the tip's and the blade's tie vertices,
+        // as moved in this frame (a quarter, half and three quarters along).
+        // The ICT tongue is a closed body: look 1.5 mm inside it. The
+        // built-in face's is the cavity's floor: look 1.5 mm above it, at the
+        // far half's inner wall (below it is the chin).
+        let mut checked = 0;
+        let at = |s: Site| pose.positions[t.primitive][m.ties.iter().find(|x| x.site == s).unwrap().vertex as usize];
+        let (tip, tb) = (at(Site::TongueTip), at(Site::TongueBlade));
+        let dy = if name == "ict" { -0.0015 } else { 0.0015 };
+        for f in [0.25f32, 0.5, 0.75] {
+            let p = [tip[0] + f * (tb[0] - tip[0]), tip[1] + f * (tb[1] - tip[1]) + dy, tip[2] + f * (tb[2] - tip[2])];
+            let (u, v) = (pixel(&whole, p), pixel(&cut, p));
+            eprintln!("{name}: at {}: uncut {u:?}, cut-away {v:?}", mm(p));
+            // Skin: green above 0.78 of red; tongue and gums below 0.70 of it.
+            assert!(u[1] * 100 > 78 * u[0], "{name}: uncut pixel {u:?} at {} is not skin", mm(p));
+            assert!(v[1] * 100 < 70 * v[0], "{name}: cut-away pixel {v:?} at {} is not tongue", mm(p));
+            checked += 1;
+        }
+        assert!(checked >= 1, "{name}: {checked} tongue points checked");
+        let tt = m.ties.iter().find(|x| x.site == Site::TongueTip).unwrap();
+        let teal = pixel(&cut, pose.intraoral_m[tt.sensor]);
+        assert!(teal[1] > teal[0] + 60 && teal[2] > teal[0] + 60, "{name}: the tongue-tip sensor is drawn {teal:?}, not teal");
+        let (mean, _, _) = (0..whole.rgba.len()).step_by(4).fold((0.0, 0, 0), |acc, i| (acc.0 + (whole.rgba[i] as f64 - cut.rgba[i] as f64).abs() / (whole.rgba.len() / 4) as f64, 0, 0));
+        eprintln!("{name}: {checked} tongue pixels checked; tip sensor {teal:?}; mean red difference {mean:.1} levels; {}", out.display());
+    }
+}
