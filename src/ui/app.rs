@@ -728,7 +728,6 @@ impl eframe::App for TalkfaceApp {
                 ui.checkbox(&mut self.state.show_mesh, "mesh");
                 ui.checkbox(&mut self.state.show_markers, "markers");
                 ui.checkbox(&mut self.state.show_wireframe, "wireframe");
-                super::face_view::cutaway_toggle(ui, &mut self.state);
                 if let Some(v) = &self.view {
                     ui.separator();
                     self.panes.ui(ui, &mut self.state, v);

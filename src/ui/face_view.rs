@@ -50,7 +50,7 @@ pub struct FaceView {
     drawn: Option<String>,
 }
 
-/// The cut-away toggle of the face view's toolbar (persisted in [`State::cutaway`]).
+/// The cut-away toggle of the face view (View menu; persisted in [`State::cutaway`]).
 pub fn cutaway_toggle(ui: &mut egui::Ui, state: &mut State) {
     ui.checkbox(&mut state.cutaway, "cut-away")
         .on_hover_text("Cut the face open at the midsagittal plane: the tongue, the teeth and the intraoral sensors (teal) show");
