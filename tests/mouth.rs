@@ -326,3 +326,77 @@ fn cutaway_render_shows_the_tongue() {
         eprintln!("{name}: {checked} tongue pixels checked; tip sensor {teal:?}; mean red difference {mean:.1} levels; {}", out.display());
     }
 }
+
+/// A lower-incisor sensor (haskins-ieee's TR declared `lower_incisor` here;
+/// no shared corpus has one) translates the lower teeth rigidly by its
+/// displacement, and moves neither the upper teeth nor the skin.
+#[test]
+fn lower_incisor_moves_the_lower_teeth_rigidly() {
+    let Some(dir) = common::shared_dir("lower_incisor_moves_the_lower_teeth_rigidly") else { return };
+    let cdir = dir.join("data/haskins-ieee");
+    for (name, mesh, lm) in faces("lower_incisor_moves_the_lower_teeth_rigidly") {
+        let corpus = Corpus::open(&cdir).unwrap();
+        let track = tracks::read_csv(&cdir.join("tracks/F01_B01_S01_R01_N.csv")).unwrap();
+        let (layout, _) = MarkerLayout::from_track(&track, Some("mm")).unwrap().without_absent(&track.data).unwrap();
+        let neutral = layout.mean_frame(&track.data).unwrap();
+        let mut opts = RigOptions::for_corpus(&corpus);
+        opts.marker_sites.insert("TR".into(), Site::LowerIncisor);
+        let mut a = Animator::with_options(mesh, &layout, &neutral, Some(&lm), DeformMode::Markers, &opts).unwrap();
+        let mut row: Vec<f64> = layout.names.iter().zip(&neutral).fold(vec![f64::NAN; track.columns.len()], |mut r, (n, p)| {
+            let i = track.columns.iter().position(|c| *c == format!("{n}_x")).unwrap();
+            r[i..i + 3].copy_from_slice(p);
+            r
+        });
+        let mut st = a.state();
+        let (mut p0, mut p1) = (Pose::default(), Pose::default());
+        a.pose_into(&row, &mut st, &mut p0).unwrap();
+        let tr_z = track.columns.iter().position(|c| c == "TR_z").unwrap();
+        row[tr_z] += 3.0; // 3 mm superior
+        a.pose_into(&row, &mut st, &mut p1).unwrap();
+        let teeth = a.mesh.primitives.iter().position(|p| p.name.contains("teeth")).unwrap();
+        let lower = tongue::lower_teeth(&a.mesh, mouth_line(&lm));
+        let lower: std::collections::HashSet<u32> = lower.iter().filter(|(p, _)| *p == teeth).flat_map(|(_, v)| v.iter().copied()).collect();
+        assert!(!lower.is_empty());
+        let d = p1.intraoral_displacements_m[mouth_of(&a).sensors.iter().position(|s| s.name == "TR").unwrap()];
+        assert!((d[1] - 0.003).abs() < 1e-6 && d[0].abs() < 1e-6 && d[2].abs() < 1e-6, "{name}: TR displacement {d:?}");
+        for v in 0..a.mesh.primitives[teeth].vertex_count() {
+            let (q0, q1, n) = (p0.positions[teeth][v], p1.positions[teeth][v], a.mesh.primitives[teeth].positions_m[v]);
+            if lower.contains(&(v as u32)) {
+                for k in 0..3 {
+                    assert!((q1[k] - (n[k] + d[k])).abs() < 1e-6, "{name}: lower tooth vertex {v} not moved rigidly");
+                }
+            } else {
+                assert_eq!(q0, q1, "{name}: upper tooth vertex {v} moved");
+            }
+        }
+        assert_eq!(p0.positions[a.rig.skin_primitive], p1.positions[a.rig.skin_primitive], "{name}: the incisor moved the skin");
+    }
+}
+
+/// `talkface render --cutaway` writes the profile PNG (exit 0) on both faces.
+#[test]
+fn render_cli_cutaway() {
+    let Some(dir) = common::shared_dir("render_cli_cutaway") else { return };
+    if talkface::render::Renderer::headless(1).is_err() {
+        eprintln!("render_cli_cutaway: SKIPPED: no GPU adapter");
+        return;
+    }
+    let tmp = std::env::temp_dir().join(format!("talkface_mouth_cli_{}", std::process::id()));
+    std::fs::create_dir_all(&tmp).unwrap();
+    let tracks = dir.join("data/vtl-synth/tracks/JD3_S01_T1.csv");
+    let ict = dir.join("meshes/ict-face/face.glb");
+    for (tag, mesh) in [("ict", Some(ict.as_path())), ("built-in", None)] {
+        let out = tmp.join(format!("{tag}.png"));
+        let mut args: Vec<std::ffi::OsString> = vec!["render".into(), "--tracks".into(), tracks.clone().into(), "--time".into(), "1.0".into()];
+        if let Some(m) = mesh {
+            args.extend(["--mesh".into(), m.into()]);
+        }
+        args.extend(["--cutaway".into(), "--size".into(), "320x240".into(), "--out".into(), out.clone().into()]);
+        let refs: Vec<&std::ffi::OsStr> = args.iter().map(|a| a.as_os_str()).collect();
+        let (code, _, err) = common::run_talkface(&refs);
+        assert_eq!(code, 0, "{tag}: {err}");
+        let img = talkface::render::Image::read_png(&out).unwrap();
+        assert_eq!((img.width, img.height), (320, 240));
+    }
+    std::fs::remove_dir_all(&tmp).ok();
+}

@@ -55,6 +55,12 @@
 //! default is chosen by primitive name and can be overridden per primitive
 //! ([`DeformOptions::parts`]).
 //!
+//! # Inside the mouth ([`tongue`])
+//!
+//! The rig's intraoral sensors never drive the skin: [`Deformer::apply_frame`]
+//! moves the tongue found in the mesh by the tongue sensors (on top of its
+//! jaw motion) and the lower teeth by a lower-incisor sensor, then the normals.
+//!
 //! # Normals
 //!
 //! Only vertices of triangles whose corners have different weight rows can
