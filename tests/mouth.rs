@@ -322,8 +322,10 @@ fn cutaway_render_shows_the_tongue() {
         let tt = m.ties.iter().find(|x| x.site == Site::TongueTip).unwrap();
         let teal = pixel(&cut, pose.intraoral_m[tt.sensor]);
         assert!(teal[1] > teal[0] + 60 && teal[2] > teal[0] + 60, "{name}: the tongue-tip sensor is drawn {teal:?}, not teal");
-        let (mean, _, _) = (0..whole.rgba.len()).step_by(4).fold((0.0, 0, 0), |acc, i| (acc.0 + (whole.rgba[i] as f64 - cut.rgba[i] as f64).abs() / (whole.rgba.len() / 4) as f64, 0, 0));
-        eprintln!("{name}: {checked} tongue pixels checked; tip sensor {teal:?}; mean red difference {mean:.1} levels; {}", out.display());
+        let mean = whole.rgba.iter().zip(&cut.rgba).map(|(a, b)| (f64::from(*a) - f64::from(*b)).abs()).sum::<f64>() / whole.rgba.len() as f64;
+        // Half the head is gone: 18.9 (built-in) and 21.2 (ICT) levels measured; a cut that does nothing gives 0.
+        assert!(mean > 5.0, "{name}: the cut-away differs from the uncut render by only {mean:.1} levels");
+        eprintln!("{name}: {checked} tongue pixels checked; tip sensor {teal:?}; mean difference {mean:.1} levels; {}", out.display());
     }
 }
 
