@@ -94,6 +94,7 @@ pub(crate) fn run(
             show_wireframe: args.wireframe,
             show_markers: false,
             background: [0.92, 0.92, 0.92],
+            cutaway: args.cutaway.then(|| talkface::render::CutAway::midsagittal(&poser.mesh)),
         };
         renderer.render_image(Some(&gpu_mesh), &scene, &target)?.write_png(&frame_path(k))?;
     }

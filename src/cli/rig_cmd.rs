@@ -241,6 +241,7 @@ fn rig_view(
         show_wireframe: false,
         show_markers: true,
         background: [0.92, 0.92, 0.92],
+        cutaway: None,
     };
     let image = renderer.render_image(Some(gpu), &scene, target)?;
     let (w, h) = (image.width, image.height);

@@ -618,6 +618,7 @@ impl TalkfaceApp {
                 ui.checkbox(&mut self.state.show_markers, "markers");
                 ui.checkbox(&mut self.state.show_wireframe, "wireframe");
                 self.face.menu_items(ui, &mut self.state);
+                super::face_view::cutaway_toggle(ui, &mut self.state);
                 ui.separator();
                 ui.checkbox(&mut self.state.show_browser, "utterance browser");
                 ui.checkbox(&mut self.state.show_table, "Table 3 bars");

@@ -75,6 +75,7 @@ impl BlendFace {
             show_wireframe: state.show_wireframe,
             show_markers: false,
             background: [0.92, 0.92, 0.92],
+            cutaway: state.cutaway.then(|| crate::render::CutAway::midsagittal(&self.poser.mesh)),
         })
     }
 

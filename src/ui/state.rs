@@ -29,6 +29,8 @@ pub struct State {
     pub show_wireframe: bool,
     /// Each marker's name drawn beside it in the face view.
     pub show_marker_labels: bool,
+    /// The face cut open at the midsagittal plane (tongue and teeth in view).
+    pub cutaway: bool,
     /// Sources shown as faces, in order (measured, neural, linear, ...).
     pub panes: Vec<String>,
     /// Playback speed, 0.25–2.
@@ -56,6 +58,7 @@ impl Default for State {
             show_markers: true,
             show_wireframe: false,
             show_marker_labels: false,
+            cutaway: false,
             panes: vec!["measured".into(), "neural".into(), "linear".into()],
             speed: 1.0,
             loop_selection: false,
