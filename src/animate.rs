@@ -72,6 +72,11 @@ impl Animator {
         rig_options: &RigOptions,
     ) -> Result<Self, AnimateError> {
         let rig = Rig::new(layout, neutral, &mesh, landmarks, rig_options)?;
+        Self::from_rig(mesh, rig, mode)
+    }
+
+    /// An animator for a rig built already (for `mesh`).
+    pub fn from_rig(mesh: CpuMesh, rig: Rig, mode: DeformMode) -> Result<Self, AnimateError> {
         let deformer = Deformer::new(&mesh, &rig, &DeformOptions::default())?;
         let morph = match mode {
             DeformMode::Morph => {

@@ -171,6 +171,16 @@ fn a_midsagittal_copy_of_haskins_is_placed_on_the_midline() {
                 // A speaker's lips are not the mesh's: the bound of rig_sites.rs's real corpora.
                 let mid: Vec<_> = rig.markers.iter().filter(|m| !["ML", "JAWL"].contains(&m.name.as_str())).cloned().collect();
                 check_midline(&Rig { markers: mid, ..rig.clone() }, &lm, 0.015, &what);
+                // The whole deformation (skin and tongue) runs on 2D rows.
+                let mut anim = talkface::animate::Animator::from_rig(mesh.clone(), rig.clone(), Default::default()).unwrap();
+                let take = corpus.utterances.iter().find(|u| u.speaker == speaker).unwrap();
+                let t = corpus.load_track(take).unwrap();
+                let mut pose = talkface::animate::Pose::default();
+                let mut state = anim.state();
+                for f in (0..t.frames()).step_by(25) {
+                    anim.pose_into(t.row(f), &mut state, &mut pose).unwrap();
+                    assert!(pose.positions.iter().flatten().flatten().all(|v| v.is_finite()), "{what}: frame {f}");
+                }
                 for m in rig.off_skin.iter().filter(|m| m.name.starts_with('T')) {
                     assert_eq!(m.kind, OffSkinKind::Intraoral, "{what}: {}", m.name);
                     assert!(m.position_m[2] < f64::from(landmark(&lm, Site::UpperLip)[2]), "{what}: {} in front of the lips", m.name);

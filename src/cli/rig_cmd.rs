@@ -152,23 +152,28 @@ pub fn run(args: RigArgs) -> anyhow::Result<ExitCode> {
 /// from the front and in profile, every marker labelled where it is.
 #[cfg(feature = "viewer")]
 fn draw(args: &RigArgs, corpus: &Corpus, sn: &SpeakerNeutral, mesh: &talkface::mesh::CpuMesh, rig: &Rig, out: &std::path::Path) -> anyhow::Result<()> {
-    use talkface::mesh::deform::{DeformOptions, Deformer};
+    use talkface::animate::{Animator, DeformMode, Pose};
     use talkface::mesh::rig::opening::OpeningSearch;
-    use talkface::mesh::rig::{RigState, marker_xyz};
-    use talkface::render::{Camera, MeshPose, Renderer};
+    use talkface::render::{Camera, CutAway, MeshPose, Renderer};
     use talkface::ui::rig_sheet::{SheetRow, rig_sheet_image};
     let (w, h) = super::render_cmd::parse_size(&args.size)?;
     let renderer = Renderer::headless(4)?;
     let gpu = renderer.upload(mesh, 1, None)?;
     let target = renderer.target(w, h)?;
     let camera = Camera::framing_face(mesh, &rig.sites_m());
+    // Front; profile cut open at the midline, so that the tongue and the intraoral sensors show.
+    let cut = Some(CutAway::midsagittal(mesh));
     let shot = |pose: MeshPose, skin_m: Vec<[f32; 3]>, off_m: Vec<[f32; 3]>| -> anyhow::Result<Vec<talkface::ui::rig_sheet::SheetView>> {
-        [0.0f32, 90f32.to_radians()]
+        [(0.0f32, None), (90f32.to_radians(), cut)]
             .into_iter()
-            .map(|yaw| rig_view(&renderer, &gpu, &target, rig, Camera { yaw, ..camera }, pose.clone(), &skin_m, &off_m))
+            .map(|(yaw, cut)| rig_view(&renderer, &gpu, &target, rig, (Camera { yaw, ..camera }, cut), pose.clone(), &skin_m, &off_m))
             .collect()
     };
-    let off_neutral: Vec<[f32; 3]> = rig.off_skin.iter().map(|m| m.position_m.map(|v| v as f32)).collect();
+    let mut animator = Animator::from_rig(mesh.clone(), rig.clone(), DeformMode::Markers)?;
+    let neutral_positions: Vec<Vec<[f32; 3]>> = mesh.primitives.iter().map(|p| p.positions_m.clone()).collect();
+    let mouth = animator.deformer.mouth();
+    let neutral_pose = Pose { intraoral_m: mouth.sensors_m(&vec![[0.0; 3]; mouth.sensors.len()], &neutral_positions), ..Pose::default() };
+    let off_neutral = off_skin_at(rig, &animator, &neutral_pose, None);
     let mut rows = vec![SheetRow {
         title: format!("{} speaker {}: neutral (mean frame), front and from the speaker's left", corpus.name, sn.speaker),
         views: shot(MeshPose::Neutral, rig.sites_m(), off_neutral)?,
@@ -183,27 +188,16 @@ fn draw(args: &RigArgs, corpus: &Corpus, sn: &SpeakerNeutral, mesh: &talkface::m
             }
         }
         if let Some(best) = search.best() {
-            let deformer = Deformer::new(mesh, rig, &DeformOptions::default())?;
-            let mut state = RigState::new(rig);
-            let d = rig.displacements_m(&best.row, &mut state)?;
-            let markers = rig.markers_m(&best.row, &mut RigState::new(rig))?;
-            let (mut positions, mut normals) = (vec![Vec::new(); mesh.primitives.len()], vec![Vec::new(); mesh.primitives.len()]);
-            deformer.apply_with_normals(&d, &mut positions, &mut normals)?;
-            let off: Vec<[f32; 3]> = rig
-                .off_skin
-                .iter()
-                .map(|m| {
-                    let p = marker_xyz(&m.columns, &best.row);
-                    let p = if p.iter().all(|v| v.is_finite()) { p } else { m.neutral };
-                    rig.mesh_from_markers.apply_point(p).map(|v| v as f32)
-                })
-                .collect();
+            let mut pose = Pose::default();
+            let mut state = animator.state();
+            animator.pose_into(&best.row, &mut state, &mut pose)?;
+            let off = off_skin_at(rig, &animator, &pose, Some(&best.row));
             let u = takes[best.take];
             let time_s = corpus.load_track(u)?.times_s.get(best.frame).copied().unwrap_or(f64::NAN);
             println!("largest jaw opening: {} at {time_s:.2} s ({:.1} mm below neutral, relative to the upper lip)", u.id, best.opening_m * 1000.0);
             rows.push(SheetRow {
                 title: format!("largest jaw opening: {} at {time_s:.2} s, {:.1} mm below neutral", u.id, best.opening_m * 1000.0),
-                views: shot(MeshPose::Cpu { positions, normals }, markers, off)?,
+                views: shot(MeshPose::Cpu { positions: pose.positions, normals: pose.normals }, pose.markers_m, off)?,
             });
         }
     } else {
@@ -211,6 +205,25 @@ fn draw(args: &RigArgs, corpus: &Corpus, sn: &SpeakerNeutral, mesh: &talkface::m
     }
     rig_sheet_image(&renderer.ctx, &rows)?.write_png(out)?;
     Ok(())
+}
+
+/// Where the off-skin markers are in a posed frame: the intraoral sensors
+/// as the mouth drew them (on the tongue where tied), the others carried by
+/// the rig's transform (their neutral when the frame misses them, or with no frame).
+#[cfg(feature = "viewer")]
+fn off_skin_at(rig: &Rig, animator: &talkface::animate::Animator, pose: &talkface::animate::Pose, row: Option<&[f64]>) -> Vec<[f32; 3]> {
+    let sensors = &animator.deformer.mouth().sensors;
+    rig.off_skin
+        .iter()
+        .map(|m| match sensors.iter().position(|s| s.name == m.name) {
+            Some(i) if i < pose.intraoral_m.len() => pose.intraoral_m[i],
+            _ => {
+                let p = row.map(|r| talkface::mesh::rig::marker_xyz(&m.columns, r)).filter(|p| p.iter().all(|v| v.is_finite()));
+                let p = p.unwrap_or(m.neutral);
+                rig.mesh_from_markers.apply_point(p).map(|v| v as f32)
+            }
+        })
+        .collect()
 }
 
 /// One rendered view with its labels: skin markers black, off-skin ones
@@ -222,7 +235,7 @@ fn rig_view(
     gpu: &talkface::render::GpuMesh,
     target: &talkface::render::OffscreenTarget,
     rig: &Rig,
-    camera: talkface::render::Camera,
+    (camera, cutaway): (talkface::render::Camera, Option<talkface::render::CutAway>),
     pose: talkface::render::MeshPose,
     skin_m: &[[f32; 3]],
     off_m: &[[f32; 3]],
@@ -241,7 +254,7 @@ fn rig_view(
         show_wireframe: false,
         show_markers: true,
         background: [0.92, 0.92, 0.92],
-        cutaway: None,
+        cutaway,
     };
     let image = renderer.render_image(Some(gpu), &scene, target)?;
     let (w, h) = (image.width, image.height);

@@ -418,7 +418,8 @@ impl Mouth {
         }
         out.clear();
         for s in &self.sensors {
-            let d = [0, 1, 2].map(|k| row[s.columns[k]] - s.neutral[k]);
+            let x = crate::mesh::rig::marker_xyz(&s.columns, row);
+            let d = [0, 1, 2].map(|k| x[k] - s.neutral[k]);
             let m = [0, 1, 2].map(|i| (self.linear[i][0] * d[0] + self.linear[i][1] * d[1] + self.linear[i][2] * d[2]) as f32);
             out.push(if m.iter().all(|v| v.is_finite()) { m } else { [f32::NAN; 3] });
         }
