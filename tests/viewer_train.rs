@@ -291,7 +291,8 @@ mod viewer {
         h.get_by_label(TRAIN).click();
         h.run_steps(2);
         assert!(h.state().0.is_training());
-        assert!(h.query_by_label_contains("speaker spk1").is_some(), "no progress text");
+        // The thread's first report may come a few frames later (it was a race under GL).
+        step_until(&mut h, |h| h.query_by_label_contains("speaker spk1").is_some());
         h.get_by_label("Cancel").click();
         step_until(&mut h, |h| !h.state().0.is_training());
         assert!(h.state().1.is_empty(), "events after a cancel: {:?}", h.state().1);
