@@ -11,7 +11,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use egui_kittest::Harness;
-use egui_kittest::kittest::{NodeT, Queryable};
+use egui_kittest::kittest::Queryable;
 use talkface::mesh::default_face;
 use talkface::mesh::pick::ray_mesh;
 use talkface::mesh::rig_file::{self, RigFile};
