@@ -10,25 +10,10 @@ use talkface::corpus::Corpus;
 use talkface::mesh::landmarks::Landmarks;
 use talkface::mesh::rig::{MIDLINE, MarkerLayout, OffSkinKind, Rig, RigMethod, RigOptions, RigState, SpeakerNeutral};
 use talkface::mesh::sites::{Site, mesh_from_orientation};
-use talkface::mesh::{CpuMesh, default_face, gltf};
+
 use talkface::synth::{self, MARKERS, SynthParams};
 
-fn faces(test: &str) -> Vec<(&'static str, CpuMesh, Landmarks)> {
-    let (m, l) = default_face::load().unwrap();
-    let mut out = vec![("built-in", m, l)];
-    if let Some(dir) = common::shared_dir(test) {
-        let dir = dir.join("meshes/ict-face");
-        out.push(("ict", gltf::load(&dir.join("face.glb")).unwrap(), Landmarks::load(&dir.join("landmarks.toml")).unwrap()));
-    }
-    out
-}
 
-fn landmark(lm: &Landmarks, s: Site) -> [f32; 3] {
-    s.landmark_names()
-        .iter()
-        .find_map(|n| lm.marker(n).map(|m| m.position_m).or_else(|| lm.landmarks.iter().find(|l| &l.name == n).map(|l| l.position_m)))
-        .unwrap_or_else(|| panic!("no landmark for {s}"))
-}
 
 fn d3(a: [f32; 3], b: [f32; 3]) -> f64 {
     (0..3).map(|k| f64::from(a[k] - b[k]).powi(2)).sum::<f64>().sqrt()
@@ -37,7 +22,7 @@ fn d3(a: [f32; 3], b: [f32; 3]) -> f64 {
 /// The mesh x of the face's midline: the lip centres' landmarks (both faces
 /// are symmetric, so this is also their nose's and chin's x within a mm).
 fn midline_x(lm: &Landmarks) -> f64 {
-    (f64::from(landmark(lm, Site::UpperLip)[0]) + f64::from(landmark(lm, Site::LowerLip)[0])) / 2.0
+    (f64::from(common::site_landmark(lm, Site::UpperLip)[0]) + f64::from(common::site_landmark(lm, Site::LowerLip)[0])) / 2.0
 }
 
 /// Every marker, on the skin or inside the mouth, lies in the midline plane,
@@ -50,7 +35,7 @@ fn check_midline(rig: &Rig, lm: &Landmarks, lip_bound_m: f64, what: &str) {
         let p = rig.mesh_from_markers.apply_point(m.neutral);
         assert!((p[0] - x0).abs() < 1e-9, "{what}: {} at x {} (plane at {x0})", m.name, p[0]);
         let site = m.site.unwrap_or_else(|| panic!("{what}: {} has no site", m.name));
-        assert!(d3(m.site_m, landmark(lm, site)) < 1e-4, "{what}: {} not on {site}", m.name);
+        assert!(d3(m.site_m, common::site_landmark(lm, site)) < 1e-4, "{what}: {} not on {site}", m.name);
         if site.is_lip() {
             assert!(m.residual_m < lip_bound_m, "{what}: {} fit {:.2} mm from {site}", m.name, m.residual_m * 1000.0);
         }
@@ -105,7 +90,7 @@ const MIDSAGITTAL: [(&str, &str); 3] = [("upper_lip_center", "UL"), ("lower_lip_
 
 #[test]
 fn synthetic_midsagittal_markers_land_in_the_midline_plane() {
-    for (face, mesh, lm) in faces("synthetic_midsagittal_markers_land_in_the_midline_plane") {
+    for (face, mesh, lm) in common::faces("synthetic_midsagittal_markers_land_in_the_midline_plane") {
         // With the orientation (x anterior, y superior; no z): no rotation to find.
         let (layout, x) = sagittal(&MIDSAGITTAL, 0.0, false);
         let opts = RigOptions { orientation: Some(mesh_from_orientation("anterior", "superior", None).unwrap()), ..Default::default() };
@@ -162,7 +147,7 @@ fn a_midsagittal_copy_of_haskins_is_placed_on_the_midline() {
         for speaker in corpus.speakers() {
             let sn = SpeakerNeutral::of_corpus(&corpus, Some(&speaker)).unwrap();
             assert!(sn.layout.is_midsagittal(), "{speaker}");
-            for (face, mesh, lm) in faces(test) {
+            for (face, mesh, lm) in common::faces(test) {
                 let what = format!("haskins 2D {speaker} on {face}, orientation {orientation}");
                 let rig = Rig::new(&sn.layout, &sn.neutral, &mesh, Some(&lm), &RigOptions::for_corpus(&corpus))
                     .unwrap_or_else(|e| panic!("{what}: {e}"));
@@ -183,7 +168,7 @@ fn a_midsagittal_copy_of_haskins_is_placed_on_the_midline() {
                 }
                 for m in rig.off_skin.iter().filter(|m| m.name.starts_with('T')) {
                     assert_eq!(m.kind, OffSkinKind::Intraoral, "{what}: {}", m.name);
-                    assert!(m.position_m[2] < f64::from(landmark(&lm, Site::UpperLip)[2]), "{what}: {} in front of the lips", m.name);
+                    assert!(m.position_m[2] < f64::from(common::site_landmark(&lm, Site::UpperLip)[2]), "{what}: {} in front of the lips", m.name);
                 }
             }
         }

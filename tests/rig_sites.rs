@@ -12,29 +12,10 @@ use talkface::corpus::Corpus;
 use talkface::mesh::landmarks::Landmarks;
 use talkface::mesh::rig::{MarkerLayout, OffSkinKind, Rig, RigMethod, RigOptions, SpeakerNeutral};
 use talkface::mesh::sites::{Site, mesh_from_orientation};
-use talkface::mesh::{CpuMesh, default_face, gltf};
+use talkface::mesh::{CpuMesh, default_face};
 use talkface::synth::{self, MARKERS, SynthParams};
 
-fn faces(test: &str) -> Vec<(&'static str, CpuMesh, Landmarks)> {
-    let (m, l) = default_face::load().unwrap();
-    let mut out = vec![("built-in", m, l)];
-    if let Some(dir) = common::shared_dir(test) {
-        let dir = dir.join("meshes/ict-face");
-        if dir.join("face.glb").is_file() {
-            out.push(("ict", gltf::load(&dir.join("face.glb")).unwrap(), Landmarks::load(&dir.join("landmarks.toml")).unwrap()));
-        } else if std::env::var("TALKFACE_REQUIRE_SHARED").is_ok_and(|v| v == "1") {
-            panic!("{test}: TALKFACE_REQUIRE_SHARED=1 but {} is missing", dir.display());
-        }
-    }
-    out
-}
 
-fn site_landmark(lm: &Landmarks, s: Site) -> [f32; 3] {
-    s.landmark_names()
-        .iter()
-        .find_map(|n| lm.marker(n).map(|m| m.position_m).or_else(|| lm.landmarks.iter().find(|l| &l.name == n).map(|l| l.position_m)))
-        .unwrap_or_else(|| panic!("no landmark for {s}"))
-}
 
 fn d3(a: [f32; 3], b: [f32; 3]) -> f64 {
     (0..3).map(|k| f64::from(a[k] - b[k]).powi(2)).sum::<f64>().sqrt()
@@ -55,7 +36,7 @@ fn check_corpus(dir: &Path, mesh_name: &str, mesh: &CpuMesh, lm: &Landmarks) {
         for m in &rig.markers {
             let site = m.site.unwrap_or_else(|| panic!("{}: no site", m.name));
             assert!(site.is_lip() || site.is_jaw(), "{}: {site}", m.name);
-            let placed = d3(m.site_m, site_landmark(lm, site));
+            let placed = d3(m.site_m, common::site_landmark(lm, site));
             assert!(placed < 0.005, "{} {speaker} {}: placed {:.2} mm from {site}", corpus.name, m.name, placed * 1000.0);
             if site.is_lip() {
                 assert!(m.residual_m < 0.015, "{} {speaker} {} on {mesh_name}: fit {:.2} mm from {site}", corpus.name, m.name, m.residual_m * 1000.0);
@@ -67,7 +48,7 @@ fn check_corpus(dir: &Path, mesh_name: &str, mesh: &CpuMesh, lm: &Landmarks) {
             assert_eq!(tongue, m.kind == OffSkinKind::Intraoral, "{}: {:?}", m.name, m.kind);
             assert!(tongue, "{} {speaker}: {} is off the skin but not intraoral ({:?})", corpus.name, m.name, m.kind);
             // Intraoral sensors land behind the lips.
-            assert!(m.position_m[2] < f64::from(site_landmark(lm, Site::UpperLip)[2]), "{}: {:?}", m.name, m.position_m);
+            assert!(m.position_m[2] < f64::from(common::site_landmark(lm, Site::UpperLip)[2]), "{}: {:?}", m.name, m.position_m);
         }
         for name in sn.layout.names.iter().filter(|n| n.starts_with('T')) {
             assert!(rig.off_skin.iter().any(|m| &m.name == name && m.kind == OffSkinKind::Intraoral), "{name} is not intraoral");
@@ -85,7 +66,7 @@ fn check_corpus(dir: &Path, mesh_name: &str, mesh: &CpuMesh, lm: &Landmarks) {
 #[test]
 fn shared_ema_corpora_land_on_their_sites_on_both_faces() {
     let Some(shared) = common::shared_dir("shared_ema_corpora_land_on_their_sites_on_both_faces") else { return };
-    for (name, mesh, lm) in faces("shared_ema_corpora_land_on_their_sites_on_both_faces") {
+    for (name, mesh, lm) in common::faces("shared_ema_corpora_land_on_their_sites_on_both_faces") {
         for c in ["haskins-ieee", "vtl-synth"] {
             check_corpus(&shared.join("data").join(c), name, &mesh, &lm);
         }
@@ -154,7 +135,7 @@ fn check_lips(rig: &Rig, lm: &Landmarks, what: &str) -> f64 {
     let mut worst: f64 = 0.0;
     for m in &rig.markers {
         let site = m.site.unwrap();
-        assert!(d3(m.site_m, site_landmark(lm, site)) < 1e-4, "{what}: {} not on {site}", m.name);
+        assert!(d3(m.site_m, common::site_landmark(lm, site)) < 1e-4, "{what}: {} not on {site}", m.name);
         if site.is_lip() {
             assert!(m.residual_m < 0.005, "{what}: {} fit {:.2} mm from {site}", m.name, m.residual_m * 1000.0);
             worst = worst.max(m.residual_m);
@@ -165,7 +146,7 @@ fn check_lips(rig: &Rig, lm: &Landmarks, what: &str) -> f64 {
 
 #[test]
 fn synthetic_corpus_with_ema_names_a_rotation_and_a_missing_marker() {
-    for (mesh_name, mesh, lm) in faces("synthetic_corpus_with_ema_names_a_rotation_and_a_missing_marker") {
+    for (mesh_name, mesh, lm) in common::faces("synthetic_corpus_with_ema_names_a_rotation_and_a_missing_marker") {
         for speaker in 0..2 {
             let (names, neutral) = synth_neutral(speaker, &EMA);
             for missing in 0..4 {
@@ -344,7 +325,7 @@ fn ema_jaw_sensor_drives_the_chin_and_the_tongue_drives_nothing() {
     let Some(shared) = common::shared_dir("ema_jaw_sensor_drives_the_chin_and_the_tongue_drives_nothing") else { return };
     let corpus = Corpus::open(&shared.join("data/haskins-ieee")).unwrap();
     let sn = SpeakerNeutral::of_corpus(&corpus, Some("F01")).unwrap();
-    for (name, mesh, lm) in faces("ema_jaw_sensor_drives_the_chin_and_the_tongue_drives_nothing") {
+    for (name, mesh, lm) in common::faces("ema_jaw_sensor_drives_the_chin_and_the_tongue_drives_nothing") {
         let rig = Rig::new(&sn.layout, &sn.neutral, &mesh, Some(&lm), &RigOptions::for_corpus(&corpus)).unwrap();
         // Only skin markers drive the mesh: the tongue sensors are not in the deformation.
         assert_eq!(rig.len(), 5, "{name}: {:?}", rig.markers.iter().map(|m| &m.name).collect::<Vec<_>>());

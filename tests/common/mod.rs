@@ -178,3 +178,29 @@ pub fn reference_tools(test: &str, tools: &[&str]) -> bool {
     eprintln!("{test}: SKIPPED: {} not found", missing.join(", "));
     false
 }
+
+/// The faces the rig tests place markers on: the built-in face, and the
+/// ICT face from ../shared when there (a missing one fails under
+/// `TALKFACE_REQUIRE_SHARED=1`).
+pub fn faces(test: &str) -> Vec<(&'static str, talkface::mesh::CpuMesh, talkface::mesh::landmarks::Landmarks)> {
+    use talkface::mesh::{default_face, gltf, landmarks::Landmarks};
+    let (m, l) = default_face::load().unwrap();
+    let mut out = vec![("built-in", m, l)];
+    if let Some(dir) = shared_dir(test) {
+        let dir = dir.join("meshes/ict-face");
+        if dir.join("face.glb").is_file() {
+            out.push(("ict", gltf::load(&dir.join("face.glb")).unwrap(), Landmarks::load(&dir.join("landmarks.toml")).unwrap()));
+        } else if std::env::var("TALKFACE_REQUIRE_SHARED").is_ok_and(|v| v == "1") {
+            panic!("{test}: TALKFACE_REQUIRE_SHARED=1 but {} is missing", dir.display());
+        }
+    }
+    out
+}
+
+/// The landmark a site stands for on a face (markers first, then landmarks).
+pub fn site_landmark(lm: &talkface::mesh::landmarks::Landmarks, s: talkface::mesh::sites::Site) -> [f32; 3] {
+    s.landmark_names()
+        .iter()
+        .find_map(|n| lm.marker(n).map(|m| m.position_m).or_else(|| lm.landmarks.iter().find(|l| &l.name == n).map(|l| l.position_m)))
+        .unwrap_or_else(|| panic!("no landmark for {s}"))
+}
