@@ -97,6 +97,10 @@ fn synthetic_midsagittal_markers_land_in_the_midline_plane() {
         let rig = Rig::new(&layout, &x, &mesh, Some(&lm), &opts).unwrap();
         assert!(matches!(&rig.method, RigMethod::Sites { fit, .. } if fit == "orientation"), "{:?}", rig.method);
         check_midline(&rig, &lm, 0.005, &format!("{face}, orientation"));
+        // x/y data in another plane (frontal: x left, y superior) is refused, naming the markers.
+        let opts = RigOptions { orientation: Some(mesh_from_orientation("left", "superior", None).unwrap()), ..Default::default() };
+        let e = Rig::new(&layout, &x, &mesh, Some(&lm), &opts).unwrap_err().to_string();
+        assert!(e.contains("`UL`") && e.contains("midsagittal"), "{e}");
         // Names alone, the plane turned and mirrored: the anatomical fit (two
         // lip anchors and the jaw behind them) finds it.
         for (deg, mirror) in [(25.0, false), (-40.0, true), (170.0, false)] {

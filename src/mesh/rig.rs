@@ -1163,6 +1163,14 @@ fn place_by_sites(
     };
     let to_rows = |m: Matrix3<f64>| [0, 1, 2].map(|i| [m[(i, 0)], m[(i, 1)], m[(i, 2)]]);
     let (fit, transform) = if let Some(r) = opts.orientation {
+        // 2D data is midsagittal: its missing z must be the lateral axis.
+        if midline.is_some() && r[0][2].abs() < 0.5 {
+            return Err(refuse(
+                "the markers have x and y only (midsagittal data), but the corpus's orientation puts them in another plane: \
+                 x and y must be anterior/posterior and superior/inferior"
+                    .into(),
+            ));
+        }
         if anchors.is_empty() {
             return Err(refuse(
                 "the corpus gives its orientation, but no marker has a lip, cheek or nose site of this mesh to fix the position".into(),
