@@ -124,7 +124,7 @@ impl Override {
                     Some(other) => return Err(BlendError::Override(format!("{channel}: factor `{other}` is not a number"))),
                 };
                 if !(factor.is_finite() && factor.abs() <= 100.0) {
-                    return Err(BlendError::Override(format!("{channel}: factor {factor} must be finite, within ±100")));
+                    return Err(BlendError::Override(format!("{channel}: factor {factor:e} must be finite, within ±100")));
                 }
                 Ok(Override { target: target(name), factor: factor as f32 })
             }
