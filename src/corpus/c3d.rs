@@ -16,7 +16,7 @@
 //! that contradicts the header is an error naming the file, never a panic
 //! or an allocation the file does not justify.
 //!
-//! What real writers get wrong (c3d.org's samples, tests/c3d_samples.rs):
+//! What real writers get wrong (c3d.org's samples, tests/it/c3d_samples.rs):
 //! - A repeated POINT label (Motion Analysis, SIMI, Qualisys, BTS): the
 //!   first point keeps it, later ones become `LABEL_2`, `LABEL_3`, ... (the
 //!   first suffix no point uses), with a warning naming the file and the
