@@ -204,3 +204,37 @@ pub fn site_landmark(lm: &talkface::mesh::landmarks::Landmarks, s: talkface::mes
         .find_map(|n| lm.marker(n).map(|m| m.position_m).or_else(|| lm.landmarks.iter().find(|l| &l.name == n).map(|l| l.position_m)))
         .unwrap_or_else(|| panic!("no landmark for {s}"))
 }
+
+/// True when a GPU adapter can render with `samples` MSAA samples (lavapipe
+/// in CI). Without one the test prints that it skipped, unless
+/// `TALKFACE_REQUIRE_RENDER=1` (set by `.ci/run`), where it fails.
+#[cfg(feature = "viewer")]
+pub fn gpu_available(samples: u32) -> bool {
+    match talkface::render::Renderer::headless(samples) {
+        Ok(_) => true,
+        Err(e) => {
+            assert!(!std::env::var("TALKFACE_REQUIRE_RENDER").is_ok_and(|v| v == "1"), "{e}");
+            eprintln!("SKIPPED: {e}");
+            false
+        }
+    }
+}
+
+/// A small synthetic corpus (1 speaker, 2 sentences × 3 takes) in
+/// `dir/corpus` and the paper's model trained on it, saved as `dir/model_file`:
+/// (corpus dir, model path).
+pub fn synth_corpus_and_model(dir: &std::path::Path, model_file: &str) -> (PathBuf, PathBuf) {
+    use talkface::corpus::{Corpus, HoldOut};
+    use talkface::model::{Quiet, TrainParams};
+    use talkface::synth::{self, SynthParams};
+    let params = SynthParams { speakers: 1, sentences: 2, takes: 3, ..SynthParams::default() };
+    let c = dir.join("corpus");
+    synth::write_corpus(&synth::generate(&params).unwrap(), &c, false).unwrap();
+    let corpus = Corpus::open(&c).unwrap();
+    let f = talkface::features::FeatureConfig { frame_rate_hz: corpus.frame_rate_hz, ..Default::default() };
+    let data = talkface::pipeline::SpeakerData::load(&corpus, &corpus.speakers()[0], &f, HoldOut::Largest).unwrap();
+    let model = TrainParams::default().fit(&data.train_set().unwrap(), &Quiet).unwrap();
+    let m = dir.join(model_file);
+    model.save(&m).unwrap();
+    (c, m)
+}

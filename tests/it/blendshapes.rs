@@ -282,17 +282,6 @@ fn a_corpus_blendshapes_table_overrides_the_map() {
 }
 
 #[cfg(feature = "viewer")]
-fn gpu_available() -> bool {
-    match talkface::render::Renderer::headless(1) {
-        Ok(_) => true,
-        Err(e) => {
-            assert!(!std::env::var("TALKFACE_REQUIRE_RENDER").is_ok_and(|v| v == "1"), "{e}");
-            eprintln!("SKIPPED: {e}");
-            false
-        }
-    }
-}
-
 /// Mean absolute RGB difference (0..255) of two images inside a box given in fractions of the size.
 #[cfg(feature = "viewer")]
 fn mean_diff(a: &talkface::render::Image, b: &talkface::render::Image, x: (f32, f32), y: (f32, f32)) -> f64 {
@@ -317,7 +306,7 @@ fn mean_diff(a: &talkface::render::Image, b: &talkface::render::Image, x: (f32, 
 #[test]
 fn render_of_a_facegood_frame_opens_the_mouth() {
     let Some((shared, _)) = facegood("render_facegood") else { return };
-    if !gpu_available() {
+    if !common::gpu_available(1) {
         return;
     }
     let dir = tempfile::tempdir().unwrap();
@@ -352,7 +341,7 @@ fn render_of_a_facegood_frame_opens_the_mouth() {
 fn the_viewer_poses_a_blendshape_corpus_by_weights() {
     use egui_kittest::kittest::Queryable;
     let Some((shared, _)) = facegood("viewer_facegood") else { return };
-    if !gpu_available() {
+    if !common::gpu_available(1) {
         return;
     }
     let options = talkface::ui::ViewerOptions {
@@ -395,7 +384,7 @@ fn the_viewer_poses_a_blendshape_corpus_by_weights() {
 fn render_poses_the_face_by_predicted_weights() {
     use talkface::corpus::HoldOut;
     let Some((shared, c)) = facegood("render_predicted") else { return };
-    if !gpu_available() {
+    if !common::gpu_available(1) {
         return;
     }
     let dir = tempfile::tempdir().unwrap();

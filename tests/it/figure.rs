@@ -14,37 +14,15 @@ use std::path::{Path, PathBuf};
 use egui_kittest::kittest::Queryable;
 use egui_kittest::Harness;
 use talkface::corpus::{Corpus, HoldOut};
-use talkface::model::{Estimator, FaceModel, Quiet, TrainParams};
+use talkface::model::{Estimator, FaceModel};
 use talkface::render::Image;
-use talkface::synth::{self, SynthParams};
 use talkface::ui::figure::{r_text, Figure2, Figure2Settings, Table3Bars};
 use talkface::ui::session::{test_set_scores, UtteranceView};
 
 const ID: &str = "spk1_s01_t3";
 
-fn gpu_available() -> bool {
-    match talkface::render::Renderer::headless(1) {
-        Ok(_) => true,
-        Err(e) => {
-            assert!(!std::env::var("TALKFACE_REQUIRE_RENDER").is_ok_and(|v| v == "1"), "{e}");
-            eprintln!("SKIPPED: {e}");
-            false
-        }
-    }
-}
-
-/// A small synthetic corpus and one trained model: (corpus dir, model path).
 fn setup(dir: &Path) -> (PathBuf, PathBuf) {
-    let params = SynthParams { speakers: 1, sentences: 2, takes: 3, ..SynthParams::default() };
-    let c = dir.join("corpus");
-    synth::write_corpus(&synth::generate(&params).unwrap(), &c, false).unwrap();
-    let corpus = Corpus::open(&c).unwrap();
-    let f = talkface::features::FeatureConfig { frame_rate_hz: corpus.frame_rate_hz, ..Default::default() };
-    let data = talkface::pipeline::SpeakerData::load(&corpus, &corpus.speakers()[0], &f, HoldOut::Largest).unwrap();
-    let model = TrainParams::default().fit(&data.train_set().unwrap(), &Quiet).unwrap();
-    let m = dir.join("m.tfmodel");
-    model.save(&m).unwrap();
-    (c, m)
+    common::synth_corpus_and_model(dir, "m.tfmodel")
 }
 
 fn load_view(c: &Path, m: &Path) -> (UtteranceView, Vec<talkface::eval::EstimatorResult>) {
@@ -79,7 +57,7 @@ fn ink(img: &Image, y0: u32, y1: u32) -> (usize, usize) {
 
 #[test]
 fn figure_command_writes_the_papers_figure() {
-    if !gpu_available() {
+    if !common::gpu_available(1) {
         return;
     }
     let dir = tempfile::tempdir().unwrap();
@@ -132,7 +110,7 @@ fn figure_command_writes_the_papers_figure() {
 
 #[test]
 fn figure_command_errors_name_the_file() {
-    if !gpu_available() {
+    if !common::gpu_available(1) {
         return;
     }
     let dir = tempfile::tempdir().unwrap();
@@ -171,7 +149,7 @@ fn figure_command_errors_name_the_file() {
 
 #[test]
 fn offscreen_egui_keeps_srgb_colours() {
-    if !gpu_available() {
+    if !common::gpu_available(1) {
         return;
     }
     let gpu = talkface::render::GpuContext::new_headless().unwrap();
@@ -226,7 +204,7 @@ fn panel_harness(view: UtteranceView) -> Harness<'static, PanelState> {
 
 #[test]
 fn figure2_panel_labels_drag_and_snapshot() {
-    if !gpu_available() {
+    if !common::gpu_available(1) {
         return;
     }
     let dir = tempfile::tempdir().unwrap();
@@ -276,7 +254,7 @@ fn figure2_panel_labels_drag_and_snapshot() {
 
 #[test]
 fn clicking_the_middle_of_the_waveform_seeks_to_half_the_duration() {
-    if !gpu_available() {
+    if !common::gpu_available(1) {
         return;
     }
     let dir = tempfile::tempdir().unwrap();
@@ -304,7 +282,7 @@ fn clicking_the_middle_of_the_waveform_seeks_to_half_the_duration() {
 
 #[test]
 fn the_column_picker_adds_and_removes_trajectories() {
-    if !gpu_available() {
+    if !common::gpu_available(1) {
         return;
     }
     let dir = tempfile::tempdir().unwrap();
@@ -332,7 +310,7 @@ fn the_column_picker_adds_and_removes_trajectories() {
 
 #[test]
 fn table3_bars_panel() {
-    if !gpu_available() {
+    if !common::gpu_available(1) {
         return;
     }
     let dir = tempfile::tempdir().unwrap();
@@ -429,7 +407,7 @@ fn ten_minute_utterance_stays_interactive() {
     }
     println!("Figure 2 panel, 900x760 points, 10 min utterance: {report} per frame");
     h.state_mut().fig.settings.view_s = None;
-    if !gpu_available() {
+    if !common::gpu_available(1) {
         return;
     }
     let gpu = talkface::render::GpuContext::new_headless().unwrap();

@@ -6,36 +6,10 @@
 use crate::common;
 
 use std::ffi::OsStr;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
-use talkface::corpus::{Corpus, HoldOut};
-use talkface::model::{Quiet, TrainParams};
-use talkface::synth::{self, SynthParams};
-
-fn gpu_available() -> bool {
-    match talkface::render::Renderer::headless(4) {
-        Ok(_) => true,
-        Err(e) => {
-            assert!(!std::env::var("TALKFACE_REQUIRE_RENDER").is_ok_and(|v| v == "1"), "{e}");
-            eprintln!("SKIPPED: {e}");
-            false
-        }
-    }
-}
-
-/// A small synthetic corpus and one trained model: (corpus dir, model path).
-fn setup(dir: &Path) -> (std::path::PathBuf, std::path::PathBuf) {
-    let params = SynthParams { speakers: 1, sentences: 2, takes: 3, ..SynthParams::default() };
-    let c = dir.join("corpus");
-    synth::write_corpus(&synth::generate(&params).unwrap(), &c, false).unwrap();
-    let corpus = Corpus::open(&c).unwrap();
-    let mut f = talkface::features::FeatureConfig::default();
-    f.frame_rate_hz = corpus.frame_rate_hz;
-    let data = talkface::pipeline::SpeakerData::load(&corpus, &corpus.speakers()[0], &f, HoldOut::Largest).unwrap();
-    let model = TrainParams::default().fit(&data.train_set().unwrap(), &Quiet).unwrap();
-    let m = dir.join("m.tfmodel");
-    model.save(&m).unwrap();
-    (c, m)
+fn setup(dir: &Path) -> (PathBuf, PathBuf) {
+    common::synth_corpus_and_model(dir, "m.tfmodel")
 }
 
 fn run(args: &[&OsStr]) -> (i32, String, String) {
@@ -44,7 +18,7 @@ fn run(args: &[&OsStr]) -> (i32, String, String) {
 
 #[test]
 fn renders_frames_and_sequences() {
-    if !gpu_available() {
+    if !common::gpu_available(4) {
         return;
     }
     let dir = tempfile::tempdir().unwrap();
@@ -88,7 +62,7 @@ fn renders_frames_and_sequences() {
 
 #[test]
 fn bad_render_inputs() {
-    if !gpu_available() {
+    if !common::gpu_available(4) {
         return;
     }
     let dir = tempfile::tempdir().unwrap();

@@ -17,30 +17,8 @@ use talkface::synth::{self, SynthParams};
 use talkface::ui::state::FaceLayout;
 use talkface::ui::{TalkfaceApp, ViewerOptions};
 
-fn gpu_ok() -> bool {
-    match talkface::render::Renderer::headless(1) {
-        Ok(_) => true,
-        Err(e) => {
-            assert!(!std::env::var("TALKFACE_REQUIRE_RENDER").is_ok_and(|v| v == "1"), "{e}");
-            eprintln!("SKIPPED: {e}");
-            false
-        }
-    }
-}
-
-/// A small synthetic corpus with one trained model.
 fn setup(dir: &Path) -> (PathBuf, PathBuf) {
-    let params = SynthParams { speakers: 1, sentences: 2, takes: 3, ..SynthParams::default() };
-    let c = dir.join("corpus");
-    synth::write_corpus(&synth::generate(&params).unwrap(), &c, false).unwrap();
-    let corpus = Corpus::open(&c).unwrap();
-    let mut f = talkface::features::FeatureConfig::default();
-    f.frame_rate_hz = corpus.frame_rate_hz;
-    let data = talkface::pipeline::SpeakerData::load(&corpus, "spk1", &f, HoldOut::Largest).unwrap();
-    let model = TrainParams::default().fit(&data.train_set().unwrap(), &Quiet).unwrap();
-    let m = dir.join("spk1.tfmodel");
-    model.save(&m).unwrap();
-    (c, m)
+    common::synth_corpus_and_model(dir, "spk1.tfmodel")
 }
 
 fn harness<'a>(corpus: &Path, model: &Path) -> Harness<'a, TalkfaceApp> {
@@ -62,7 +40,7 @@ fn harness<'a>(corpus: &Path, model: &Path) -> Harness<'a, TalkfaceApp> {
 
 #[test]
 fn app_snapshot_mid_utterance() {
-    if !gpu_ok() {
+    if !common::gpu_available(1) {
         return;
     }
     let dir = tempfile::tempdir().unwrap();
@@ -91,7 +69,7 @@ fn app_snapshot_mid_utterance() {
 
 #[test]
 fn play_scrub_layout_utterance_and_step() {
-    if !gpu_ok() {
+    if !common::gpu_available(1) {
         return;
     }
     let dir = tempfile::tempdir().unwrap();
@@ -144,7 +122,7 @@ fn play_scrub_layout_utterance_and_step() {
 /// paper's two and ridge, mlp, tcn), and the chosen one is drawn.
 #[test]
 fn panes_can_show_any_trained_estimator() {
-    if !gpu_ok() {
+    if !common::gpu_available(1) {
         return;
     }
     use talkface::model::Estimator;
@@ -233,7 +211,7 @@ fn a_face_view_that_cannot_draw_says_why_and_the_rest_works() {
 /// sensors are named over the face instead of ending the view.
 #[test]
 fn a_real_corpus_without_a_model_is_placed_with_its_orientation() {
-    if !gpu_ok() {
+    if !common::gpu_available(1) {
         return;
     }
     let Some(shared) = common::shared_dir("viewer") else { return };

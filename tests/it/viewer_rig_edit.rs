@@ -20,17 +20,6 @@ use talkface::synth::{self, SynthParams};
 use talkface::ui::state::State;
 use talkface::ui::{TalkfaceApp, ViewerOptions};
 
-fn gpu_ok() -> bool {
-    match talkface::render::Renderer::headless(1) {
-        Ok(_) => true,
-        Err(e) => {
-            assert!(!std::env::var("TALKFACE_REQUIRE_RENDER").is_ok_and(|v| v == "1"), "{e}");
-            eprintln!("SKIPPED: {e}");
-            false
-        }
-    }
-}
-
 /// A one-speaker synthetic corpus (no model: the measured face alone).
 fn corpus(dir: &Path) -> PathBuf {
     let params = SynthParams { speakers: 1, sentences: 1, takes: 2, ..SynthParams::default() };
@@ -59,7 +48,7 @@ fn menu_toggle(h: &mut Harness<'_, TalkfaceApp>, item: &str) {
 
 #[test]
 fn labels_toggle_from_the_view_menu() {
-    if !gpu_ok() {
+    if !common::gpu_available(1) {
         return;
     }
     let dir = tempfile::tempdir().unwrap();
@@ -118,7 +107,7 @@ fn drag(h: &mut Harness<'_, TalkfaceApp>, from: egui::Pos2, to: egui::Pos2) {
 
 #[test]
 fn drag_a_marker_onto_the_skin_and_save_the_rig_file() {
-    if !gpu_ok() {
+    if !common::gpu_available(1) {
         return;
     }
     let dir = tempfile::tempdir().unwrap();
