@@ -47,16 +47,6 @@ pub struct FigureArgs {
     pub force: bool,
 }
 
-fn parse_size(s: &str) -> anyhow::Result<(u32, u32)> {
-    let (w, h) = s.split_once(['x', 'X']).with_context(|| format!("--size `{s}`: expected WIDTHxHEIGHT"))?;
-    let w: u32 = w.trim().parse().with_context(|| format!("--size `{s}`: bad width"))?;
-    let h: u32 = h.trim().parse().with_context(|| format!("--size `{s}`: bad height"))?;
-    if !(64..=8192).contains(&w) || !(64..=8192).contains(&h) {
-        bail!("--size `{s}`: each side must be 64..=8192 pixels");
-    }
-    Ok((w, h))
-}
-
 fn parse_range(s: &str) -> anyhow::Result<[f64; 2]> {
     let (a, b) = s.split_once(':').with_context(|| format!("--range `{s}`: expected START:END in seconds"))?;
     let a: f64 = a.trim().parse().with_context(|| format!("--range `{s}`: bad start"))?;
@@ -82,7 +72,7 @@ fn model_path(path: &Path, speaker: &str) -> anyhow::Result<PathBuf> {
 
 pub fn run(args: FigureArgs) -> anyhow::Result<ExitCode> {
     super::refuse_overwrite(&args.out, args.force)?;
-    let (width, height) = parse_size(&args.size)?;
+    let (width, height) = super::parse_size(&args.size, 64)?;
     if !(args.scale.is_finite() && (0.25..=8.0).contains(&args.scale)) {
         bail!("--scale {}: must be in 0.25..=8", args.scale);
     }

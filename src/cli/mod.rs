@@ -181,3 +181,16 @@ impl log::Log for Tee {
         self.0.flush();
     }
 }
+
+/// `--size WIDTHxHEIGHT` in pixels (or points), each side `min_side..=8192`:
+/// render and rig take 16, a figure 64, the viewer's window 200.
+pub(crate) fn parse_size(s: &str, min_side: u32) -> anyhow::Result<(u32, u32)> {
+    use anyhow::Context;
+    let (w, h) = s.split_once(['x', 'X']).with_context(|| format!("--size `{s}`: expected WIDTHxHEIGHT, e.g. 1280x800"))?;
+    let w: u32 = w.trim().parse().with_context(|| format!("--size `{s}`: bad width"))?;
+    let h: u32 = h.trim().parse().with_context(|| format!("--size `{s}`: bad height"))?;
+    if !(min_side..=8192).contains(&w) || !(min_side..=8192).contains(&h) {
+        anyhow::bail!("--size `{s}`: each side must be {min_side}..=8192");
+    }
+    Ok((w, h))
+}

@@ -16,7 +16,7 @@ use talkface::mesh::{default_face, CpuMesh};
 use talkface::model::FaceModel;
 use talkface::render::{Camera, MeshPose, Pane, Renderer, Scene};
 
-use super::render_cmd::{parse_size, select_columns, to_track, Layout, RenderArgs};
+use super::render_cmd::{select_columns, to_track, Layout, RenderArgs};
 
 /// True when the face should be posed by weights: the model's units are
 /// weights, or (without a model) the corpus's are, or (without a corpus
@@ -37,7 +37,7 @@ pub(crate) fn run(
     measured: Option<&Track>,
     corpus: Option<&Corpus>,
 ) -> anyhow::Result<ExitCode> {
-    let (width, height) = parse_size(&args.size)?;
+    let (width, height) = super::parse_size(&args.size, 16)?;
     let columns = match (model, measured) {
         (Some(m), _) => m.columns.clone(),
         (None, Some(t)) => t.columns.clone(),

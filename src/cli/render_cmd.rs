@@ -80,16 +80,6 @@ pub struct RenderArgs {
     pub no_rig_file: bool,
 }
 
-pub(crate) fn parse_size(s: &str) -> anyhow::Result<(u32, u32)> {
-    let (w, h) = s.split_once(['x', 'X']).with_context(|| format!("--size `{s}`: expected WIDTHxHEIGHT"))?;
-    let w: u32 = w.trim().parse().with_context(|| format!("--size `{s}`: bad width"))?;
-    let h: u32 = h.trim().parse().with_context(|| format!("--size `{s}`: bad height"))?;
-    if w < 16 || h < 16 || w > 8192 || h > 8192 {
-        bail!("--size `{s}`: each side must be 16..=8192 pixels");
-    }
-    Ok((w, h))
-}
-
 /// One source of face vectors on its own timeline.
 struct Source {
     name: &'static str,
@@ -147,7 +137,7 @@ fn profile_camera(front: Camera, sites_m: &[[f32; 3]]) -> Camera {
 }
 
 pub fn run(args: RenderArgs) -> anyhow::Result<ExitCode> {
-    let (width, height) = parse_size(&args.size)?;
+    let (width, height) = super::parse_size(&args.size, 16)?;
     let (mesh, landmarks): (CpuMesh, _) = match &args.mesh {
         Some(p) => default_face::load_mesh(p, args.landmarks.as_deref())?,
         None => {

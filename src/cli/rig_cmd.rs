@@ -156,7 +156,7 @@ fn draw(args: &RigArgs, corpus: &Corpus, sn: &SpeakerNeutral, mesh: &talkface::m
     use talkface::mesh::rig::opening::OpeningSearch;
     use talkface::render::{Camera, CutAway, MeshPose, Renderer};
     use talkface::ui::rig_sheet::{SheetRow, rig_sheet_image};
-    let (w, h) = super::render_cmd::parse_size(&args.size)?;
+    let (w, h) = super::parse_size(&args.size, 16)?;
     let renderer = Renderer::headless(4)?;
     let gpu = renderer.upload(mesh, 1, None)?;
     let target = renderer.target(w, h)?;

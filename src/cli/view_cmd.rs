@@ -57,16 +57,6 @@ pub fn model_files(paths: &[PathBuf]) -> anyhow::Result<Vec<PathBuf>> {
     Ok(out)
 }
 
-/// "1280x800" as points.
-fn parse_size(text: &str) -> anyhow::Result<[f32; 2]> {
-    let (w, h) = text.split_once(['x', 'X']).ok_or_else(|| anyhow::anyhow!("--size {text}: expected WIDTHxHEIGHT, e.g. 1280x800"))?;
-    let side = |v: &str| v.trim().parse::<f32>().ok().filter(|v| v.is_finite() && (200.0..=8192.0).contains(v));
-    match (side(w), side(h)) {
-        (Some(w), Some(h)) => Ok([w, h]),
-        _ => anyhow::bail!("--size {text}: each side must be a number from 200 to 8192"),
-    }
-}
-
 pub fn run(args: ViewArgs) -> anyhow::Result<ExitCode> {
     if args.audio.is_some() && args.model.is_empty() {
         anyhow::bail!("--audio needs --model (the estimates come from a trained model)");
@@ -79,7 +69,7 @@ pub fn run(args: ViewArgs) -> anyhow::Result<ExitCode> {
         mesh: args.mesh,
         muted: args.muted || args.bench_frames.is_some(),
         bench_frames: args.bench_frames,
-        window_size: args.size.as_deref().map(parse_size).transpose()?,
+        window_size: args.size.as_deref().map(|s| super::parse_size(s, 200).map(|(w, h)| [w as f32, h as f32])).transpose()?,
         hide: talkface::ui::Hidden::parse(&args.hide).map_err(anyhow::Error::msg)?,
     };
     talkface::ui::run_viewer(options).map_err(anyhow::Error::msg)?;
