@@ -16,7 +16,7 @@ use talkface::mesh::{default_face, CpuMesh};
 use talkface::model::FaceModel;
 use talkface::render::{Camera, MeshPose, Pane, Renderer, Scene};
 
-use super::render_cmd::{select_columns, to_track, Layout, RenderArgs};
+use super::render_cmd::{frame_times, select_columns, to_track, Layout, RenderArgs};
 
 /// True when the face should be posed by weights: the model's units are
 /// weights, or (without a model) the corpus's are, or (without a corpus
@@ -108,17 +108,4 @@ pub(crate) fn run(
         poser.map.unmapped.len()
     );
     Ok(ExitCode::SUCCESS)
-}
-
-/// The times to draw: every 1/60 s with --all, --time, else --frame N of the timeline.
-fn frame_times(args: &RenderArgs, timeline: &[f64]) -> anyhow::Result<Vec<f64>> {
-    Ok(if args.all {
-        let end = timeline.last().copied().unwrap_or(0.0);
-        (0..).map(|k| k as f64 / 60.0).take_while(|t| *t <= end + 1e-9).collect()
-    } else if let Some(t) = args.time {
-        vec![t]
-    } else {
-        let n = args.frame.unwrap_or(0);
-        vec![*timeline.get(n).with_context(|| format!("--frame {n}: the timeline has {} frames", timeline.len()))?]
-    })
 }

@@ -209,16 +209,7 @@ pub fn run(args: RenderArgs) -> anyhow::Result<ExitCode> {
     if let talkface::mesh::rig::RigMethod::RigFile { path, markers, .. } = &animator.rig.method {
         eprintln!("talkface: rig file: {} ({} markers)", path.display(), markers.len());
     }
-    // Frames to draw.
-    let times: Vec<f64> = if args.all {
-        let end = timeline.last().copied().unwrap_or(0.0);
-        (0..).map(|k| k as f64 / 60.0).take_while(|t| *t <= end + 1e-9).collect()
-    } else if let Some(t) = args.time {
-        vec![t]
-    } else {
-        let n = args.frame.unwrap_or(0);
-        vec![*timeline.get(n).with_context(|| format!("--frame {n}: the timeline has {} frames", timeline.len()))?]
-    };
+    let times = frame_times(&args, &timeline)?;
     let resampled: Vec<Track> = sources.iter().map(|s| s.track.resample_at(&times)).collect();
     let renderer = Renderer::headless(4)?;
     let panes_needed = if args.layout == Layout::Side { sources.len() } else { 1 };
@@ -289,4 +280,17 @@ pub fn run(args: RenderArgs) -> anyhow::Result<ExitCode> {
         args.mesh.as_ref().map(|p| p.display().to_string()).unwrap_or_else(|| default_face::NAME.into())
     );
     Ok(ExitCode::SUCCESS)
+}
+
+/// The times to draw: every 1/60 s with --all, --time, else --frame N of the timeline.
+pub(super) fn frame_times(args: &RenderArgs, timeline: &[f64]) -> anyhow::Result<Vec<f64>> {
+    Ok(if args.all {
+        let end = timeline.last().copied().unwrap_or(0.0);
+        (0..).map(|k| k as f64 / 60.0).take_while(|t| *t <= end + 1e-9).collect()
+    } else if let Some(t) = args.time {
+        vec![t]
+    } else {
+        let n = args.frame.unwrap_or(0);
+        vec![*timeline.get(n).with_context(|| format!("--frame {n}: the timeline has {} frames", timeline.len()))?]
+    })
 }

@@ -64,10 +64,7 @@ impl BlendFace {
                 panes.push(Pane { pose: MeshPose::Neutral, markers: vec![] });
             }
         }
-        let mut camera = self.camera;
-        camera.yaw = state.camera_yaw;
-        camera.pitch = state.camera_pitch;
-        camera.distance_m = self.camera.distance_m / state.camera_zoom.max(0.05);
+        let camera = super::face_view::state_camera(self.camera, state);
         Ok(Scene {
             panes,
             camera,

@@ -92,6 +92,11 @@ struct DrawnMarkers {
     panes: Vec<Vec<[f32; 3]>>,
 }
 
+/// The framing camera turned and zoomed as the viewer's settings say.
+pub(super) fn state_camera(framing: Camera, state: &State) -> Camera {
+    Camera { yaw: state.camera_yaw, pitch: state.camera_pitch, distance_m: framing.distance_m / state.camera_zoom.max(0.05), ..framing }
+}
+
 /// The cut-away toggle of the face view (View menu; persisted in [`State::cutaway`]).
 pub fn cutaway_toggle(ui: &mut egui::Ui, state: &mut State) {
     ui.checkbox(&mut state.cutaway, "cut-away")
@@ -267,10 +272,7 @@ impl FaceView {
         if state.layout == FaceLayout::Overlay || panes.is_empty() {
             panes = vec![Pane { pose: overlay_pose.unwrap_or(MeshPose::Neutral), markers: clouds }];
         }
-        let mut camera = rigged.camera;
-        camera.yaw = state.camera_yaw;
-        camera.pitch = state.camera_pitch;
-        camera.distance_m = rigged.camera.distance_m / state.camera_zoom.max(0.05);
+        let camera = state_camera(rigged.camera, state);
         Ok(Scene {
             panes,
             camera,
@@ -455,10 +457,7 @@ impl FaceView {
         let n = available_sources(view, &state.panes).len().max(1);
         let n = if state.layout == FaceLayout::Overlay { 1 } else { n };
         let cloud = MarkerCloud { positions_m: rigged.animator.rig.sites_m(), style: Palette::MEASURED };
-        let mut camera = rigged.camera;
-        camera.yaw = state.camera_yaw;
-        camera.pitch = state.camera_pitch;
-        camera.distance_m = rigged.camera.distance_m / state.camera_zoom.max(0.05);
+        let camera = state_camera(rigged.camera, state);
         Ok(Scene {
             panes: (0..n).map(|_| Pane { pose: MeshPose::Neutral, markers: vec![cloud.clone()] }).collect(),
             camera,
