@@ -206,13 +206,13 @@ impl Study {
     /// The row against its speaker's paper neural row (LSP), paired over
     /// the held-out takes both scored: None for that row itself, without it,
     /// or without a take in common.
-    pub fn vs_paper_neural(&self, row: &StudyRow) -> Option<crate::stats::Paired> {
+    pub fn vs_paper_neural(&self, row: &StudyRow) -> Option<crate::eval::stats::Paired> {
         let paper = self.paper_neural(&row.result.speaker)?;
         if std::ptr::eq(paper, row) {
             return None;
         }
         let (a, b) = eval::paired_globals(&row.result, &paper.result);
-        crate::stats::paired(&a, &b)
+        crate::eval::stats::paired(&a, &b)
     }
 
     /// One table: speaker, features, estimator, context, K, takes, train

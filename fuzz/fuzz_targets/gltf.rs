@@ -6,7 +6,7 @@
 use std::path::Path;
 
 use libfuzzer_sys::fuzz_target;
-use talkface::mesh::{gltf, gltf_check};
+use talkface::mesh::io::{gltf, gltf_check};
 
 fuzz_target!(|data: &[u8]| {
     let path = Path::new("fuzz.glb");

@@ -5,7 +5,7 @@
 use std::path::Path;
 
 use libfuzzer_sys::fuzz_target;
-use talkface::mesh::obj;
+use talkface::mesh::io::obj;
 
 fuzz_target!(|data: &[u8]| {
     let text = String::from_utf8_lossy(data);

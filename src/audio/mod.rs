@@ -53,6 +53,9 @@
 use std::io::Read;
 use std::path::{Path, PathBuf};
 
+#[cfg(feature = "playback")]
+pub mod playback;
+pub mod waveform;
 pub mod wav;
 pub use wav::WavBlocks;
 

@@ -358,8 +358,8 @@ fn bench_model(frames: usize, epochs: usize, repeat: usize, no_reference: bool) 
 /// the device is playing.
 #[cfg(feature = "viewer")]
 fn bench_playback(secs: f64) -> anyhow::Result<ExitCode> {
-    use talkface::ui::clock::{Clock, TimeSource};
-    use talkface::ui::playback::Playback;
+    use talkface::session::clock::{Clock, TimeSource};
+    use talkface::audio::playback::Playback;
     let mut playback = Playback::open();
     if let Some(reason) = &playback.muted_reason {
         println!("bench playback: {reason}; nothing to measure (no audio device)");

@@ -1,6 +1,6 @@
 //! `talkface rig` for a blendshape corpus (`units = "weight"`): which morph
 //! target of the mesh each channel drives, with its factor, or why it drives
-//! none ([`talkface::mesh::blendshapes`]).
+//! none ([`talkface::animate::blendshapes`]).
 
 use std::path::Path;
 use std::process::ExitCode;
@@ -8,7 +8,7 @@ use std::process::ExitCode;
 use anyhow::Context;
 
 use talkface::corpus::Corpus;
-use talkface::mesh::blendshapes::BlendMap;
+use talkface::animate::blendshapes::BlendMap;
 use talkface::mesh::CpuMesh;
 
 /// Prints the table (and writes it as JSON to `json`).

@@ -10,10 +10,10 @@ use std::time::Instant;
 
 use anyhow::{Context, bail};
 
-use talkface::mesh::deform::{DeformOptions, Deformer, MorphFitOptions, MorphFitter};
-use talkface::mesh::gltf;
-use talkface::mesh::landmarks::Landmarks;
-use talkface::mesh::rig::{MarkerLayout, Rig, RigOptions, RigState};
+use talkface::animate::deform::{DeformOptions, Deformer, MorphFitOptions, MorphFitter};
+use talkface::mesh::io::gltf;
+use talkface::mesh::io::landmarks::Landmarks;
+use talkface::animate::rig::{MarkerLayout, Rig, RigOptions, RigState};
 use talkface::synth::{MARKERS, NEUTRAL_MM};
 
 /// Frames timed per configuration.
@@ -56,11 +56,11 @@ pub fn bench_deform(mesh_path: &Path) -> anyhow::Result<()> {
     let (Some(rig), Some(deformer)) = (rig, deformer) else { bail!("no precompute run") };
     let stats = deformer.stats();
     let method = match &rig.method {
-        talkface::mesh::rig::RigMethod::Landmarks { path } => format!("landmarks {}", path.display()),
-        talkface::mesh::rig::RigMethod::Procrustes { matched, .. } => format!("Procrustes on {} names", matched.len()),
-        talkface::mesh::rig::RigMethod::Cloud => "cloud alignment".to_string(),
-        talkface::mesh::rig::RigMethod::Sites { fit, anchors, .. } => format!("sites ({fit} on {} anchors)", anchors.len()),
-        talkface::mesh::rig::RigMethod::RigFile { markers, .. } => format!("rig file ({} markers)", markers.len()),
+        talkface::animate::rig::RigMethod::Landmarks { path } => format!("landmarks {}", path.display()),
+        talkface::animate::rig::RigMethod::Procrustes { matched, .. } => format!("Procrustes on {} names", matched.len()),
+        talkface::animate::rig::RigMethod::Cloud => "cloud alignment".to_string(),
+        talkface::animate::rig::RigMethod::Sites { fit, anchors, .. } => format!("sites ({fit} on {} anchors)", anchors.len()),
+        talkface::animate::rig::RigMethod::RigFile { markers, .. } => format!("rig file ({} markers)", markers.len()),
     };
     println!(
         "bench deform: {} — {} vertices, {} triangles, {} primitives; {} markers (rig: {method})",

@@ -155,7 +155,7 @@ pub fn run(args: DemoArgs) -> anyhow::Result<ExitCode> {
             return Err(anyhow::Error::new(e).context("no viewer, Figure 2 or frames"));
         }
         let fig = out.join(format!("fig2_{}.png", u.id));
-        let view = talkface::ui::session::UtteranceView::from_corpus(&corpus, &u.id, Some(model), HoldOut::Largest)?;
+        let view = talkface::session::UtteranceView::from_corpus(&corpus, &u.id, Some(model), HoldOut::Largest)?;
         match talkface::ui::figure_png(&view, 1600, 1000) {
             Ok(img) => {
                 img.write_png(&fig)?;

@@ -11,7 +11,7 @@ use clap::Args;
 use talkface::corpus::{Corpus, HoldOut};
 use talkface::model::FaceModel;
 use talkface::ui::figure::{default_columns, figure2_image, Figure2Settings};
-use talkface::ui::session::UtteranceView;
+use talkface::session::UtteranceView;
 
 #[derive(Debug, Args)]
 pub struct FigureArgs {

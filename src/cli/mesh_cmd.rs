@@ -4,7 +4,9 @@ use std::process::ExitCode;
 use anyhow::{Context, bail};
 use clap::{Args, Subcommand};
 
-use talkface::mesh::{self, CpuMesh, gltf, gltf_check, obj, preview};
+use talkface::mesh::io::{gltf, gltf_check, obj};
+use talkface::mesh::CpuMesh;
+use talkface::preview;
 
 #[derive(Debug, Args)]
 pub struct MeshArgs {
@@ -147,11 +149,11 @@ fn procedural(a: ProceduralArgs) -> anyhow::Result<ExitCode> {
     let landmarks = a.landmarks.clone().unwrap_or_else(|| landmarks_path_for(&a.out));
     super::refuse_overwrite(&a.out, a.force)?;
     super::refuse_overwrite(&landmarks, a.force)?;
-    let head = mesh::procedural::write(&a.out, &landmarks)?;
+    let head = talkface::synth::procedural::write(&a.out, &landmarks)?;
     let size = std::fs::metadata(&a.out).map(|m| m.len()).unwrap_or(0);
     eprintln!("{}: {}, {} bytes ({:.1} s)", a.out.display(), summary(&head.mesh), size, t.elapsed().as_secs_f64());
     for m in &head.landmarks.markers {
-        let target = mesh::procedural::MARKER_SITES.iter().find(|s| s.0 == m.name).map(|s| s.2).unwrap_or(m.position_m);
+        let target = talkface::synth::procedural::MARKER_SITES.iter().find(|s| s.0 == m.name).map(|s| s.2).unwrap_or(m.position_m);
         let d: f32 = (0..3).map(|k| (m.position_m[k] - target[k]).powi(2)).sum::<f32>().sqrt();
         eprintln!("  marker {:<18} vertex {:>6}  {:.1} mm from the ICT site", m.name, m.vertex, d * 1000.0);
     }
@@ -204,7 +206,7 @@ fn preview_cmd(a: PreviewArgs) -> anyhow::Result<ExitCode> {
         };
         views.push(preview::render(&posed, &opts));
     }
-    let image = preview::Image::side_by_side(&views);
+    let image = talkface::image::Image::side_by_side(&views);
     image.write_png(&a.out)?;
     eprintln!("{}: {}x{} ({} view{})", a.out.display(), image.width, image.height, views.len(), if views.len() == 1 { "" } else { "s" });
     Ok(ExitCode::SUCCESS)

@@ -8,10 +8,11 @@ use std::time::Instant;
 
 use anyhow::Context;
 
-use talkface::mesh::deform::{DeformOptions, Deformer};
-use talkface::mesh::landmarks::Landmarks;
-use talkface::mesh::rig::{MarkerLayout, Rig, RigOptions, RigState};
-use talkface::mesh::{default_face, CpuMesh};
+use talkface::animate::deform::{DeformOptions, Deformer};
+use talkface::mesh::io::landmarks::Landmarks;
+use talkface::animate::rig::{MarkerLayout, Rig, RigOptions, RigState};
+use talkface::mesh::CpuMesh;
+use talkface::synth::default_face;
 use talkface::render::{Camera, MarkerCloud, MeshPose, Palette, Pane, Renderer, Scene};
 
 const WARMUP: usize = 5;

@@ -1,6 +1,6 @@
 //! `talkface render` for a blendshape corpus (`units = "weight"`): the face
 //! is posed by morph weights made from the channel values
-//! ([`talkface::mesh::blendshapes`]), measured and estimated alike, instead
+//! ([`talkface::animate::blendshapes`]), measured and estimated alike, instead
 //! of by the marker rig. No markers are drawn (there are none).
 
 use std::collections::BTreeMap;
@@ -11,8 +11,9 @@ use nalgebra::DMatrix;
 
 use talkface::corpus::{Corpus, Track};
 use talkface::features::FrameTimes;
-use talkface::mesh::blendshapes::{is_weight_units, BlendPoser};
-use talkface::mesh::{default_face, CpuMesh};
+use talkface::animate::blendshapes::{is_weight_units, BlendPoser};
+use talkface::mesh::CpuMesh;
+use talkface::synth::default_face;
 use talkface::model::FaceModel;
 use talkface::render::{Camera, MeshPose, Pane, Renderer, Scene};
 

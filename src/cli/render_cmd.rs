@@ -11,8 +11,9 @@ use nalgebra::DMatrix;
 use talkface::animate::{Animator, DeformMode, Pose};
 use talkface::corpus::{tracks, Track};
 use talkface::features::FrameTimes;
-use talkface::mesh::rig::{MarkerLayout, RigOptions};
-use talkface::mesh::{default_face, CpuMesh};
+use talkface::animate::rig::{MarkerLayout, RigOptions};
+use talkface::mesh::CpuMesh;
+use talkface::synth::default_face;
 use talkface::model::FaceModel;
 use talkface::render::{Camera, CutAway, MarkerCloud, MeshPose, Palette, Pane, Renderer, Scene};
 
@@ -143,7 +144,7 @@ pub fn run(args: RenderArgs) -> anyhow::Result<ExitCode> {
         None => {
             let (m, l) = default_face::load()?;
             let l = match &args.landmarks {
-                Some(p) => talkface::mesh::landmarks::Landmarks::load(p)?,
+                Some(p) => talkface::mesh::io::landmarks::Landmarks::load(p)?,
                 None => l,
             };
             (m, Some(l))
@@ -206,7 +207,7 @@ pub fn run(args: RenderArgs) -> anyhow::Result<ExitCode> {
     for note in &animator.rig.notes {
         eprintln!("talkface: note: {note}");
     }
-    if let talkface::mesh::rig::RigMethod::RigFile { path, markers, .. } = &animator.rig.method {
+    if let talkface::animate::rig::RigMethod::RigFile { path, markers, .. } = &animator.rig.method {
         eprintln!("talkface: rig file: {} ({} markers)", path.display(), markers.len());
     }
     let times = frame_times(&args, &timeline)?;

@@ -8,8 +8,8 @@ use anyhow::Context;
 use clap::Args;
 
 use talkface::corpus::Corpus;
-use talkface::mesh::default_face;
-use talkface::mesh::rig::{Rig, RigMethod, RigOptions, SpeakerNeutral};
+use talkface::synth::default_face;
+use talkface::animate::rig::{Rig, RigMethod, RigOptions, SpeakerNeutral};
 
 #[derive(Debug, Args)]
 pub struct RigArgs {
@@ -56,7 +56,7 @@ pub fn run(args: RigArgs) -> anyhow::Result<ExitCode> {
         None => {
             let (m, l) = default_face::load()?;
             let l = match &args.landmarks {
-                Some(p) => talkface::mesh::landmarks::Landmarks::load(p)?,
+                Some(p) => talkface::mesh::io::landmarks::Landmarks::load(p)?,
                 None => l,
             };
             (m, Some(l), default_face::NAME.to_string())
@@ -64,7 +64,7 @@ pub fn run(args: RigArgs) -> anyhow::Result<ExitCode> {
     };
     let corpus = Corpus::open(&args.corpus)?;
     // A blendshape corpus has no markers to place: its channel -> morph target table instead.
-    if talkface::mesh::blendshapes::is_weight_units(&corpus.units) {
+    if talkface::animate::blendshapes::is_weight_units(&corpus.units) {
         return super::blend_table::run(&corpus, &mesh, &mesh_name, args.speaker.as_deref(), args.json.as_deref(), args.out.as_deref());
     }
     let sn = SpeakerNeutral::of_corpus(&corpus, args.speaker.as_deref()).map_err(|e| anyhow::anyhow!("{e}"))?;
@@ -153,7 +153,7 @@ pub fn run(args: RigArgs) -> anyhow::Result<ExitCode> {
 #[cfg(feature = "viewer")]
 fn draw(args: &RigArgs, corpus: &Corpus, sn: &SpeakerNeutral, mesh: &talkface::mesh::CpuMesh, rig: &Rig, out: &std::path::Path) -> anyhow::Result<()> {
     use talkface::animate::{Animator, DeformMode, Pose};
-    use talkface::mesh::rig::opening::OpeningSearch;
+    use talkface::animate::rig::opening::OpeningSearch;
     use talkface::render::{Camera, CutAway, MeshPose, Renderer};
     use talkface::ui::rig_sheet::{SheetRow, rig_sheet_image};
     let (w, h) = super::parse_size(&args.size, 16)?;
@@ -218,7 +218,7 @@ fn off_skin_at(rig: &Rig, animator: &talkface::animate::Animator, pose: &talkfac
         .map(|m| match sensors.iter().position(|s| s.name == m.name) {
             Some(i) if i < pose.intraoral_m.len() => pose.intraoral_m[i],
             _ => {
-                let p = row.map(|r| talkface::mesh::rig::marker_xyz(&m.columns, r)).filter(|p| p.iter().all(|v| v.is_finite()));
+                let p = row.map(|r| talkface::animate::rig::marker_xyz(&m.columns, r)).filter(|p| p.iter().all(|v| v.is_finite()));
                 let p = p.unwrap_or(m.neutral);
                 rig.mesh_from_markers.apply_point(p).map(|v| v as f32)
             }

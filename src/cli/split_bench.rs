@@ -91,7 +91,7 @@ pub fn run(args: SplitBenchArgs) -> anyhow::Result<ExitCode> {
                         a.extend(va);
                         b.extend(vb);
                     }
-                    eval::comparison_cell(&talkface::stats::paired(&a, &b))
+                    eval::comparison_cell(&talkface::eval::stats::paired(&a, &b))
                 }
                 _ => String::new(),
             };

@@ -5,6 +5,7 @@
 //! CSV (C3D points in the corpus `units`, times from 0 at POINT:RATE).
 
 pub mod c3d;
+pub mod sites;
 pub mod tracks;
 
 use std::collections::{BTreeMap, HashMap};
@@ -179,13 +180,13 @@ pub struct Corpus {
     pub axes: String,
     /// The manifest's optional `orientation` (FORMAT.md v1.1) as the map
     /// from corpus axes to mesh axes (mesh +X = the speaker's left, +Y
-    /// superior, +Z anterior); see [`crate::mesh::sites::mesh_from_orientation`].
+    /// superior, +Z anterior); see [`crate::corpus::sites::mesh_from_orientation`].
     pub orientation: Option<[[f64; 3]; 3]>,
     /// The manifest's optional `[markers]` table: marker name -> site.
-    pub marker_sites: BTreeMap<String, crate::mesh::sites::Site>,
+    pub marker_sites: BTreeMap<String, crate::corpus::sites::Site>,
     /// The manifest's optional `[blendshapes]` table (a talkface extension):
-    /// channel -> morph target, see [`crate::mesh::blendshapes`].
-    pub blendshapes: BTreeMap<String, crate::mesh::blendshapes::Override>,
+    /// channel -> morph target, see [`crate::animate::blendshapes`].
+    pub blendshapes: BTreeMap<String, crate::animate::blendshapes::Override>,
     pub regions: Vec<Region>,
     pub utterances: Vec<Utterance>,
     /// Values that mean "not measured" in this corpus's tracks (the
@@ -375,7 +376,7 @@ impl Corpus {
             Some(o) => {
                 let r = o.get_ref();
                 Some(
-                    crate::mesh::sites::mesh_from_orientation(&r.x, &r.y, r.z.as_deref())
+                    crate::corpus::sites::mesh_from_orientation(&r.x, &r.y, r.z.as_deref())
                         .map_err(|m| err(o.span().start, format!("orientation: {m}")))?,
                 )
             }
@@ -383,8 +384,8 @@ impl Corpus {
         let mut marker_sites = BTreeMap::new();
         if let Some(m) = &raw.markers {
             for (name, site) in m.get_ref() {
-                let s = crate::mesh::sites::Site::parse(site).ok_or_else(|| {
-                    let all: Vec<&str> = crate::mesh::sites::Site::ALL.iter().map(|s| s.as_str()).collect();
+                let s = crate::corpus::sites::Site::parse(site).ok_or_else(|| {
+                    let all: Vec<&str> = crate::corpus::sites::Site::ALL.iter().map(|s| s.as_str()).collect();
                     err(m.span().start, format!("[markers]: {name} = \"{site}\" is not a site (sites: {})", all.join(", ")))
                 })?;
                 marker_sites.insert(name.clone(), s);
@@ -393,7 +394,7 @@ impl Corpus {
         let mut blendshapes = BTreeMap::new();
         if let Some(b) = &raw.blendshapes {
             for (channel, v) in b.get_ref() {
-                let o = crate::mesh::blendshapes::Override::from_toml(channel, v).map_err(|e| err(b.span().start, e.to_string()))?;
+                let o = crate::animate::blendshapes::Override::from_toml(channel, v).map_err(|e| err(b.span().start, e.to_string()))?;
                 blendshapes.insert(channel.clone(), o);
             }
         }

@@ -10,20 +10,7 @@
 //! Morph targets follow glTF: a target is a list of per-vertex deltas, and a
 //! mesh with weights `w` has positions `p + sum_t w[t] * dp[t]`.
 
-pub mod base64;
-pub mod blendshapes;
-pub mod default_face;
-pub mod deform;
-pub mod gltf;
-pub mod gltf_check;
-pub mod landmarks;
-pub mod obj;
-pub mod preview;
-pub mod procedural;
-pub mod pick;
-pub mod rig;
-pub mod rig_file;
-pub mod sites;
+pub mod io;
 
 use std::collections::HashMap;
 use std::path::PathBuf;

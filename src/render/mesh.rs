@@ -30,8 +30,8 @@ pub(crate) struct GpuPrimitive {
 }
 
 /// Sparse deformation weights for the GPU path (from
-/// [`crate::mesh::deform::Deformer::gpu_influences`]).
-pub use crate::mesh::deform::Influences as GpuInfluences;
+/// [`crate::animate::deform::Deformer::gpu_influences`]).
+pub use crate::animate::deform::Influences as GpuInfluences;
 
 /// A mesh on the GPU, with `panes` independent poses.
 pub struct GpuMesh {

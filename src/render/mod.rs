@@ -20,8 +20,9 @@ use wgpu::util::DeviceExt;
 pub use context::{one_line, scoped_on, ColorPath, ErrorLog, GpuCaps, GpuContext};
 pub use mesh::{GpuInfluences, GpuMesh};
 pub use pipelines::{FrameUniforms, MarkerInstance, MaterialUniforms};
-pub use target::{read_texture_rgba, Image, OffscreenTarget, COLOR_FORMAT, DEPTH_FORMAT, SAMPLES};
+pub use target::{read_texture_rgba, OffscreenTarget, COLOR_FORMAT, DEPTH_FORMAT, SAMPLES};
 
+use crate::image::Image;
 use crate::mesh::CpuMesh;
 
 #[derive(Debug, thiserror::Error)]
@@ -47,10 +48,8 @@ pub enum RenderError {
     Samples(u32),
     #[error("a {target}-sample target for a renderer made for {renderer} samples")]
     SampleMismatch { target: u32, renderer: u32 },
-    #[error("PNG: {0}")]
-    Png(String),
-    #[error("{path}: {error}")]
-    Io { path: std::path::PathBuf, error: std::io::Error },
+    #[error(transparent)]
+    Image(#[from] crate::image::ImageError),
 }
 
 /// How a marker cloud looks.

@@ -1,6 +1,7 @@
 //! Offscreen colour + depth targets and their readback to RGBA8 pixels.
 
 use super::{ColorPath, GpuContext, RenderError};
+use crate::image::Image;
 
 /// The colour format of targets where the adapter can view a texture in
 /// another format (sRGB, so shaders write linear light); see
@@ -164,50 +165,4 @@ pub fn read_texture_rgba(
     drop(data);
     buffer.unmap();
     Ok(Image { width, height, rgba })
-}
-
-/// An RGBA8 image (sRGB), rows top to bottom.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Image {
-    pub width: u32,
-    pub height: u32,
-    pub rgba: Vec<u8>,
-}
-
-impl Image {
-    /// PNG bytes.
-    pub fn to_png(&self) -> Result<Vec<u8>, RenderError> {
-        let mut out = Vec::new();
-        {
-            let mut enc = png::Encoder::new(&mut out, self.width, self.height);
-            enc.set_color(png::ColorType::Rgba);
-            enc.set_depth(png::BitDepth::Eight);
-            let mut w = enc.write_header().map_err(|e| RenderError::Png(e.to_string()))?;
-            w.write_image_data(&self.rgba).map_err(|e| RenderError::Png(e.to_string()))?;
-        }
-        Ok(out)
-    }
-
-    /// Writes a PNG atomically.
-    pub fn write_png(&self, path: &std::path::Path) -> Result<(), RenderError> {
-        let bytes = self.to_png()?;
-        crate::io::write_bytes_atomic(path, &bytes).map_err(|error| RenderError::Io { path: path.to_owned(), error })
-    }
-
-    /// Reads an RGBA or RGB 8-bit PNG.
-    pub fn read_png(path: &std::path::Path) -> Result<Image, RenderError> {
-        let file = std::fs::File::open(path).map_err(|error| RenderError::Io { path: path.to_owned(), error })?;
-        let mut decoder = png::Decoder::new(std::io::BufReader::new(file));
-        decoder.set_transformations(png::Transformations::EXPAND);
-        let mut reader = decoder.read_info().map_err(|e| RenderError::Png(format!("{}: {e}", path.display())))?;
-        let mut buf = vec![0; reader.output_buffer_size().unwrap_or(0)];
-        let info = reader.next_frame(&mut buf).map_err(|e| RenderError::Png(format!("{}: {e}", path.display())))?;
-        let (w, h) = (info.width, info.height);
-        let rgba = match info.color_type {
-            png::ColorType::Rgba => buf[..(w * h * 4) as usize].to_vec(),
-            png::ColorType::Rgb => buf[..(w * h * 3) as usize].chunks(3).flat_map(|p| [p[0], p[1], p[2], 255]).collect(),
-            other => return Err(RenderError::Png(format!("{}: unsupported PNG colour type {other:?}", path.display()))),
-        };
-        Ok(Image { width: w, height: h, rgba })
-    }
 }

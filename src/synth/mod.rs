@@ -96,6 +96,8 @@
 //! not change when more speakers, sentences or takes are asked for.
 
 mod acoustics;
+pub mod default_face;
+pub mod procedural;
 mod articulation;
 mod face;
 mod generate;

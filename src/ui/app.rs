@@ -3,15 +3,15 @@
 
 use std::path::{Path, PathBuf};
 
-use super::clock::{Clock, TimeSource};
+use crate::session::clock::{Clock, TimeSource};
 use super::face_view::FaceView;
 use super::figure::{Figure2, Table3Bars};
-use super::playback::Playback;
-use super::session::{self, UtteranceView};
+use crate::audio::playback::Playback;
+use crate::session::{self, UtteranceView};
 use super::state::{self, FaceLayout, State};
 use crate::corpus::{Corpus, HoldOut, Role};
 use crate::eval::EstimatorResult;
-use crate::mesh::default_face;
+use crate::synth::default_face;
 use crate::model::FaceModel;
 
 /// What to open at start.

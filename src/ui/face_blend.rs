@@ -1,14 +1,14 @@
 //! The face view for a blendshape corpus (`units = "weight"`, or a model
 //! trained on one): each pane's face is posed by the morph weights of its
-//! channel values ([`crate::mesh::blendshapes`]) instead of the marker rig,
+//! channel values ([`crate::animate::blendshapes`]) instead of the marker rig,
 //! and the channels the mesh cannot show are named in one label.
 
 use std::collections::BTreeMap;
 
 use super::face_view::{available_sources, source_data};
-use super::session::UtteranceView;
+use crate::session::UtteranceView;
 use super::state::{FaceLayout, State};
-use crate::mesh::blendshapes::{is_weight_units, BlendPoser, Override};
+use crate::animate::blendshapes::{is_weight_units, BlendPoser, Override};
 use crate::mesh::CpuMesh;
 use crate::model::FaceModel;
 use crate::render::{Camera, GpuMesh, MeshPose, Pane, Renderer, Scene};

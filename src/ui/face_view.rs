@@ -8,15 +8,16 @@
 
 use nalgebra::DMatrix;
 
-use super::session::UtteranceView;
+use crate::session::UtteranceView;
 use super::state::{FaceLayout, State};
 use crate::animate::{Animator, DeformMode, Pose};
-use crate::mesh::landmarks::Landmarks;
-use crate::mesh::rig::{MarkerLayout, RigOptions, RigState};
-use crate::mesh::rig_file::{self, RigFile};
+use crate::mesh::io::landmarks::Landmarks;
+use crate::animate::rig::{MarkerLayout, RigOptions, RigState};
+use crate::animate::rig::file::{self as rig_file, RigFile};
 use crate::mesh::CpuMesh;
 use crate::model::FaceModel;
-use crate::render::{Camera, CutAway, GpuContext, GpuMesh, Image, MarkerCloud, MeshPose, OffscreenTarget, Palette, Pane, Renderer, Scene};
+use crate::image::Image;
+use crate::render::{Camera, CutAway, GpuContext, GpuMesh, MarkerCloud, MeshPose, OffscreenTarget, Palette, Pane, Renderer, Scene};
 
 /// A rigged mesh for one marker layout.
 struct Rigged {
@@ -516,7 +517,7 @@ impl FaceView {
     }
 
     /// The rig the view draws (None before the first frame).
-    pub fn rig(&self) -> Option<&crate::mesh::rig::Rig> {
+    pub fn rig(&self) -> Option<&crate::animate::rig::Rig> {
         self.rigged.as_ref().map(|r| &r.animator.rig)
     }
 
@@ -621,7 +622,7 @@ impl FaceView {
         let (origin, dir) = d.camera.ray(local, [pane_w, rect.height()]);
         let rig = &rigged.animator.rig;
         let prim = &rigged.animator.mesh.primitives[rig.skin_primitive];
-        let Some(hit) = crate::mesh::pick::ray_mesh(&prim.positions_m, &prim.indices, origin, dir) else {
+        let Some(hit) = crate::geometry::pick::ray_mesh(&prim.positions_m, &prim.indices, origin, dir) else {
             return format!("`{name}` dropped off the skin: it stays where it was");
         };
         let v = hit.nearest_vertex;

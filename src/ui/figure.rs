@@ -39,8 +39,8 @@ use egui::{Color32, Pos2, Rect, RichText, Sense, Stroke, Vec2};
 use egui_plot::{Plot, PlotBounds, PlotTransform};
 use serde::{Deserialize, Serialize};
 
-use super::session::UtteranceView;
-use super::waveform::Waveform;
+use crate::session::UtteranceView;
+use crate::audio::waveform::Waveform;
 use crate::render::Palette;
 
 pub use table3::Table3Bars;
@@ -844,7 +844,7 @@ pub fn figure2_image(
     width: u32,
     height: u32,
     pixels_per_point: f32,
-) -> Result<crate::render::Image, crate::render::RenderError> {
+) -> Result<crate::image::Image, crate::render::RenderError> {
     figure2_image_on(&gpu.device, &gpu.queue, view, settings, width, height, pixels_per_point)
 }
 
@@ -857,7 +857,7 @@ pub fn figure2_image_on(
     width: u32,
     height: u32,
     pixels_per_point: f32,
-) -> Result<crate::render::Image, crate::render::RenderError> {
+) -> Result<crate::image::Image, crate::render::RenderError> {
     let mut fig = Figure2::new(settings.clone());
     super::offscreen::render_ui_on(device, queue, width, height, pixels_per_point, |ui| {
         fig.figure_ui(ui, view, None);

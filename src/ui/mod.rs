@@ -4,20 +4,16 @@
 //! Each panel is a small type with `fn ui(&mut self, ui, ...)`; the app's
 //! `update` only lays them out. Persisted settings live in [`state::State`].
 
-pub mod clock;
 pub mod face_blend;
 pub mod face_view;
 pub mod figure;
 pub mod notices;
 pub mod offscreen;
 pub mod panes;
-pub mod playback;
-pub mod session;
 pub mod state;
 pub mod rig_sheet;
 pub mod study_chart;
 pub mod train_panel;
-pub mod waveform;
 pub mod app;
 
 pub use app::{Hidden, TalkfaceApp, ViewerOptions};
@@ -26,10 +22,10 @@ pub use app::{Hidden, TalkfaceApp, ViewerOptions};
 /// drawn on eframe's device.
 pub fn figure_export(
     render_state: Option<&egui_wgpu::RenderState>,
-    view: &session::UtteranceView,
+    view: &crate::session::UtteranceView,
     figure: &figure::Figure2,
     _playhead_s: f64,
-) -> Result<crate::render::Image, String> {
+) -> Result<crate::image::Image, String> {
     let rs = render_state.ok_or("no GPU")?;
     figure::figure2_image_on(&rs.device, &rs.queue, view, &figure.settings, 1600, 1000, 1.5).map_err(|e| e.to_string())
 }
@@ -57,7 +53,7 @@ pub fn run_viewer(options: ViewerOptions) -> Result<(), String> {
 }
 
 /// Figure 2 of `view` drawn headless at `width` × `height` pixels.
-pub fn figure_png(view: &session::UtteranceView, width: u32, height: u32) -> Result<crate::render::Image, String> {
+pub fn figure_png(view: &crate::session::UtteranceView, width: u32, height: u32) -> Result<crate::image::Image, String> {
     let gpu = crate::render::GpuContext::new_headless().map_err(|e| e.to_string())?;
     figure::figure2_image(&gpu, view, &figure::Figure2Settings::default(), width, height, 1.5).map_err(|e| e.to_string())
 }

@@ -22,7 +22,8 @@
 //!   conversion is needed; `Color32::from_rgb(r, g, b)` comes back as
 //!   `[r, g, b, 255]` (tested). Alpha is set to 255: an exported figure is opaque.
 
-use crate::render::{GpuContext, Image, RenderError};
+use crate::image::Image;
+use crate::render::{GpuContext, RenderError};
 
 /// Largest image side accepted (pixels).
 pub const MAX_SIDE: u32 = 8192;

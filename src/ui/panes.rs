@@ -2,7 +2,7 @@
 //! measured, or any estimator the model holds (the paper's neural and
 //! linear, and ridge, mlp, tcn when trained) — with panes added and removed.
 
-use super::session::UtteranceView;
+use crate::session::UtteranceView;
 use super::state::State;
 
 /// Most faces side by side.

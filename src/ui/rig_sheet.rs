@@ -7,7 +7,8 @@
 //! with a leader line back to the marker and a white box behind the text so
 //! that it reads over the skin.
 
-use crate::render::{GpuContext, Image, RenderError};
+use crate::image::Image;
+use crate::render::{GpuContext, RenderError};
 
 /// One marker's label: its text, where the marker is (pixels of its view),
 /// and its colour (sRGB).

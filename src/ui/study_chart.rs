@@ -7,7 +7,8 @@
 use egui::{Color32, RichText, Stroke};
 use egui_plot::{AxisHints, Bar, BarChart, GridMark, Legend, Line, Plot, PlotBounds, PlotPoint, Text};
 
-use crate::render::{GpuContext, Image, Palette, RenderError};
+use crate::image::Image;
+use crate::render::{GpuContext, Palette, RenderError};
 use crate::study::Study;
 
 use super::figure::linear_to_color;

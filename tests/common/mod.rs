@@ -182,8 +182,9 @@ pub fn reference_tools(test: &str, tools: &[&str]) -> bool {
 /// The faces the rig tests place markers on: the built-in face, and the
 /// ICT face from ../shared when there (a missing one fails under
 /// `TALKFACE_REQUIRE_SHARED=1`).
-pub fn faces(test: &str) -> Vec<(&'static str, talkface::mesh::CpuMesh, talkface::mesh::landmarks::Landmarks)> {
-    use talkface::mesh::{default_face, gltf, landmarks::Landmarks};
+pub fn faces(test: &str) -> Vec<(&'static str, talkface::mesh::CpuMesh, talkface::mesh::io::landmarks::Landmarks)> {
+    use talkface::mesh::io::{gltf, landmarks::Landmarks};
+    use talkface::synth::default_face;
     let (m, l) = default_face::load().unwrap();
     let mut out = vec![("built-in", m, l)];
     if let Some(dir) = shared_dir(test) {
@@ -198,7 +199,7 @@ pub fn faces(test: &str) -> Vec<(&'static str, talkface::mesh::CpuMesh, talkface
 }
 
 /// The landmark a site stands for on a face (markers first, then landmarks).
-pub fn site_landmark(lm: &talkface::mesh::landmarks::Landmarks, s: talkface::mesh::sites::Site) -> [f32; 3] {
+pub fn site_landmark(lm: &talkface::mesh::io::landmarks::Landmarks, s: talkface::corpus::sites::Site) -> [f32; 3] {
     s.landmark_names()
         .iter()
         .find_map(|n| lm.marker(n).map(|m| m.position_m).or_else(|| lm.landmarks.iter().find(|l| &l.name == n).map(|l| l.position_m)))

@@ -15,7 +15,7 @@
 
 use std::path::PathBuf;
 
-use talkface::render::Image;
+use talkface::image::Image;
 
 pub const MEAN_TOL: f64 = 1.5;
 pub const P995_TOL: f64 = 40.0;

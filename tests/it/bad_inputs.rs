@@ -13,8 +13,9 @@ use std::path::{Path, PathBuf};
 
 use talkface::audio::{self, AudioError};
 use talkface::corpus::{self, Corpus, CorpusError};
-use talkface::mesh::landmarks::Landmarks;
-use talkface::mesh::{self, MeshError, gltf, obj};
+use talkface::mesh::io::landmarks::Landmarks;
+use talkface::mesh::io::{gltf, obj};
+use talkface::mesh::{self, MeshError};
 use talkface::model::{FaceModel, ModelError};
 
 const PNG: &[u8] = b"\x89PNG\r\n\x1a\n\0\0\0\rIHDR\0\0\0\x01\0\0\0\x01\x08\x06\0\0\0\x1f\x15\xc4\x89\0\0\0\rIDATx\x9cc\xf8\xff\xff?\0\x05\xfe\x02\xfe\xa7\x35\x81\x84\0\0\0\0IEND\xaeB`\x82";

@@ -11,9 +11,11 @@ use std::ffi::OsStr;
 use std::path::{Path, PathBuf};
 
 use talkface::corpus::Corpus;
-use talkface::mesh::blendshapes::{BlendMap, BlendPoser};
-use talkface::mesh::landmarks::Landmarks;
-use talkface::mesh::{default_face, gltf, CpuMesh};
+use talkface::animate::blendshapes::{BlendMap, BlendPoser};
+use talkface::mesh::io::landmarks::Landmarks;
+use talkface::mesh::io::gltf;
+use talkface::mesh::CpuMesh;
+use talkface::synth::default_face;
 
 /// The channels the ICT face and the built-in face (same 12 ARKit targets) show: channel, target, factor.
 const MAPPED: [(&str, &str, f32); 15] = [
@@ -284,7 +286,7 @@ fn a_corpus_blendshapes_table_overrides_the_map() {
 #[cfg(feature = "viewer")]
 /// Mean absolute RGB difference (0..255) of two images inside a box given in fractions of the size.
 #[cfg(feature = "viewer")]
-fn mean_diff(a: &talkface::render::Image, b: &talkface::render::Image, x: (f32, f32), y: (f32, f32)) -> f64 {
+fn mean_diff(a: &talkface::image::Image, b: &talkface::image::Image, x: (f32, f32), y: (f32, f32)) -> f64 {
     let (w, h) = (a.width as usize, a.height as usize);
     let (x0, x1) = ((x.0 * w as f32) as usize, (x.1 * w as f32) as usize);
     let (y0, y1) = ((y.0 * h as f32) as usize, (y.1 * h as f32) as usize);
@@ -324,7 +326,7 @@ fn render_of_a_facegood_frame_opens_the_mouth() {
         // Each unmapped channel is noted once.
         assert_eq!(err.lines().filter(|l| l.starts_with("talkface: note: channel `")).count(), 23, "{err}");
         assert_eq!(err.matches("`tooth_d_d`").count(), 1, "{err}");
-        images.push(talkface::render::Image::read_png(&png).unwrap());
+        images.push(talkface::image::Image::read_png(&png).unwrap());
     }
     let mouth = mean_diff(&images[0], &images[1], (0.4, 0.6), (0.5, 0.75));
     let brow = mean_diff(&images[0], &images[1], (0.0, 1.0), (0.0, 0.3));
@@ -370,7 +372,7 @@ fn the_viewer_poses_a_blendshape_corpus_by_weights() {
     assert!(h.query_by_label_contains("face view:").is_none(), "the face pane shows an error at 12.73 s");
     let image = h.render().unwrap();
     let png = std::env::temp_dir().join("talkface_blend_viewer.png");
-    talkface::render::Image { width: image.width(), height: image.height(), rgba: image.into_raw() }.write_png(&png).unwrap();
+    talkface::image::Image { width: image.width(), height: image.height(), rgba: image.into_raw() }.write_png(&png).unwrap();
     eprintln!("viewer window: {}", png.display());
 }
 
@@ -406,7 +408,7 @@ fn render_poses_the_face_by_predicted_weights() {
         ]);
         assert_eq!(code, 0, "{err}");
         assert!(out.contains("neural | linear") && out.contains("morph weights of 15 channels"), "{out}");
-        images.push(talkface::render::Image::read_png(&png).unwrap());
+        images.push(talkface::image::Image::read_png(&png).unwrap());
     }
     // Measured: neural 7.4 levels, linear 1.5 (the linear estimate already
     // parts the lips at 0.5 s, in silence, as the PNGs show), top 0.001.

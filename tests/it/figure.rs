@@ -15,9 +15,9 @@ use egui_kittest::kittest::Queryable;
 use egui_kittest::Harness;
 use talkface::corpus::{Corpus, HoldOut};
 use talkface::model::{Estimator, FaceModel};
-use talkface::render::Image;
+use talkface::image::Image;
 use talkface::ui::figure::{r_text, Figure2, Figure2Settings, Table3Bars};
-use talkface::ui::session::{test_set_scores, UtteranceView};
+use talkface::session::{test_set_scores, UtteranceView};
 
 const ID: &str = "spk1_s01_t3";
 
@@ -332,7 +332,7 @@ fn table3_bars_panel() {
 fn long_view() -> UtteranceView {
     use nalgebra::DMatrix;
     use talkface::model::{RegionInfo, SourceInfo};
-    use talkface::ui::session::Estimate;
+    use talkface::session::Estimate;
     let rate = 16_000u32;
     let secs = 600.0;
     let n = (secs * rate as f64) as usize;

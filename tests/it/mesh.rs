@@ -7,9 +7,12 @@ use std::ffi::OsStr;
 use std::path::{Path, PathBuf};
 
 use serde_json::{Value, json};
-use talkface::mesh::gltf::{self, ExportOptions, ImportLimits};
-use talkface::mesh::landmarks::Landmarks;
-use talkface::mesh::{CpuMesh, Material, MorphTarget, Primitive, gltf_check, obj, preview, procedural};
+use talkface::mesh::io::gltf::{self, ExportOptions, ImportLimits};
+use talkface::mesh::io::landmarks::Landmarks;
+use talkface::mesh::io::{gltf_check, obj};
+use talkface::mesh::{CpuMesh, Material, MorphTarget, Primitive};
+use talkface::preview;
+use talkface::synth::procedural;
 
 fn manifest() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -222,7 +225,7 @@ fn import_flattens_nodes_and_reads_strips_sparse_and_zero_accessors() {
     bin.extend([0, 0]);
     bin.extend(f32s(&[0.0, 0.0, 0.5]));
     bin.extend([255, 0, 0, 255, 0, 255, 0, 255, 0, 0, 255, 255]);
-    let uri = format!("data:application/octet-stream;base64,{}", talkface::mesh::base64::encode(&bin));
+    let uri = format!("data:application/octet-stream;base64,{}", talkface::mesh::io::base64::encode(&bin));
     let doc = json!({
         "asset": {"version": "2.0"},
         "scene": 0,
@@ -503,7 +506,7 @@ fn preview_renders_a_face_and_the_cli_writes_png() {
     let head = gltf::load(&manifest().join("assets/default_face.glb")).unwrap();
     let opts = preview::PreviewOptions { width: 96, height: 96, ..Default::default() };
     let img = preview::render(&head, &opts);
-    assert_eq!((img.width, img.height, img.rgb.len()), (96, 96, 96 * 96 * 3));
+    assert_eq!((img.width, img.height, img.rgba.len()), (96, 96, 96 * 96 * 4));
     let bg = img.pixel(0, 0);
     let centre = img.pixel(48, 40);
     assert_ne!(bg, centre, "the head covers the middle of the image");

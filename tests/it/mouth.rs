@@ -8,11 +8,13 @@ use std::path::Path;
 
 use talkface::animate::{Animator, DeformMode, Pose};
 use talkface::corpus::{Corpus, tracks};
-use talkface::mesh::deform::{Mouth, tongue};
-use talkface::mesh::landmarks::Landmarks;
-use talkface::mesh::rig::{MarkerLayout, RigOptions};
-use talkface::mesh::sites::Site;
-use talkface::mesh::{CpuMesh, default_face, gltf};
+use talkface::animate::deform::{Mouth, tongue};
+use talkface::mesh::io::landmarks::Landmarks;
+use talkface::animate::rig::{MarkerLayout, RigOptions};
+use talkface::corpus::sites::Site;
+use talkface::mesh::io::gltf;
+use talkface::mesh::CpuMesh;
+use talkface::synth::default_face;
 
 fn ict(test: &str) -> Option<(CpuMesh, Landmarks)> {
     let dir = common::shared_dir(test)?.join("meshes/ict-face");
@@ -294,7 +296,7 @@ fn cutaway_render_shows_the_tongue() {
         let out = std::env::temp_dir().join(format!("talkface_mouth_cutaway_{name}.png"));
         cut.write_png(&out).unwrap();
         let vp = camera.view_proj(w as f32 / h as f32);
-        let pixel = |img: &talkface::render::Image, p: [f32; 3]| {
+        let pixel = |img: &talkface::image::Image, p: [f32; 3]| {
             let q = vp.project_point3(glam::Vec3::from(p));
             let (x, y) = (((q.x + 1.0) * 0.5 * w as f32) as u32, ((1.0 - q.y) * 0.5 * h as f32) as u32);
             let i = ((y * w + x) * 4) as usize;
@@ -397,7 +399,7 @@ fn render_cli_cutaway() {
         let refs: Vec<&std::ffi::OsStr> = args.iter().map(|a| a.as_os_str()).collect();
         let (code, _, err) = common::run_talkface(&refs);
         assert_eq!(code, 0, "{tag}: {err}");
-        let img = talkface::render::Image::read_png(&out).unwrap();
+        let img = talkface::image::Image::read_png(&out).unwrap();
         assert_eq!((img.width, img.height), (320, 240));
     }
     std::fs::remove_dir_all(&tmp).ok();

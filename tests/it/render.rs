@@ -11,7 +11,8 @@ use crate::snapshot;
 
 use std::path::Path;
 
-use talkface::mesh::{gltf, landmarks::Landmarks, CpuMesh};
+use talkface::mesh::io::{gltf, landmarks::Landmarks};
+use talkface::mesh::CpuMesh;
 use talkface::render::{Camera, ColorPath, GpuContext, MarkerCloud, MeshPose, Palette, Pane, RenderError, Renderer, Scene};
 
 /// A renderer on a software adapter, or None (skipped) when there is none.
@@ -151,8 +152,8 @@ fn snapshot_comparison_catches_changes() {
 
 #[test]
 fn gpu_deformation_matches_cpu_deformation() {
-    use talkface::mesh::deform::{DeformOptions, Deformer};
-    use talkface::mesh::rig::{MarkerLayout, Rig, RigOptions, RigState};
+    use talkface::animate::deform::{DeformOptions, Deformer};
+    use talkface::animate::rig::{MarkerLayout, Rig, RigOptions, RigState};
     let Some(r) = renderer("gpu_deformation_matches_cpu_deformation") else { return };
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let mesh = gltf::load(&root.join("assets/default_face.glb")).unwrap();
@@ -211,8 +212,8 @@ fn downlevel_paths_match_the_goldens() {
     let lm = Landmarks::load(&root.join("assets/default_face.landmarks.toml")).unwrap();
     suite(&r, "default", &mesh, &lm);
 
-    use talkface::mesh::deform::{DeformOptions, Deformer};
-    use talkface::mesh::rig::{MarkerLayout, Rig, RigOptions};
+    use talkface::animate::deform::{DeformOptions, Deformer};
+    use talkface::animate::rig::{MarkerLayout, Rig, RigOptions};
     let names: Vec<String> = lm.markers.iter().map(|m| m.name.clone()).collect();
     let neutral: Vec<[f64; 3]> = lm.markers.iter().map(|m| m.position_m.map(|v| v as f64 * 1000.0)).collect();
     let layout = MarkerLayout::new(names.clone(), (0..names.len()).map(|i| [3 * i, 3 * i + 1, 3 * i + 2]).collect(), 3 * names.len(), Some("mm")).unwrap();
@@ -248,7 +249,7 @@ fn no_msaa_adapter_renders_single_sampled() {
         cutaway: None,
     };
     let img = r.render_image(Some(&gpu), &scene, &r.target(360, 400).unwrap()).unwrap();
-    let golden = talkface::render::Image::read_png(&root.join("tests/snapshots/default_neutral.png")).unwrap();
+    let golden = talkface::image::Image::read_png(&root.join("tests/snapshots/default_neutral.png")).unwrap();
     // Without MSAA only the edges change: far below the difference of an
     // open jaw (snapshot_comparison_catches_changes), above zero.
     let (mean, _, _) = snapshot::compare(&img, &golden).unwrap();

@@ -34,7 +34,7 @@ fn renders_frames_and_sequences() {
     ]);
     assert_eq!(code, 0, "{err}");
     assert!(out.contains("measured | neural | linear"), "{out}");
-    let img = talkface::render::Image::read_png(&png).unwrap();
+    let img = talkface::image::Image::read_png(&png).unwrap();
     assert_eq!((img.width, img.height), (480, 200));
     // Three faces: skin-coloured pixels in each third.
     for third in 0..3 {

@@ -6,11 +6,12 @@ use crate::common;
 
 use std::path::PathBuf;
 
-use talkface::mesh::deform::nnls::nnls;
-use talkface::mesh::deform::{DeformOptions, Deformer, MorphFitOptions, MorphFitter, PartMode, Polynomial};
-use talkface::mesh::landmarks::Landmarks;
-use talkface::mesh::rig::{MarkerLayout, Rig, RigMethod, RigMode, RigOptions, RigState};
-use talkface::mesh::{CpuMesh, gltf};
+use talkface::animate::deform::nnls::nnls;
+use talkface::animate::deform::{DeformOptions, Deformer, MorphFitOptions, MorphFitter, PartMode, Polynomial};
+use talkface::mesh::io::landmarks::Landmarks;
+use talkface::animate::rig::{MarkerLayout, Rig, RigMethod, RigMode, RigOptions, RigState};
+use talkface::mesh::io::gltf;
+use talkface::mesh::CpuMesh;
 use talkface::synth::{MARKERS, NEUTRAL_MM};
 
 fn manifest() -> PathBuf {
@@ -294,7 +295,7 @@ fn gpu_influences_reproduce_the_cpu_path() {
     let disp: Vec<[f32; 3]> = (0..rig.len()).map(|j| [0.001 * j as f32, -0.002, 0.0005 * (j % 3) as f32]).collect();
     let mut cpu = vec![Vec::new(); mesh.primitives.len()];
     def.apply(&disp, &mut cpu).unwrap();
-    let shade = |inf: &talkface::mesh::deform::Influences, pi: usize, v: usize| {
+    let shade = |inf: &talkface::animate::deform::Influences, pi: usize, v: usize| {
         let mut q = mesh.primitives[pi].positions_m[v];
         for &(j, w) in &inf.pairs[pi][v * inf.per_vertex..(v + 1) * inf.per_vertex] {
             for k in 0..3 {

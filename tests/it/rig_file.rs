@@ -8,10 +8,10 @@ use std::path::{Path, PathBuf};
 
 use talkface::corpus::Corpus;
 use talkface::mesh::CpuMesh;
-use talkface::mesh::default_face;
-use talkface::mesh::landmarks::Landmarks;
-use talkface::mesh::rig::{OffSkinKind, Rig, RigMethod, RigOptions, SpeakerNeutral};
-use talkface::mesh::rig_file::{self, RigFile, RigFileError};
+use talkface::synth::default_face;
+use talkface::mesh::io::landmarks::Landmarks;
+use talkface::animate::rig::{OffSkinKind, Rig, RigMethod, RigOptions, SpeakerNeutral};
+use talkface::animate::rig::file::{self as rig_file, RigFile, RigFileError};
 use talkface::synth::{self, SynthParams};
 
 /// A one-speaker synthetic corpus in a temporary folder.
@@ -250,7 +250,7 @@ fn render_uses_the_file() {
         args.extend(extra.iter().map(|s| os(s)));
         let (code, out_text, err) = common::run_talkface(&args);
         assert_eq!(code, 0, "{out_text}\n{err}");
-        (talkface::render::Image::read_png(out).unwrap(), err)
+        (talkface::image::Image::read_png(out).unwrap(), err)
     };
     let (with, err) = render(&dir.path().join("with.png"), &[]);
     assert!(err.contains(&format!("rig file: {} (1 markers)", path.display())), "{err}");

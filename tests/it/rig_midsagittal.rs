@@ -7,9 +7,9 @@ use crate::common;
 use std::path::Path;
 
 use talkface::corpus::Corpus;
-use talkface::mesh::landmarks::Landmarks;
-use talkface::mesh::rig::{MIDLINE, MarkerLayout, OffSkinKind, Rig, RigMethod, RigOptions, RigState, SpeakerNeutral};
-use talkface::mesh::sites::{Site, mesh_from_orientation};
+use talkface::mesh::io::landmarks::Landmarks;
+use talkface::animate::rig::{MIDLINE, MarkerLayout, OffSkinKind, Rig, RigMethod, RigOptions, RigState, SpeakerNeutral};
+use talkface::corpus::sites::{Site, mesh_from_orientation};
 
 use talkface::synth::{self, MARKERS, SynthParams};
 

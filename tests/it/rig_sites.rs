@@ -8,10 +8,11 @@ use crate::snapshot;
 use std::path::Path;
 
 use talkface::corpus::Corpus;
-use talkface::mesh::landmarks::Landmarks;
-use talkface::mesh::rig::{MarkerLayout, OffSkinKind, Rig, RigMethod, RigOptions, SpeakerNeutral};
-use talkface::mesh::sites::{Site, mesh_from_orientation};
-use talkface::mesh::{CpuMesh, default_face};
+use talkface::mesh::io::landmarks::Landmarks;
+use talkface::animate::rig::{MarkerLayout, OffSkinKind, Rig, RigMethod, RigOptions, SpeakerNeutral};
+use talkface::corpus::sites::{Site, mesh_from_orientation};
+use talkface::mesh::CpuMesh;
+use talkface::synth::default_face;
 use talkface::synth::{self, MARKERS, SynthParams};
 
 
@@ -30,7 +31,7 @@ fn check_corpus(dir: &Path, mesh_name: &str, mesh: &CpuMesh, lm: &Landmarks) {
             .unwrap_or_else(|e| panic!("{} {speaker} on {mesh_name}: {e}", corpus.name));
         let RigMethod::Sites { fit, rms_m, .. } = &rig.method else { panic!("{:?}", rig.method) };
         assert_eq!(fit, "orientation");
-        assert!(*rms_m <= talkface::mesh::rig::MAX_RMS_M);
+        assert!(*rms_m <= talkface::animate::rig::MAX_RMS_M);
         let mut line = Vec::new();
         for m in &rig.markers {
             let site = m.site.unwrap_or_else(|| panic!("{}: no site", m.name));
@@ -161,7 +162,7 @@ fn synthetic_corpus_with_ema_names_a_rotation_and_a_missing_marker() {
                 let anon: Vec<String> = (0..n.len()).map(|i| format!("s{i}")).collect();
                 let mut opts = RigOptions::default();
                 for (a, b) in anon.iter().zip(&n) {
-                    opts.marker_sites.insert(a.clone(), talkface::mesh::sites::alias(b).unwrap());
+                    opts.marker_sites.insert(a.clone(), talkface::corpus::sites::alias(b).unwrap());
                 }
                 let rig2 = Rig::new(&layout(&anon), &x, &mesh, Some(&lm), &opts).unwrap();
                 assert_eq!(rig2.mesh_from_markers, rig.mesh_from_markers);
@@ -286,7 +287,7 @@ fn rig_command_prints_the_table_and_writes_the_json() {
         "160x120".as_ref(),
     ]);
     assert_eq!(code, 0, "{err}");
-    let im = talkface::render::Image::read_png(&png).unwrap();
+    let im = talkface::image::Image::read_png(&png).unwrap();
     // Two views wide; two rows (neutral, widest jaw opening) with their titles.
     assert_eq!(im.width, 320);
     assert!(im.height > 240 && im.height < 320, "{}", im.height);
@@ -320,7 +321,7 @@ fn landmarks_files_may_carry_aliases() {
 
 #[test]
 fn ema_jaw_sensor_drives_the_chin_and_the_tongue_drives_nothing() {
-    use talkface::mesh::deform::{DeformOptions, Deformer};
+    use talkface::animate::deform::{DeformOptions, Deformer};
     let Some(shared) = common::shared_dir("ema_jaw_sensor_drives_the_chin_and_the_tongue_drives_nothing") else { return };
     let corpus = Corpus::open(&shared.join("data/haskins-ieee")).unwrap();
     let sn = SpeakerNeutral::of_corpus(&corpus, Some("F01")).unwrap();
@@ -375,7 +376,7 @@ fn rig_pictures_of_the_shared_corpora_match_their_goldens() {
             let (code, out, err) = common::run_talkface(&args);
             assert_eq!(code, 0, "{out}\n{err}");
             assert!(out.contains("largest jaw opening:"), "{out}");
-            let im = talkface::render::Image::read_png(&png).unwrap();
+            let im = talkface::image::Image::read_png(&png).unwrap();
             snapshot::check(&format!("rig_{}_{face}", corpus.replace('-', "_")), &im);
         }
     }

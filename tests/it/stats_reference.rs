@@ -5,7 +5,7 @@
 use crate::common;
 
 use talkface::model::neural::SplitMix64;
-use talkface::stats;
+use talkface::eval::stats;
 
 /// Fixed cases: (a, b) pairs of per-take r values.
 fn cases() -> Vec<(Vec<f64>, Vec<f64>)> {

@@ -186,7 +186,7 @@ fn study_runs_the_grid_under_the_papers_protocol() {
 
     let png_bytes = std::fs::read(&png).unwrap();
     assert_eq!(&png_bytes[1..4], b"PNG");
-    let img = talkface::render::Image::read_png(&png).unwrap();
+    let img = talkface::image::Image::read_png(&png).unwrap();
     let dark = img.rgba.chunks(4).filter(|p| p[0] < 128).count();
     assert!(dark > 500, "blank chart");
 

@@ -12,9 +12,9 @@ use std::time::Instant;
 
 use egui_kittest::Harness;
 use egui_kittest::kittest::Queryable;
-use talkface::mesh::default_face;
-use talkface::mesh::pick::ray_mesh;
-use talkface::mesh::rig_file::{self, RigFile};
+use talkface::synth::default_face;
+use talkface::geometry::pick::ray_mesh;
+use talkface::animate::rig::file::{self as rig_file, RigFile};
 use talkface::render::Camera;
 use talkface::synth::{self, SynthParams};
 use talkface::ui::state::State;
@@ -156,7 +156,7 @@ fn drag_a_marker_onto_the_skin_and_save_the_rig_file() {
     let entry = file.markers.iter().find(|m| m.name == "upper_lip_center").unwrap();
     assert_eq!(entry.vertex, Some(moved.vertex));
     assert_eq!(file.markers.len(), 12);
-    assert!(matches!(h.state().face().rig().unwrap().method, talkface::mesh::rig::RigMethod::RigFile { .. }));
+    assert!(matches!(h.state().face().rig().unwrap().method, talkface::animate::rig::RigMethod::RigFile { .. }));
     // Another drag, then Revert: back to the file on disk, which is unchanged.
     let saved = std::fs::read_to_string(&path).unwrap();
     let cl = h.state().face().marker_screen_position("chin_lower", 0).unwrap();

@@ -6,7 +6,7 @@ use egui_plot::{AxisHints, Bar, BarChart, GridMark, Line, Plot, PlotBounds, Plot
 
 use super::{estimator_styles, paper, r_text, range_of, TraceStyle};
 use crate::eval::{EstimatorResult, Summary};
-use crate::ui::session::UtteranceView;
+use crate::session::UtteranceView;
 
 /// The Table 3 panel.
 #[derive(Debug, Clone)]

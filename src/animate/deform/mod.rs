@@ -1,5 +1,5 @@
 //! Marker-driven mesh deformation: the displacements of the rig markers
-//! from their neutral pose ([`crate::mesh::rig`]) move the mesh by smooth
+//! from their neutral pose ([`crate::animate::rig`]) move the mesh by smooth
 //! scattered-data interpolation, precomputed as a sparse vertex × marker
 //! weight matrix, so that a frame costs `p = neutral + Σ w·d` per vertex
 //! (on the CPU here, or in the renderer's vertex shader from
@@ -70,7 +70,6 @@
 //! displacement gives back the file's normals exactly and the recomputed
 //! region meets the untouched one without a seam.
 
-mod graph;
 pub mod morph;
 pub mod nnls;
 pub mod tongue;
@@ -80,10 +79,11 @@ use std::time::Instant;
 use nalgebra::DMatrix;
 use rayon::prelude::*;
 
-use super::rig::nearest::KdTree;
-use super::rig::{Rig, weld_representatives};
-use super::{CpuMesh, Primitive};
-use graph::SurfaceGraph;
+use crate::geometry::nearest::KdTree;
+use crate::animate::rig::Rig;
+use crate::geometry::weld_representatives;
+use crate::mesh::{CpuMesh, Primitive};
+use crate::geometry::graph::SurfaceGraph;
 pub use morph::{MorphFit, MorphFitOptions, MorphFitter};
 pub use tongue::{Mouth, Tongue, TongueOptions, TongueTie};
 
@@ -268,7 +268,7 @@ pub fn wendland_c2(r: f64, radius: f64) -> f64 {
 /// What the jaw and mouth-line rules read of a marker: its anatomical site
 /// when it has one (`chin`, `jaw_left`, `lip_corner_left`: EMA's `JAW`, `ML`),
 /// else its name, in lower case.
-fn semantic_name(mk: &super::rig::RigMarker) -> String {
+fn semantic_name(mk: &crate::animate::rig::RigMarker) -> String {
     mk.site.map(|s| s.as_str().to_string()).unwrap_or_else(|| mk.name.to_ascii_lowercase())
 }
 
@@ -672,7 +672,7 @@ impl Deformer {
                     if now != n0 {
                         let nn = p.normals[v];
                         let moved = [nn[0] + (now[0] - n0[0]), nn[1] + (now[1] - n0[1]), nn[2] + (now[2] - n0[2])];
-                        chunk[v - base] = super::normalize_or(moved, nn);
+                        chunk[v - base] = crate::mesh::normalize_or(moved, nn);
                     }
                 }
             });
@@ -799,7 +799,7 @@ fn group_normal(pos: &[[f32; 3]], indices: &[u32], tris: &[u32], fallback: [f32;
         s[1] += cr[1];
         s[2] += cr[2];
     }
-    super::normalize_or(s, fallback)
+    crate::mesh::normalize_or(s, fallback)
 }
 
 /// Connected parts of a primitive (welded), numbered from 0.

@@ -27,7 +27,7 @@ use std::path::{Path, PathBuf};
 use serde::Deserialize;
 use toml::Spanned;
 
-use super::{CpuMesh, MeshError};
+use crate::mesh::{CpuMesh, MeshError};
 
 /// A marker site: where a motion-capture marker sits on the mesh.
 #[derive(Debug, Clone, PartialEq)]

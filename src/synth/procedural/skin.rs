@@ -258,7 +258,7 @@ pub fn build() -> Skin {
     }
     let traced: Vec<(Vec<V3>, usize)> = cols.iter().map(|&t| trace_column(t, anchor_elevation(t, corner))).collect();
     // Row counts: per column from its own length and spacing.
-    let per_m = |total: f64| -> usize { crate::mesh::procedural::detmath::round(total).max(2.0) as usize };
+    let per_m = |total: f64| -> usize { crate::synth::procedural::detmath::round(total).max(2.0) as usize };
     let columns: Vec<Col> = traced
         .iter()
         .map(|(pts, anchor)| {

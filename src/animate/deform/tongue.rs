@@ -1,4 +1,4 @@
-//! Inside the mouth: the tongue and incisor sensors ([`crate::mesh::rig::Rig::off_skin`],
+//! Inside the mouth: the tongue and incisor sensors ([`crate::animate::rig::Rig::off_skin`],
 //! kind intraoral) drive the mesh's tongue and lower teeth, never the skin.
 //!
 //! # Finding the tongue ([`find_tongue`])
@@ -58,10 +58,10 @@
 
 use nalgebra::DMatrix;
 
-use super::super::rig::nearest::KdTree;
-use super::super::rig::{OffSkinKind, Rig};
-use super::super::sites::Site;
-use super::super::{CpuMesh, Primitive};
+use crate::geometry::nearest::KdTree;
+use crate::animate::rig::{OffSkinKind, Rig};
+use crate::corpus::sites::Site;
+use crate::mesh::{CpuMesh, Primitive};
 use super::{DeformError, components, wendland_c2};
 
 /// Settings of the tongue search and its interpolation.
@@ -250,7 +250,7 @@ fn midline_x(mesh: &CpuMesh, skin: usize) -> f32 {
 /// The candidates connected to `seed` through candidate-only edges (vertices at one position welded).
 fn grow(p: &Primitive, cand: &[bool], seed: usize) -> Vec<u32> {
     let n = p.vertex_count();
-    let reps = super::super::rig::weld_representatives(&p.positions_m);
+    let reps = crate::geometry::weld_representatives(&p.positions_m);
     let mut adj: Vec<Vec<u32>> = vec![Vec::new(); n];
     for t in p.triangles() {
         let t = t.map(|i| i as usize);
@@ -418,7 +418,7 @@ impl Mouth {
         }
         out.clear();
         for s in &self.sensors {
-            let x = crate::mesh::rig::marker_xyz(&s.columns, row);
+            let x = crate::animate::rig::marker_xyz(&s.columns, row);
             let d = [0, 1, 2].map(|k| x[k] - s.neutral[k]);
             let m = [0, 1, 2].map(|i| (self.linear[i][0] * d[0] + self.linear[i][1] * d[1] + self.linear[i][2] * d[2]) as f32);
             out.push(if m.iter().all(|v| v.is_finite()) { m } else { [f32::NAN; 3] });

@@ -26,8 +26,8 @@ mod skin;
 
 use std::path::Path;
 
-use super::landmarks::{Landmark, Landmarks, Marker};
-use super::{CpuMesh, Material, MeshError, MorphTarget, Primitive};
+use crate::mesh::io::landmarks::{Landmark, Landmarks, Marker};
+use crate::mesh::{CpuMesh, Material, MeshError, MorphTarget, Primitive};
 use morphs::Kind;
 use sdf::{V3, v3};
 use skin::Side;
@@ -237,14 +237,14 @@ Landmarks: a few named points, snapped the same way (no iBUG numbering).";
 /// the TOML's `meta.glb` names the GLB by its file name.
 pub fn write(glb_path: &Path, landmarks_path: &Path) -> Result<Head, MeshError> {
     let mut head = generate();
-    let opts = super::gltf::ExportOptions {
+    let opts = crate::mesh::io::gltf::ExportOptions {
         generator: "talkface mesh procedural".into(),
         asset_extras: Some(serde_json::json!({
             "description": "talkface procedural head: metres, +Y up, facing +Z; ARKit-named mouth morph targets",
         })),
         ..Default::default()
     };
-    let bytes = super::gltf::to_glb(&head.mesh, &opts)?;
+    let bytes = crate::mesh::io::gltf::to_glb(&head.mesh, &opts)?;
     head.landmarks.glb = glb_path.file_name().map(|n| n.to_string_lossy().into_owned());
     head.landmarks.path = landmarks_path.to_path_buf();
     let toml = head.landmarks.to_toml_string(LANDMARKS_HEADER, false);
@@ -256,12 +256,12 @@ pub fn write(glb_path: &Path, landmarks_path: &Path) -> Result<Head, MeshError> 
 /// The GLB bytes of the head as `talkface mesh procedural` writes them.
 pub fn glb_bytes() -> Result<Vec<u8>, MeshError> {
     let head = generate();
-    let opts = super::gltf::ExportOptions {
+    let opts = crate::mesh::io::gltf::ExportOptions {
         generator: "talkface mesh procedural".into(),
         asset_extras: Some(serde_json::json!({
             "description": "talkface procedural head: metres, +Y up, facing +Z; ARKit-named mouth morph targets",
         })),
         ..Default::default()
     };
-    super::gltf::to_glb(&head.mesh, &opts)
+    crate::mesh::io::gltf::to_glb(&head.mesh, &opts)
 }

@@ -1,6 +1,6 @@
 //! The subset of the glTF 2.0 JSON schema that talkface reads, as lenient
 //! serde structs, the GLB container, and bounds-checked accessor decoding
-//! shared by the importer and [`crate::mesh::gltf_check`].
+//! shared by the importer and [`crate::mesh::io::gltf_check`].
 
 use std::collections::BTreeMap;
 

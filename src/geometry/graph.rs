@@ -5,7 +5,7 @@
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
 
-use crate::mesh::rig::weld_representatives;
+use crate::geometry::weld_representatives;
 
 /// Welded vertices and their edge adjacency (CSR).
 #[derive(Debug, Clone)]

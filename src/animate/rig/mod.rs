@@ -13,7 +13,7 @@
 //! [`MarkerLayout::frame`]); a frame's displacement of marker `j` in mesh
 //! space is `s R (x_j - neutral_j)`, and its drawn position is the mesh site
 //! plus that displacement, which is exactly where the deformed mesh
-//! ([`crate::mesh::deform`]) puts the site.
+//! ([`crate::animate::deform`]) puts the site.
 //!
 //! # How markers find their sites ([`RigMode`])
 //!
@@ -39,7 +39,7 @@
 //!   it refuses fewer than 3 markers (their rotation is undetermined).
 //! * **Sites** ([`RigMethod::Sites`], in mode `Auto`): when the corpus gives
 //!   its `orientation` or some marker's name resolves to an anatomical site
-//!   ([`crate::mesh::sites`]: the corpus's `[markers]`, landmark aliases, the
+//!   ([`crate::corpus::sites`]: the corpus's `[markers]`, landmark aliases, the
 //!   alias table), skin markers sit on their site's landmark and the
 //!   transform is: the orientation with the units' scale and a fitted
 //!   translation; else Umeyama's proper rotation on 3+ lip/cheek/nose
@@ -58,7 +58,7 @@
 //! position, i.e. no displacement). Every such fill is counted in the state
 //! so that the caller can report it.
 
-pub(crate) mod nearest;
+pub mod file;
 pub mod opening;
 
 use std::collections::HashMap;
@@ -67,13 +67,14 @@ use std::path::PathBuf;
 use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
 
-use super::CpuMesh;
-use super::landmarks::{Landmarks, unit_scale};
-use super::sites::{Site, SiteKind};
+use crate::geometry::weld_representatives;
+use crate::mesh::CpuMesh;
+use crate::mesh::io::landmarks::{Landmarks, unit_scale};
+use crate::corpus::sites::{Site, SiteKind};
 use crate::corpus::Track;
 use crate::corpus::tracks::group_sources;
 use crate::model::FaceModel;
-use nearest::KdTree;
+use crate::geometry::nearest::KdTree;
 
 /// Errors of the rig; each names the marker, the file or the argument.
 #[derive(Debug, thiserror::Error)]
@@ -90,9 +91,9 @@ pub enum RigError {
     /// Bad arguments: lengths that do not match, a transform that is not a rotation.
     #[error("{0}")]
     Usage(String),
-    /// The corpus's rig file does not fit (see [`crate::mesh::rig_file`]).
+    /// The corpus's rig file does not fit (see [`crate::animate::rig::file`]).
     #[error(transparent)]
-    RigFile(#[from] super::rig_file::RigFileError),
+    RigFile(#[from] file::RigFileError),
 }
 
 /// A similarity transform `p -> scale * R p + t` (serde-serialisable).
@@ -466,7 +467,7 @@ pub struct RigOptions {
     /// when given, the placement uses it as the rotation (see [`RigMethod::Sites`]).
     pub orientation: Option<[[f64; 3]; 3]>,
     /// The corpus's `[markers]` table (marker name -> site); it overrides
-    /// the alias table of [`crate::mesh::sites`].
+    /// the alias table of [`crate::corpus::sites`].
     pub marker_sites: std::collections::BTreeMap<String, Site>,
     /// The largest RMS distance (metres) of the anchor markers from their
     /// sites that a site placement accepts (default 5 mm).
@@ -475,7 +476,7 @@ pub struct RigOptions {
     pub corpus_root: Option<PathBuf>,
     /// The placement read from the corpus's rig file for this mesh
     /// ([`RigOptions::with_rig_file`]): its markers override the automatic placement.
-    pub rig_file: Option<super::rig_file::RigFile>,
+    pub rig_file: Option<file::RigFile>,
 }
 
 impl Default for RigOptions {
@@ -512,7 +513,7 @@ pub enum RigMethod {
     /// `anatomical` (2 anchors and the intraoral/jaw sensors behind them).
     Sites { path: PathBuf, fit: String, anchors: Vec<String>, rms_m: f64 },
     /// The automatic placement, then the `markers` of the corpus's rig file
-    /// at `path` put where it says ([`crate::mesh::rig_file`]).
+    /// at `path` put where it says ([`crate::animate::rig::file`]).
     RigFile { path: PathBuf, markers: Vec<String>, automatic: Box<RigMethod> },
 }
 
@@ -566,7 +567,7 @@ pub struct RigMarker {
     pub residual_m: f64,
     /// True when the site came from a landmarks file by name, false when snapped.
     pub named_site: bool,
-    /// The anatomical site, when the marker was tied to one (see [`crate::mesh::sites`]).
+    /// The anatomical site, when the marker was tied to one (see [`crate::corpus::sites`]).
     #[serde(default)]
     pub site: Option<Site>,
 }
@@ -1001,7 +1002,7 @@ fn resolve_site(name: &str, _lm: &Landmarks, opts: &RigOptions) -> Option<Site> 
         .get(name)
         .or_else(|| opts.marker_sites.iter().find(|(k, _)| k.eq_ignore_ascii_case(name)).map(|(_, s)| s))
         .copied()
-        .or_else(|| super::sites::alias(name))
+        .or_else(|| crate::corpus::sites::alias(name))
 }
 
 /// The skin vertex (and the file's name) of `site` on this mesh: the first of
@@ -1314,13 +1315,6 @@ fn place_by_sites(
     Ok(Rig { method, mesh_from_markers: transform, skin_primitive: skin, width: layout.width, markers, notes, off_skin })
 }
 
-/// For each vertex, the first vertex at the bit-identical position (the
-/// welding of UV-seam duplicates).
-pub(crate) fn weld_representatives(positions: &[[f32; 3]]) -> Vec<usize> {
-    let mut first: HashMap<[u32; 3], usize> = HashMap::with_capacity(positions.len());
-    positions.iter().enumerate().map(|(i, p)| *first.entry(p.map(|x| if x == 0.0 { 0 } else { x.to_bits() })).or_insert(i)).collect()
-}
-
 /// Umeyama (1991): the similarity minimising `sum |dst - (c R src + t)|^2`;
 /// `None` for fewer than 3 points or a (near-)collinear source.
 pub(crate) fn umeyama(src: &[[f64; 3]], dst: &[[f64; 3]]) -> Option<Similarity> {
@@ -1418,7 +1412,7 @@ fn cloud_transform(
     let n = q.len() as f64;
     let mean = [0, 1, 2].map(|k| q.iter().map(|p| p[k]).sum::<f64>() / n);
     let max_z = q.iter().map(|p| p[2]).fold(f64::NEG_INFINITY, f64::max);
-    let fb = super::Bounds::of_points(front.iter().map(|&v| &pos[v])).ok_or_else(|| RigError::Mesh("no front skin".into()))?;
+    let fb = crate::mesh::Bounds::of_points(front.iter().map(|&v| &pos[v])).ok_or_else(|| RigError::Mesh("no front skin".into()))?;
     let cx = f64::from(fb.center()[0]);
     let mut starts = vec![[0.0; 3]];
     let mut y = f64::from(fb.min[1]);

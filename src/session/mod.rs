@@ -2,6 +2,8 @@
 //! measured trajectories (when there are tracks), every estimator's
 //! trajectories and scores, and the test set's Table 3.
 
+pub mod clock;
+
 use std::path::{Path, PathBuf};
 
 use nalgebra::DMatrix;
@@ -42,9 +44,9 @@ pub struct UtteranceView {
     /// How the face view places the markers: a corpus's `units`,
     /// `orientation` and `[markers]` (FORMAT.md v1.1); default without one.
     pub marker_units: Option<String>,
-    pub rig_options: crate::mesh::rig::RigOptions,
+    pub rig_options: crate::animate::rig::RigOptions,
     /// A blendshape corpus's `[blendshapes]` table (channel -> morph target).
-    pub blendshapes: std::collections::BTreeMap<String, crate::mesh::blendshapes::Override>,
+    pub blendshapes: std::collections::BTreeMap<String, crate::animate::blendshapes::Override>,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -125,7 +127,7 @@ impl UtteranceView {
             measured,
             estimates,
             marker_units: None,
-            rig_options: crate::mesh::rig::RigOptions::default(),
+            rig_options: crate::animate::rig::RigOptions::default(),
             blendshapes: Default::default(),
         })
     }
@@ -143,7 +145,7 @@ impl UtteranceView {
         let track = corpus.load_track(u)?;
         let mut view = Self::build(id, &u.audio_path, audio, model, Some(&track), Some(u.speaker.clone()), Some(role))?;
         view.marker_units = Some(corpus.units.clone());
-        view.rig_options = crate::mesh::rig::RigOptions::for_corpus(corpus);
+        view.rig_options = crate::animate::rig::RigOptions::for_corpus(corpus);
         view.blendshapes = corpus.blendshapes.clone();
         Ok(view)
     }

@@ -7,7 +7,7 @@
 //! without either there is no opening to find.
 
 use super::{Rig, RigError, RigState};
-use crate::mesh::sites::Site;
+use crate::corpus::sites::Site;
 
 /// Which markers measure the opening.
 fn role(rig: &Rig) -> (Vec<usize>, Vec<usize>) {
@@ -89,8 +89,8 @@ impl OpeningSearch {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::mesh::default_face;
-    use crate::mesh::rig::{MarkerLayout, RigOptions};
+    use crate::synth::default_face;
+    use crate::animate::rig::{MarkerLayout, RigOptions};
 
     /// The synthetic face's markers (mesh axes, mm): the frame with the chin
     /// lowest relative to the upper lip wins, a head nod (everything down)

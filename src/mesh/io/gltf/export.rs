@@ -1,4 +1,4 @@
-//! GLB / glTF writing (see the module docs of [`crate::mesh::gltf`]).
+//! GLB / glTF writing (see the module docs of [`crate::mesh::io::gltf`]).
 
 use std::path::Path;
 
@@ -261,7 +261,7 @@ pub fn write_gltf(mesh: &CpuMesh, path: &Path, opts: &ExportOptions, embed: bool
     let (mut root, bin) = to_gltf_parts(mesh, opts)?;
     if embed {
         root["buffers"][0]["uri"] =
-            json!(format!("data:application/octet-stream;base64,{}", crate::mesh::base64::encode(&bin)));
+            json!(format!("data:application/octet-stream;base64,{}", crate::mesh::io::base64::encode(&bin)));
     } else {
         let bin_path = super::bin_path_for(path);
         let name = bin_path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();

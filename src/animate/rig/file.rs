@@ -31,9 +31,10 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use super::CpuMesh;
-use super::default_face;
-use super::rig::{OffSkinKind, OffSkinMarker, Rig, RigMarker, RigMethod, RigOptions, weld_representatives};
+use crate::mesh::CpuMesh;
+use crate::synth::default_face;
+use crate::animate::rig::{OffSkinKind, OffSkinMarker, Rig, RigMarker, RigMethod, RigOptions};
+use crate::geometry::weld_representatives;
 
 /// The rig file format version this build reads and writes.
 pub const RIG_FILE_VERSION: u32 = 1;

@@ -3,9 +3,13 @@
 //! displacements and marker positions, and the deformer moves the mesh
 //! (or, in morph mode, fitted non-negative blendshape weights do).
 
-use crate::mesh::deform::{DeformError, DeformOptions, Deformer, MorphFitOptions, MorphFitter};
-use crate::mesh::landmarks::Landmarks;
-use crate::mesh::rig::{MarkerLayout, Rig, RigError, RigOptions, RigState};
+pub mod blendshapes;
+pub mod deform;
+pub mod rig;
+
+use crate::animate::deform::{DeformError, DeformOptions, Deformer, MorphFitOptions, MorphFitter};
+use crate::mesh::io::landmarks::Landmarks;
+use crate::animate::rig::{MarkerLayout, Rig, RigError, RigOptions, RigState};
 use crate::mesh::CpuMesh;
 
 /// How markers move the mesh.
@@ -38,7 +42,7 @@ pub struct Pose {
     pub markers_m: Vec<[f32; 3]>,
     pub displacements_m: Vec<[f32; 3]>,
     /// The intraoral sensors (tongue, incisors), as the deformer's
-    /// [`crate::mesh::deform::Mouth::sensors`]: their displacements and
+    /// [`crate::animate::deform::Mouth::sensors`]: their displacements and
     /// where they are drawn (on the tongue where tied to it).
     pub intraoral_displacements_m: Vec<[f32; 3]>,
     pub intraoral_m: Vec<[f32; 3]>,

@@ -4,9 +4,8 @@
 //! supersampled and written as an 8-bit sRGB PNG. It needs no GPU, so tests
 //! and the CLI can look at meshes anywhere.
 
-use std::path::Path;
-
-use super::{CpuMesh, MeshError};
+use crate::image::Image;
+use crate::mesh::CpuMesh;
 
 /// Camera and image settings.
 #[derive(Debug, Clone, PartialEq)]
@@ -46,59 +45,6 @@ impl Default for PreviewOptions {
     }
 }
 
-/// An 8-bit sRGB RGB image, rows top to bottom.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Image {
-    pub width: u32,
-    pub height: u32,
-    pub rgb: Vec<u8>,
-}
-
-impl Image {
-    /// The pixel at (x, y).
-    pub fn pixel(&self, x: u32, y: u32) -> [u8; 3] {
-        let i = 3 * (y as usize * self.width as usize + x as usize);
-        [self.rgb[i], self.rgb[i + 1], self.rgb[i + 2]]
-    }
-
-    /// Images placed left to right (heights must match; shorter ones are padded with white).
-    pub fn side_by_side(images: &[Image]) -> Image {
-        let width: u32 = images.iter().map(|i| i.width).sum();
-        let height = images.iter().map(|i| i.height).max().unwrap_or(0);
-        let mut rgb = vec![255u8; 3 * width as usize * height as usize];
-        let mut x0 = 0usize;
-        for im in images {
-            for y in 0..im.height as usize {
-                let src = &im.rgb[3 * y * im.width as usize..3 * (y + 1) * im.width as usize];
-                let at = 3 * (y * width as usize + x0);
-                rgb[at..at + src.len()].copy_from_slice(src);
-            }
-            x0 += im.width as usize;
-        }
-        Image { width, height, rgb }
-    }
-
-    /// PNG bytes of the image.
-    pub fn to_png(&self) -> Result<Vec<u8>, String> {
-        let mut out = Vec::new();
-        {
-            let mut enc = png::Encoder::new(&mut out, self.width, self.height);
-            enc.set_color(png::ColorType::Rgb);
-            enc.set_depth(png::BitDepth::Eight);
-            enc.set_compression(png::Compression::High);
-            let mut w = enc.write_header().map_err(|e| e.to_string())?;
-            w.write_image_data(&self.rgb).map_err(|e| e.to_string())?;
-        }
-        Ok(out)
-    }
-
-    /// Writes the image as PNG, atomically.
-    pub fn write_png(&self, path: &Path) -> Result<(), MeshError> {
-        let bytes = self.to_png().map_err(|e| MeshError::Io { path: path.into(), error: std::io::Error::other(e) })?;
-        crate::io::write_bytes_atomic(path, &bytes).map_err(|e| MeshError::io(path, e))
-    }
-}
-
 fn dot(a: [f32; 3], b: [f32; 3]) -> f32 {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
@@ -106,7 +52,7 @@ fn cross(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
     [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
 }
 fn norm(a: [f32; 3]) -> [f32; 3] {
-    super::normalize_or(a, [0.0, 0.0, 1.0])
+    crate::mesh::normalize_or(a, [0.0, 0.0, 1.0])
 }
 fn srgb_to_linear(c: f32) -> f32 {
     if c <= 0.04045 { c / 12.92 } else { ((c + 0.055) / 1.055).powf(2.4) }
@@ -275,5 +221,5 @@ pub fn render(mesh: &CpuMesh, opts: &PreviewOptions) -> Image {
             }
         }
     }
-    Image { width: ow, height: oh, rgb }
+    Image::from_rgb(ow, oh, &rgb)
 }

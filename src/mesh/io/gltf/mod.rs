@@ -22,7 +22,7 @@
 //! normals and UVs, u8-normalized colours, u16 or u32 indices, morph targets
 //! as sparse accessors where smaller than dense ones (accessors without a
 //! bufferView where a target moves nothing), `mesh.extras.targetNames` and
-//! `mesh.weights`. The output passes [`crate::mesh::gltf_check`].
+//! `mesh.weights`. The output passes [`crate::mesh::io::gltf_check`].
 
 pub(crate) mod json;
 
@@ -35,7 +35,7 @@ use std::path::{Path, PathBuf};
 
 use serde_json::Value;
 
-use super::{CpuMesh, Material, MeshError, MorphTarget, Primitive, normalize_or, smooth_normals};
+use crate::mesh::{CpuMesh, Material, MeshError, MorphTarget, Primitive, normalize_or, smooth_normals};
 use json::{AccessorData, Root};
 
 /// Limits that keep a hostile or broken file from exhausting memory.
@@ -181,7 +181,7 @@ fn decode_data_uri(uri: &str) -> Result<Vec<u8>, String> {
     let comma = rest.find(',').ok_or("data: URI without a comma")?;
     let (head, payload) = (&rest[..comma], &rest[comma + 1..]);
     if head.ends_with(";base64") {
-        super::base64::decode(payload)
+        crate::mesh::io::base64::decode(payload)
     } else {
         Ok(percent_decode(payload).into_bytes())
     }
@@ -741,18 +741,18 @@ mod tests {
         let nodes: Vec<Value> = (0..n).map(|i| if i + 1 < n { json!({ "children": [i + 1] }) } else { json!({ "mesh": 0 }) }).collect();
         let doc = json!({ "asset": { "version": "2.0" }, "nodes": nodes, "meshes": [{ "primitives": [prim(0, 0, 0)] }], "accessors": [zeros(3)] });
         let t0 = std::time::Instant::now();
-        let r = crate::mesh::gltf_check::check_bytes(&serde_json::to_vec(&doc).unwrap(), None, Path::new("t.gltf")).unwrap();
+        let r = crate::mesh::io::gltf_check::check_bytes(&serde_json::to_vec(&doc).unwrap(), None, Path::new("t.gltf")).unwrap();
         assert!(t0.elapsed().as_secs_f64() < 5.0, "{:?}", t0.elapsed());
         assert!(!r.errors.iter().any(|e| e.contains("cycle")), "{:?}", r.errors);
         // A cycle 0 -> 1 -> 0, node 2 below it and node 3 apart: 0, 1 and 2 are reported.
         let doc = json!({ "asset": { "version": "2.0" }, "nodes": [{ "children": [1] }, { "children": [0, 2] }, {}, { "children": [] }] });
-        let r = crate::mesh::gltf_check::check_bytes(&serde_json::to_vec(&doc).unwrap(), None, Path::new("t.gltf")).unwrap();
+        let r = crate::mesh::io::gltf_check::check_bytes(&serde_json::to_vec(&doc).unwrap(), None, Path::new("t.gltf")).unwrap();
         let cycles: Vec<&String> = r.errors.iter().filter(|e| e.contains("cycle")).collect();
         assert_eq!(cycles, ["node 0 is in a cycle of children", "node 1 is in a cycle of children", "node 2 is in a cycle of children"]);
         let big = json!({ "componentType": 5126, "count": 1 << 24, "type": "VEC4" });
         let doc = json!({ "asset": { "version": "2.0" }, "accessors": vec![big; 100] });
         let t0 = std::time::Instant::now();
-        let r = crate::mesh::gltf_check::check_bytes(&serde_json::to_vec(&doc).unwrap(), None, Path::new("t.gltf")).unwrap();
+        let r = crate::mesh::io::gltf_check::check_bytes(&serde_json::to_vec(&doc).unwrap(), None, Path::new("t.gltf")).unwrap();
         assert!(t0.elapsed().as_secs_f64() < 5.0, "{:?}", t0.elapsed());
         assert!(r.warnings.iter().filter(|w| w.contains("decoding budget")).count() >= 99, "{:?}", r.warnings);
     }
@@ -781,7 +781,7 @@ mod tests {
         glb.extend_from_slice(&[0; 20]);
         let e = from_bytes(&glb, None, Path::new("t.glb"), &ImportLimits::default()).unwrap_err().to_string();
         assert_eq!(e, "t.glb: GLB header says 8 bytes, less than the 12-byte header itself");
-        let e = crate::mesh::gltf_check::check_bytes(&glb, None, Path::new("t.glb")).unwrap_err().to_string();
+        let e = crate::mesh::io::gltf_check::check_bytes(&glb, None, Path::new("t.glb")).unwrap_err().to_string();
         assert!(e.contains("less than the 12-byte header"), "{e}");
     }
 

@@ -161,7 +161,7 @@ pub struct Comparison {
     pub a: Estimator,
     pub b: Estimator,
     /// None with no take scored by both.
-    pub stats: Option<crate::stats::Paired>,
+    pub stats: Option<crate::eval::stats::Paired>,
 }
 
 /// The per-take global r that `a` and `b` both have, paired by take id.
@@ -177,7 +177,7 @@ pub fn paired_globals(a: &EstimatorResult, b: &EstimatorResult) -> (Vec<f64>, Ve
 }
 
 /// "+0.085 [+0.061, +0.109], p = 0.0078 (n = 8)" or "—".
-pub fn comparison_cell(s: &Option<crate::stats::Paired>) -> String {
+pub fn comparison_cell(s: &Option<crate::eval::stats::Paired>) -> String {
     match s {
         Some(p) => format!("{:+.3} [{:+.3}, {:+.3}], p = {} (n = {})", p.mean_diff, p.ci95[0], p.ci95[1], format_p(p.wilcoxon_p), p.n),
         None => "—".into(),
@@ -247,7 +247,7 @@ impl Report {
             for (a, b) in pairs {
                 let (Some(ra), Some(rb)) = (of(a), of(b)) else { continue };
                 let (va, vb) = paired_globals(ra, rb);
-                out.push(Comparison { speaker: sp.to_string(), a, b, stats: crate::stats::paired(&va, &vb) });
+                out.push(Comparison { speaker: sp.to_string(), a, b, stats: crate::eval::stats::paired(&va, &vb) });
                 match pooled.iter_mut().find(|p| p.0 == a && p.1 == b) {
                     Some(p) => {
                         p.2.extend(va);
@@ -259,7 +259,7 @@ impl Report {
         }
         if speakers.len() > 1 {
             for (a, b, va, vb) in pooled {
-                out.push(Comparison { speaker: "all".into(), a, b, stats: crate::stats::paired(&va, &vb) });
+                out.push(Comparison { speaker: "all".into(), a, b, stats: crate::eval::stats::paired(&va, &vb) });
             }
         }
         out
@@ -372,7 +372,7 @@ impl Report {
                 })
             })
             .collect();
-        let paired = |p: &Option<crate::stats::Paired>| match p {
+        let paired = |p: &Option<crate::eval::stats::Paired>| match p {
             Some(p) => json!({"n": p.n, "mean_diff": p.mean_diff, "ci95": p.ci95, "wilcoxon_p": p.wilcoxon_p}),
             None => json!({"n": 0, "mean_diff": Value::Null, "ci95": Value::Null, "wilcoxon_p": Value::Null}),
         };
@@ -409,6 +409,8 @@ impl Report {
         out
     }
 }
+
+pub mod stats;
 
 #[cfg(test)]
 mod tests {

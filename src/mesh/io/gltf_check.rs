@@ -19,8 +19,8 @@ use std::path::Path;
 
 use serde_json::Value;
 
-use super::MeshError;
-use super::gltf::json::{self, Root};
+use crate::mesh::MeshError;
+use crate::mesh::io::gltf::json::{self, Root};
 
 /// What the check found.
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -46,7 +46,7 @@ impl CheckReport {
 /// Checks a `.glb` or `.gltf` file (external buffers relative to it).
 /// `Err` only when the file cannot be read or parsed at all.
 pub fn check_file(path: &Path) -> Result<CheckReport, MeshError> {
-    let bytes = super::gltf::read_limited(path, super::gltf::ImportLimits::default().max_file_bytes)?;
+    let bytes = crate::mesh::io::gltf::read_limited(path, crate::mesh::io::gltf::ImportLimits::default().max_file_bytes)?;
     let base = path.parent().map(Path::to_path_buf).unwrap_or_default();
     check_bytes(&bytes, Some(&base), path)
 }
@@ -70,7 +70,7 @@ pub fn check_bytes(bytes: &[u8], base_dir: Option<&Path>, path: &Path) -> Result
         bytes
     };
     let value: Value = serde_json::from_slice(json_bytes).map_err(|e| err(format!("invalid glTF JSON: {e}")))?;
-    let (root, buffers) = super::gltf::parse_document(bytes, base_dir, path, u64::MAX)?;
+    let (root, buffers) = crate::mesh::io::gltf::parse_document(bytes, base_dir, path, u64::MAX)?;
     if let (Some(b0), Some(n)) = (root.buffers.first(), bin_len) {
         if b0.uri.is_none() && (n as u64) >= b0.byte_length + 4 {
             r.errors.push(format!("GLB BIN chunk has {n} bytes, more than 3 over buffer 0's byteLength {}", b0.byte_length));

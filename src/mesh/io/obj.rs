@@ -16,7 +16,7 @@
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
-use super::{CpuMesh, Material, MeshError, MorphTarget, Primitive, smooth_normals};
+use crate::mesh::{CpuMesh, Material, MeshError, MorphTarget, Primitive, smooth_normals};
 
 /// Length unit of an OBJ file.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -205,7 +205,7 @@ pub fn parse_obj(text: &str, path: &Path) -> Result<ObjData, MeshError> {
 
 /// Reads and parses an OBJ file.
 pub fn read_obj(path: &Path) -> Result<ObjData, MeshError> {
-    let bytes = super::gltf::read_limited(path, super::gltf::ImportLimits::default().max_file_bytes)
+    let bytes = crate::mesh::io::gltf::read_limited(path, crate::mesh::io::gltf::ImportLimits::default().max_file_bytes)
         .map_err(|e| match e {
             MeshError::Gltf { path, msg } => MeshError::ObjFile { path, msg },
             other => other,
@@ -297,7 +297,7 @@ fn build_mesh(base: &ObjData, shapes: &[ObjData], target_names: Vec<String>, sca
         let normals: Vec<[f32; 3]> = corners
             .iter()
             .map(|c| match c.vn {
-                Some(n) => super::normalize_or(base.normals[n].map(|x| x as f32), smooth_neutral[c.v]),
+                Some(n) => crate::mesh::normalize_or(base.normals[n].map(|x| x as f32), smooth_neutral[c.v]),
                 None => smooth_neutral[c.v],
             })
             .collect();
@@ -320,12 +320,12 @@ fn build_mesh(base: &ObjData, shapes: &[ObjData], target_names: Vec<String>, sca
             .iter()
             .zip(&smooth_shapes)
             .map(|(sp, sn)| MorphTarget {
-                position_deltas_m: corners.iter().map(|c| super::sub3(sp[c.v], neutral32[c.v])).collect(),
+                position_deltas_m: corners.iter().map(|c| crate::mesh::sub3(sp[c.v], neutral32[c.v])).collect(),
                 normal_deltas: Some(
                     corners
                         .iter()
                         .map(|c| {
-                            let d = super::sub3(sn[c.v], smooth_neutral[c.v]);
+                            let d = crate::mesh::sub3(sn[c.v], smooth_neutral[c.v]);
                             if d.iter().all(|x| x.abs() < 1e-5) { [0.0; 3] } else { d }
                         })
                         .collect(),

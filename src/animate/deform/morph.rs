@@ -14,7 +14,7 @@
 use super::DeformError;
 use super::nnls::{NnlsSolver, normal_equations};
 use crate::mesh::CpuMesh;
-use crate::mesh::rig::Rig;
+use crate::animate::rig::Rig;
 
 /// Options of [`MorphFitter::new`].
 #[derive(Debug, Clone, Copy, PartialEq)]

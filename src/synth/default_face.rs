@@ -4,8 +4,9 @@
 
 use std::path::Path;
 
-use super::landmarks::Landmarks;
-use super::{gltf, CpuMesh, MeshError};
+use crate::mesh::io::landmarks::Landmarks;
+use crate::mesh::io::gltf;
+use crate::mesh::{CpuMesh, MeshError};
 
 /// The committed GLB, byte for byte.
 pub const GLB: &[u8] = include_bytes!("../../assets/default_face.glb");
