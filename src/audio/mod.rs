@@ -53,6 +53,7 @@
 use std::io::Read;
 use std::path::{Path, PathBuf};
 
+pub mod clock;
 #[cfg(feature = "playback")]
 pub mod playback;
 pub mod waveform;

@@ -10,7 +10,7 @@
 use std::cell::Cell;
 use std::time::Instant;
 
-use crate::session::clock::TimeSource;
+use crate::audio::clock::TimeSource;
 use crate::audio::Signal;
 
 /// An open audio output, or the reason there is none.

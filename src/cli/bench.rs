@@ -358,7 +358,7 @@ fn bench_model(frames: usize, epochs: usize, repeat: usize, no_reference: bool) 
 /// the device is playing.
 #[cfg(feature = "viewer")]
 fn bench_playback(secs: f64) -> anyhow::Result<ExitCode> {
-    use talkface::session::clock::{Clock, TimeSource};
+    use talkface::audio::clock::{Clock, TimeSource};
     use talkface::audio::playback::Playback;
     let mut playback = Playback::open();
     if let Some(reason) = &playback.muted_reason {

@@ -10,7 +10,8 @@ use clap::Args;
 
 use talkface::corpus::{Corpus, HoldOut};
 use talkface::model::FaceModel;
-use talkface::ui::figure::{default_columns, figure2_image, Figure2Settings};
+use talkface::session::figure::default_columns;
+use talkface::ui::figure::{figure2_image, Figure2Settings};
 use talkface::session::UtteranceView;
 
 #[derive(Debug, Args)]

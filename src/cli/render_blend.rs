@@ -11,7 +11,8 @@ use nalgebra::DMatrix;
 
 use talkface::corpus::{Corpus, Track};
 use talkface::features::FrameTimes;
-use talkface::animate::blendshapes::{is_weight_units, BlendPoser};
+use talkface::animate::blendshapes::BlendPoser;
+use talkface::corpus::blendshapes::is_weight_units;
 use talkface::mesh::CpuMesh;
 use talkface::synth::default_face;
 use talkface::model::FaceModel;

@@ -64,7 +64,7 @@ pub fn run(args: RigArgs) -> anyhow::Result<ExitCode> {
     };
     let corpus = Corpus::open(&args.corpus)?;
     // A blendshape corpus has no markers to place: its channel -> morph target table instead.
-    if talkface::animate::blendshapes::is_weight_units(&corpus.units) {
+    if talkface::corpus::blendshapes::is_weight_units(&corpus.units) {
         return super::blend_table::run(&corpus, &mesh, &mesh_name, args.speaker.as_deref(), args.json.as_deref(), args.out.as_deref());
     }
     let sn = SpeakerNeutral::of_corpus(&corpus, args.speaker.as_deref()).map_err(|e| anyhow::anyhow!("{e}"))?;

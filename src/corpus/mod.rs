@@ -4,6 +4,7 @@
 //! A track file is `tracks/<id>.csv`, or `tracks/<id>.c3d` (or `.C3D`) when there is no
 //! CSV (C3D points in the corpus `units`, times from 0 at POINT:RATE).
 
+pub mod blendshapes;
 pub mod c3d;
 pub mod sites;
 pub mod tracks;
@@ -186,7 +187,7 @@ pub struct Corpus {
     pub marker_sites: BTreeMap<String, crate::corpus::sites::Site>,
     /// The manifest's optional `[blendshapes]` table (a talkface extension):
     /// channel -> morph target, see [`crate::animate::blendshapes`].
-    pub blendshapes: BTreeMap<String, crate::animate::blendshapes::Override>,
+    pub blendshapes: BTreeMap<String, crate::corpus::blendshapes::Override>,
     pub regions: Vec<Region>,
     pub utterances: Vec<Utterance>,
     /// Values that mean "not measured" in this corpus's tracks (the
@@ -394,7 +395,7 @@ impl Corpus {
         let mut blendshapes = BTreeMap::new();
         if let Some(b) = &raw.blendshapes {
             for (channel, v) in b.get_ref() {
-                let o = crate::animate::blendshapes::Override::from_toml(channel, v).map_err(|e| err(b.span().start, e.to_string()))?;
+                let o = crate::corpus::blendshapes::Override::from_toml(channel, v).map_err(|e| err(b.span().start, e.to_string()))?;
                 blendshapes.insert(channel.clone(), o);
             }
         }

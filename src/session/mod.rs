@@ -2,7 +2,7 @@
 //! measured trajectories (when there are tracks), every estimator's
 //! trajectories and scores, and the test set's Table 3.
 
-pub mod clock;
+pub mod figure;
 
 use std::path::{Path, PathBuf};
 
@@ -46,7 +46,7 @@ pub struct UtteranceView {
     pub marker_units: Option<String>,
     pub rig_options: crate::animate::rig::RigOptions,
     /// A blendshape corpus's `[blendshapes]` table (channel -> morph target).
-    pub blendshapes: std::collections::BTreeMap<String, crate::animate::blendshapes::Override>,
+    pub blendshapes: std::collections::BTreeMap<String, crate::corpus::blendshapes::Override>,
 }
 
 #[derive(Debug, thiserror::Error)]

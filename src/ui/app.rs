@@ -3,7 +3,7 @@
 
 use std::path::{Path, PathBuf};
 
-use crate::session::clock::{Clock, TimeSource};
+use crate::audio::clock::{Clock, TimeSource};
 use super::face_view::FaceView;
 use super::figure::{Figure2, Table3Bars};
 use crate::audio::playback::Playback;

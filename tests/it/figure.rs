@@ -16,7 +16,8 @@ use egui_kittest::Harness;
 use talkface::corpus::{Corpus, HoldOut};
 use talkface::model::{Estimator, FaceModel};
 use talkface::image::Image;
-use talkface::ui::figure::{r_text, Figure2, Figure2Settings, Table3Bars};
+use talkface::session::figure::r_text;
+use talkface::ui::figure::{Figure2, Figure2Settings, Table3Bars};
 use talkface::session::{test_set_scores, UtteranceView};
 
 const ID: &str = "spk1_s01_t3";
