@@ -172,8 +172,8 @@ impl log::Log for Tee {
             self.0.log(record);
         }
         #[cfg(feature = "viewer")]
-        if record.level() <= log::Level::Warn && talkface::ui::notices::wanted(record.target()) {
-            talkface::ui::notices::record(record.target(), record.args().to_string());
+        if record.level() <= log::Level::Warn && talkface::session::notices::wanted(record.target()) {
+            talkface::session::notices::record(record.target(), record.args().to_string());
         }
     }
 

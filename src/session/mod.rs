@@ -3,6 +3,7 @@
 //! trajectories and scores, and the test set's Table 3.
 
 pub mod figure;
+pub mod notices;
 
 use std::path::{Path, PathBuf};
 

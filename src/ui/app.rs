@@ -715,7 +715,7 @@ impl eframe::App for TalkfaceApp {
         let ctx = ui.ctx().clone();
         self.handle_keys(&ctx);
         self.handle_drops(&ctx);
-        self.errors.extend(super::notices::take());
+        self.errors.extend(crate::session::notices::take());
         self.tick();
         let t = self.position();
         egui::Panel::top("menu").show(ui, |ui| self.menu(ui));

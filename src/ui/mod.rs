@@ -7,7 +7,6 @@
 pub mod face_blend;
 pub mod face_view;
 pub mod figure;
-pub mod notices;
 pub mod offscreen;
 pub mod panes;
 pub mod state;
