@@ -162,7 +162,7 @@ pub(crate) struct Synthesis {
 /// Runs the synthesizer over an utterance: `step` samples per control step
 /// of the trajectories.
 pub(crate) fn synthesize(plan: &Plan, tr: &Trajectories, face: &Face, speaker: &Speaker, fs: f64, step: usize, rng: &mut Rng) -> Synthesis {
-    let n_samples = (plan.duration_s * fs).round() as usize;
+    let n_samples = (plan.duration_secs * fs).round() as usize;
     let n_ctl = tr.articulators.len();
     let dt = tr.dt_s;
     let fscale = 175.0 / speaker.vocal_tract_mm;

@@ -88,7 +88,7 @@ impl TargetCurve {
 
 /// Runs the dynamics over the plan at control step `dt_s`.
 pub(crate) fn trajectories(plan: &Plan, speaker: &Speaker, dt_s: f64) -> Trajectories {
-    let steps = (plan.duration_s / dt_s).ceil() as usize + 2;
+    let steps = (plan.duration_secs / dt_s).ceil() as usize + 2;
     let mut curves: Vec<TargetCurve> = Vec::with_capacity(NA);
     let mut decay = [0.0; NA];
     let mut omega = [0.0; NA];

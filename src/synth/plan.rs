@@ -54,7 +54,7 @@ pub(crate) struct Accent {
 #[derive(Debug, Clone)]
 pub(crate) struct Plan {
     pub segments: Vec<Segment>,
-    pub duration_s: f64,
+    pub duration_secs: f64,
     pub speech_start_s: f64,
     pub speech_end_s: f64,
     pub accents: Vec<Accent>,
@@ -162,7 +162,7 @@ pub(crate) fn plan(sentence: &Sentence, speaker: &Speaker, style: &TakeStyle, rn
     let f0_base_hz = speaker.f0_hz * (style.f0_shift_st / 12.0).exp2();
     Ok(Plan {
         segments,
-        duration_s: t + tail,
+        duration_secs: t + tail,
         speech_start_s,
         speech_end_s,
         accents,

@@ -132,7 +132,7 @@ impl Transport {
             if ui.button(">").on_hover_text("next frame (right arrow)").clicked() {
                 actions.push(TransportAction::Step(1));
             }
-            ui.monospace(format!("{:6.3} / {:.3} s", position, clock.duration_s));
+            ui.monospace(format!("{:6.3} / {:.3} s", position, clock.duration_secs));
             let mut speed = clock.speed;
             ui.spacing_mut().slider_width = 120.0;
             if ui.add(egui::Slider::new(&mut speed, 0.25..=2.0).logarithmic(true).text("speed").fixed_decimals(2)).changed() {
@@ -158,7 +158,7 @@ impl Transport {
             .horizontal(|ui| {
                 let label = ui.label("timeline");
                 ui.spacing_mut().slider_width = (ui.available_width() - 16.0).max(100.0);
-                ui.add(egui::Slider::new(&mut t, 0.0..=clock.duration_s.max(1e-3)).show_value(false)).labelled_by(label.id)
+                ui.add(egui::Slider::new(&mut t, 0.0..=clock.duration_secs.max(1e-3)).show_value(false)).labelled_by(label.id)
             })
             .inner;
         if r.changed() {
@@ -468,7 +468,7 @@ impl TalkfaceApp {
             }
             SetLoopStart => {
                 let t = self.position();
-                let end = self.loop_range.map(|r| r.1).filter(|&b| b > t).unwrap_or(self.clock.duration_s);
+                let end = self.loop_range.map(|r| r.1).filter(|&b| b > t).unwrap_or(self.clock.duration_secs);
                 self.loop_range = Some((t, end));
             }
             SetLoopEnd => {
@@ -479,7 +479,7 @@ impl TalkfaceApp {
             ToggleLoop => {
                 self.state.loop_selection = !self.state.loop_selection;
                 if self.loop_range.is_none() {
-                    self.loop_range = Some((0.0, self.clock.duration_s));
+                    self.loop_range = Some((0.0, self.clock.duration_secs));
                 }
             }
         }
@@ -500,7 +500,7 @@ impl TalkfaceApp {
                 self.clock.loop_range = Some((a, b));
             }
         } else if self.clock.finished(self.audio()) {
-            let end = self.clock.duration_s;
+            let end = self.clock.duration_secs;
             self.clock.pause(None);
             self.clock.seek(end);
             self.playback.stop();
@@ -635,7 +635,7 @@ impl TalkfaceApp {
     fn bench_tick(&mut self, ctx: &egui::Context) {
         if self.bench.as_ref().is_some_and(|(_, s)| s.is_empty()) {
             self.state.loop_selection = true;
-            self.loop_range = Some((0.0, self.clock.duration_s));
+            self.loop_range = Some((0.0, self.clock.duration_secs));
             self.clock.loop_range = self.loop_range;
             if !self.clock.playing {
                 self.toggle_play();

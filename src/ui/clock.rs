@@ -21,7 +21,7 @@ pub struct Clock {
     anchor_wall: Option<Instant>,
     pub playing: bool,
     pub speed: f64,
-    pub duration_s: f64,
+    pub duration_secs: f64,
     /// A selection to loop over (start, end), when looping.
     pub loop_range: Option<(f64, f64)>,
     /// For tests: a fixed "now".
@@ -29,8 +29,8 @@ pub struct Clock {
 }
 
 impl Clock {
-    pub fn new(duration_s: f64) -> Self {
-        Self { anchor_s: 0.0, anchor_wall: None, playing: false, speed: 1.0, duration_s, loop_range: None, frozen_now: None }
+    pub fn new(duration_secs: f64) -> Self {
+        Self { anchor_s: 0.0, anchor_wall: None, playing: false, speed: 1.0, duration_secs, loop_range: None, frozen_now: None }
     }
 
     fn now(&self) -> Instant {
@@ -53,18 +53,18 @@ impl Clock {
         let t = self.anchor_s + elapsed;
         match self.loop_range {
             Some((a, b)) if b > a && t >= b => a + (t - a) % (b - a),
-            _ => t.min(self.duration_s),
+            _ => t.min(self.duration_secs),
         }
     }
 
     /// True once playback ran past the end (not looping).
     pub fn finished(&self, audio: Option<&dyn TimeSource>) -> bool {
-        self.playing && self.loop_range.is_none() && self.position(audio) >= self.duration_s
+        self.playing && self.loop_range.is_none() && self.position(audio) >= self.duration_secs
     }
 
     /// Starts playing from the current position.
     pub fn play(&mut self) {
-        if self.anchor_s >= self.duration_s {
+        if self.anchor_s >= self.duration_secs {
             self.anchor_s = 0.0;
         }
         self.playing = true;
@@ -80,7 +80,7 @@ impl Clock {
 
     /// Jumps to `t` (clamped); playing continues from there.
     pub fn seek(&mut self, t: f64) {
-        self.anchor_s = t.clamp(0.0, self.duration_s);
+        self.anchor_s = t.clamp(0.0, self.duration_secs);
         if self.playing {
             self.anchor_wall = Some(self.now());
         }
