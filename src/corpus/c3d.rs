@@ -222,6 +222,61 @@ impl<'a> Parameters<'a> {
 }
 
 fn parse(bytes: &[u8], path: &Path) -> Result<(Track, C3dInfo), String> {
+    let h = read_header(bytes)?;
+    let params = Parameters::parse(&bytes[h.param_start..h.data_start], h.proc)?;
+    check_point_params(&h, &params)?;
+    let float_data = h.scale <= 0.0;
+    let range: u64 = if h.last >= h.first { h.last - h.first + 1 } else { 0 };
+    let mut frames = frame_count(&params, range);
+    if frames == 0 {
+        return Err(format!("{} points × 0 frames: nothing to read", h.points));
+    }
+    let layout = Layout { points: h.points, float_data, available: (bytes.len() - h.data_start) as u64 };
+    let analog_per_frame = analog_layout(&params, &h, frames, &layout)?;
+    let frame_bytes = layout.frame_bytes(analog_per_frame);
+
+    // Phoenix writes POINT:FRAMES one more than the header's first..last
+    // range, with data for the range only: where the range fills the data
+    // section the range is read (as ezc3d and py-c3d do), not a frame more
+    // from the zeros that pad the last block.
+    if frames == range + 1 && range > 0 && layout.fills(range, analog_per_frame) {
+        frames = range;
+    }
+    let available = layout.available;
+    let needed = frames.checked_mul(frame_bytes as u64);
+    if needed.is_none_or(|n| n > available) {
+        return Err(format!(
+            "the file declares {frames} frames of {frame_bytes} bytes, but its data section holds {available} bytes ({} whole frames): truncated, or a wrong frame count",
+            available / frame_bytes as u64
+        ));
+    }
+    let frames = frames as usize;
+    let (names, warnings) = point_names(&params, h.points, path);
+    let units = params.strings("POINT", "UNITS").and_then(|u| u.into_iter().next()).unwrap_or_default();
+    let columns = names.iter().flat_map(|name| ["x", "y", "z"].map(|axis| format!("{name}_{axis}"))).collect();
+    let data = read_points(&bytes[h.data_start..], &h, &layout, frames, frame_bytes);
+    let times = (0..frames).map(|i| i as f64 / h.rate).collect();
+    Ok((Track::from_columns(path.to_owned(), times, columns, data), C3dInfo { frame_rate_hz: h.rate, units, warnings }))
+}
+
+/// What the 512-byte header block declares, with the byte offsets of the
+/// parameter and data sections it points to (both checked to be inside
+/// the file, the data after the parameters).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Header {
+    proc: Processor,
+    param_start: usize,
+    data_start: usize,
+    points: usize,
+    analog_per_frame: usize,
+    first: u64,
+    last: u64,
+    /// Negative (or 0): float data; positive: int16 data times this.
+    scale: f32,
+    rate: f64,
+}
+
+fn read_header(bytes: &[u8]) -> Result<Header, String> {
     if bytes.len() < BLOCK {
         return Err(format!("not a C3D file: {} bytes, shorter than the 512-byte header", bytes.len()));
     }
@@ -244,13 +299,7 @@ fn parse(bytes: &[u8], path: &Path) -> Result<(Track, C3dInfo), String> {
     let h = &bytes[..BLOCK];
     let word = |i: usize| proc.u16([h[2 * i], h[2 * i + 1]]);
     let float = |i: usize| proc.f32([h[2 * i], h[2 * i + 1], h[2 * i + 2], h[2 * i + 3]]);
-    let points = word(1) as usize;
-    let analog_per_frame = word(2) as usize;
-    let (first, last) = (word(3) as u64, word(4) as u64);
-    let scale = float(6);
     let data_block = word(8) as usize;
-    let rate = float(10) as f64;
-
     if data_block <= param_block {
         return Err(format!(
             "the header puts the data at block {data_block}, not after the parameter section at block {param_block}"
@@ -260,8 +309,23 @@ fn parse(bytes: &[u8], path: &Path) -> Result<(Track, C3dInfo), String> {
     if data_start > bytes.len() {
         return Err(format!("the header puts the data at block {data_block}, past the end of the file ({} bytes)", bytes.len()));
     }
-    let params = Parameters::parse(&bytes[param_start..data_start], proc)?;
+    Ok(Header {
+        proc,
+        param_start,
+        data_start,
+        points: word(1) as usize,
+        analog_per_frame: word(2) as usize,
+        first: word(3) as u64,
+        last: word(4) as u64,
+        scale: float(6),
+        rate: float(10) as f64,
+    })
+}
 
+/// The header's rate, scale and point count against POINT:RATE, SCALE and
+/// USED (a scale's sign is not compared: writers disagree on it).
+fn check_point_params(h: &Header, params: &Parameters) -> Result<(), String> {
+    let (rate, scale, points) = (h.rate, h.scale, h.points);
     if !(rate.is_finite() && rate > 0.0) {
         return Err(format!("the frame rate is {rate} Hz"));
     }
@@ -278,7 +342,6 @@ fn parse(bytes: &[u8], path: &Path) -> Result<(Track, C3dInfo), String> {
             return Err(format!("POINT:SCALE is {s} but the header says {scale}"));
         }
     }
-    let float_data = scale <= 0.0;
     if let Some(used) = params.number("POINT", "USED", true) {
         if used != points as f64 {
             return Err(format!("POINT:USED is {used} but the header says {points} points"));
@@ -287,10 +350,13 @@ fn parse(bytes: &[u8], path: &Path) -> Result<(Track, C3dInfo), String> {
     if points == 0 {
         return Err("the file holds no 3D points".into());
     }
+    Ok(())
+}
 
-    // The frame count: the header's, else what the parameters say (they
-    // hold counts the 16-bit header cannot).
-    let range: u64 = if last >= first { last - first + 1 } else { 0 };
+/// The frame count: the header's first..last `range`, else what the
+/// parameters say (they hold counts the 16-bit header cannot): POINT:FRAMES,
+/// then TRIAL:ACTUAL_START/END_FIELD, then a larger POINT:LONG_FRAMES.
+fn frame_count(params: &Parameters, range: u64) -> u64 {
     let mut frames = range;
     if let Some(f) = params.number("POINT", "FRAMES", true) {
         // POINT:FRAMES 0 with frames in the header range is a placeholder
@@ -313,23 +379,41 @@ fn parse(bytes: &[u8], path: &Path) -> Result<(Track, C3dInfo), String> {
             frames = f.min(u64::MAX as f64) as u64;
         }
     }
-    if frames == 0 {
-        return Err(format!("{points} points × 0 frames: nothing to read"));
-    }
-    let (point_bytes, sample_bytes) = if float_data { (16usize, 4usize) } else { (8, 2) };
-    let available = (bytes.len() - data_start) as u64;
-    let frame_bytes_for = |analog: usize| points * point_bytes + analog * sample_bytes;
-    // Whether `frames` frames of `analog` samples each fill the data section
-    // to within its last 512-byte block (C3D pads the data to whole blocks).
-    let fills = |frames: u64, analog: usize| {
-        frames.checked_mul(frame_bytes_for(analog) as u64).is_some_and(|n| n <= available && available - n < BLOCK as u64)
-    };
+    frames
+}
 
-    // The analog samples stored after each frame's points: the header's
-    // count, cross-checked against ANALOG:USED × ANALOG:RATE / POINT:RATE.
-    // Where they disagree the one whose frames fill the data section is
-    // read; where neither or both do, the file is refused.
-    let mut analog_per_frame = analog_per_frame;
+/// The shape of one frame in the data section: `points` points (4 floats or
+/// 4 int16 each) followed by the analog samples.
+struct Layout {
+    points: usize,
+    float_data: bool,
+    /// Bytes from the start of the data section to the end of the file.
+    available: u64,
+}
+
+impl Layout {
+    fn point_bytes(&self) -> usize {
+        if self.float_data { 16 } else { 8 }
+    }
+
+    fn frame_bytes(&self, analog: usize) -> usize {
+        self.points * self.point_bytes() + analog * if self.float_data { 4 } else { 2 }
+    }
+
+    /// Whether `frames` frames of `analog` samples each fill the data section
+    /// to within its last 512-byte block (C3D pads the data to whole blocks).
+    fn fills(&self, frames: u64, analog: usize) -> bool {
+        let available = self.available;
+        frames.checked_mul(self.frame_bytes(analog) as u64).is_some_and(|n| n <= available && available - n < BLOCK as u64)
+    }
+}
+
+/// The analog samples stored after each frame's points: the header's
+/// count, cross-checked against ANALOG:USED × ANALOG:RATE / POINT:RATE.
+/// Where they disagree the one whose frames fill the data section is read;
+/// where neither or both do, the file is refused.
+fn analog_layout(params: &Parameters, h: &Header, frames: u64, layout: &Layout) -> Result<usize, String> {
+    let (header_count, rate) = (h.analog_per_frame, h.rate);
     let analog_used = params.number("ANALOG", "USED", true);
     let analog_rate = params.number("ANALOG", "RATE", false).filter(|r| r.is_finite() && *r >= 0.0);
     let from_params = match (analog_used, analog_rate) {
@@ -340,46 +424,31 @@ fn parse(bytes: &[u8], path: &Path) -> Result<(Track, C3dInfo), String> {
         }
         _ => None,
     };
-    if let Some((p, per_channel)) = from_params {
-        if p != analog_per_frame {
-            let what = format!(
-                "the header says {analog_per_frame} analog samples per frame, ANALOG:USED {} × ANALOG:RATE {} Hz / POINT:RATE {rate} Hz says {p}{}",
-                analog_used.unwrap_or(0.0),
-                analog_rate.unwrap_or(0.0),
-                if p == 0 { String::new() } else { format!(" ({per_channel} per channel)") },
-            );
-            match (fills(frames, analog_per_frame), fills(frames, p)) {
-                (true, false) => {}
-                (false, true) => analog_per_frame = p,
-                (h, _) if frames == 1 && h => {} // one frame: the points are read the same
-                (both, _) => {
-                    return Err(format!(
-                        "{what}, and {} the {available}-byte data section for {frames} frames: the frame layout is ambiguous",
-                        if both { "both fill" } else { "neither fills" }
-                    ));
-                }
-            }
-        }
+    let Some((p, per_channel)) = from_params.filter(|&(p, _)| p != header_count) else {
+        return Ok(header_count);
+    };
+    let what = format!(
+        "the header says {header_count} analog samples per frame, ANALOG:USED {} × ANALOG:RATE {} Hz / POINT:RATE {rate} Hz says {p}{}",
+        analog_used.unwrap_or(0.0),
+        analog_rate.unwrap_or(0.0),
+        if p == 0 { String::new() } else { format!(" ({per_channel} per channel)") },
+    );
+    match (layout.fills(frames, header_count), layout.fills(frames, p)) {
+        (true, false) => Ok(header_count),
+        (false, true) => Ok(p),
+        (h, _) if frames == 1 && h => Ok(header_count), // one frame: the points are read the same
+        (both, _) => Err(format!(
+            "{what}, and {} the {}-byte data section for {frames} frames: the frame layout is ambiguous",
+            if both { "both fill" } else { "neither fills" },
+            layout.available
+        )),
     }
-    let frame_bytes = frame_bytes_for(analog_per_frame);
+}
 
-    // Phoenix writes POINT:FRAMES one more than the header's first..last
-    // range, with data for the range only: where the range fills the data
-    // section the range is read (as ezc3d and py-c3d do), not a frame more
-    // from the zeros that pad the last block.
-    if frames == range + 1 && range > 0 && fills(range, analog_per_frame) {
-        frames = range;
-    }
-    let needed = frames.checked_mul(frame_bytes as u64);
-    if needed.is_none_or(|n| n > available) {
-        return Err(format!(
-            "the file declares {frames} frames of {frame_bytes} bytes, but its data section holds {available} bytes ({} whole frames): truncated, or a wrong frame count",
-            available / frame_bytes as u64
-        ));
-    }
-    let frames = frames as usize;
-
-    // Labels: POINT:LABELS, then LABELS2, LABELS3, ... for points past 255.
+/// The points' names (POINT:LABELS, then LABELS2, LABELS3, ... for points
+/// past 255; `M001`... where unlabelled), made unique, with the warning
+/// that names the repeated label if any was renamed.
+fn point_names(params: &Parameters, points: usize, path: &Path) -> (Vec<String>, Vec<String>) {
     let mut labels: Vec<String> = params.strings("POINT", "LABELS").unwrap_or_default();
     for k in 2.. {
         match params.strings("POINT", &format!("LABELS{k}")) {
@@ -405,34 +474,32 @@ fn parse(bytes: &[u8], path: &Path) -> Result<(Track, C3dInfo), String> {
             renamed.iter().map(|&(m, ref n)| format!("point {}: `{n}`", m + 1)).collect::<Vec<_>>().join(", "),
         ));
     }
-    let units = params.strings("POINT", "UNITS").and_then(|u| u.into_iter().next()).unwrap_or_default();
+    (names, warnings)
+}
 
-    let mut columns = Vec::with_capacity(points * 3);
-    for name in &names {
-        for axis in ["x", "y", "z"] {
-            columns.push(format!("{name}_{axis}"));
-        }
-    }
-    let data_bytes = &bytes[data_start..];
+/// The frames × 3·points table of coordinates (scaled when integer); a
+/// point not seen (negative residual) or not finite is NaN. `data_bytes`
+/// holds at least `frames` × `frame_bytes` bytes.
+fn read_points(data_bytes: &[u8], h: &Header, layout: &Layout, frames: usize, frame_bytes: usize) -> Vec<f64> {
+    let (proc, points, point_bytes) = (h.proc, layout.points, layout.point_bytes());
     let mut data = Vec::with_capacity(frames * points * 3);
     for f in 0..frames {
         let frame = &data_bytes[f * frame_bytes..f * frame_bytes + points * point_bytes];
         for p in frame.chunks_exact(point_bytes) {
-            let (xyz, seen) = if float_data {
+            let (xyz, seen) = if layout.float_data {
                 let v = |i: usize| proc.f32([p[4 * i], p[4 * i + 1], p[4 * i + 2], p[4 * i + 3]]);
                 // The fourth word holds the residual as a float; negative = not seen.
                 ([v(0) as f64, v(1) as f64, v(2) as f64], v(3) >= 0.0)
             } else {
                 let v = |i: usize| proc.i16([p[2 * i], p[2 * i + 1]]);
-                let s = scale as f64;
+                let s = h.scale as f64;
                 ([v(0) as f64 * s, v(1) as f64 * s, v(2) as f64 * s], v(3) >= 0)
             };
             let seen = seen && xyz.iter().all(|v| v.is_finite());
             data.extend(xyz.map(|v| if seen { v } else { f64::NAN }));
         }
     }
-    let times = (0..frames).map(|i| i as f64 / rate).collect();
-    Ok((Track::from_columns(path.to_owned(), times, columns, data), C3dInfo { frame_rate_hz: rate, units, warnings }))
+    data
 }
 
 /// Unique point names: the first point with a label keeps it; each later
@@ -479,90 +546,116 @@ mod tests {
     }
 
     pub(crate) fn write(s: &Spec, point: impl Fn(usize, usize) -> Option<[f32; 3]>) -> Vec<u8> {
-        let e16 = |v: i16| if s.big { v.to_be_bytes() } else { v.to_le_bytes() };
-        let ef = |v: f32| if s.big { v.to_be_bytes() } else { v.to_le_bytes() };
-        let param = |gid: u8, name: &str, kind: i8, dims: &[u8], data: &[u8], last: bool| {
-            let mut body = vec![kind as u8, dims.len() as u8];
-            body.extend_from_slice(dims);
-            body.extend_from_slice(data);
-            body.push(0);
-            let mut v = vec![name.len() as u8, gid];
-            v.extend_from_slice(name.as_bytes());
-            v.extend_from_slice(&e16(if last { 0 } else { 2 + body.len() as i16 }));
-            v.extend(body);
-            v
-        };
-        let group = |gid: i8, name: &str| {
-            let mut v = vec![name.len() as u8, (-gid) as u8];
-            v.extend_from_slice(name.as_bytes());
-            v.extend_from_slice(&e16(3));
-            v.push(0);
-            v
-        };
+        let params = parameter_section(s);
+        let mut out = header_block(s, params.len() / BLOCK);
+        out.extend(params);
+        out.extend(data_section(s, point));
+        out
+    }
+
+    impl Spec<'_> {
+        fn e16(&self, v: i16) -> [u8; 2] {
+            if self.big { v.to_be_bytes() } else { v.to_le_bytes() }
+        }
+        fn ef(&self, v: f32) -> [u8; 4] {
+            if self.big { v.to_be_bytes() } else { v.to_le_bytes() }
+        }
+    }
+
+    /// One parameter record of group `gid`; the `last` one has offset 0.
+    fn param_record(s: &Spec, gid: u8, name: &str, kind: i8, dims: &[u8], data: &[u8], last: bool) -> Vec<u8> {
+        let mut body = vec![kind as u8, dims.len() as u8];
+        body.extend_from_slice(dims);
+        body.extend_from_slice(data);
+        body.push(0);
+        let mut v = vec![name.len() as u8, gid];
+        v.extend_from_slice(name.as_bytes());
+        v.extend_from_slice(&s.e16(if last { 0 } else { 2 + body.len() as i16 }));
+        v.extend(body);
+        v
+    }
+
+    fn group_record(s: &Spec, gid: i8, name: &str) -> Vec<u8> {
+        let mut v = vec![name.len() as u8, (-gid) as u8];
+        v.extend_from_slice(name.as_bytes());
+        v.extend_from_slice(&s.e16(3));
+        v.push(0);
+        v
+    }
+
+    /// The parameter section (POINT and ANALOG groups), padded to whole blocks.
+    fn parameter_section(s: &Spec) -> Vec<u8> {
         let n = s.labels.len();
-        let integer = s.scale > 0.0;
         let label_len = s.labels.iter().map(|l| l.len()).max().unwrap_or(0).max(4);
         let mut params = vec![1, 0x50, 0, if s.big { 86 } else { 84 }];
-        params.extend(group(1, "POINT"));
-        params.extend(param(1, "USED", 2, &[], &e16(n as i16), false));
-        params.extend(param(1, "FRAMES", 2, &[], &e16(s.frames as i16), false));
-        params.extend(param(1, "SCALE", 4, &[], &ef(s.scale), false));
-        params.extend(param(1, "RATE", 4, &[], &ef(s.rate), false));
+        params.extend(group_record(s, 1, "POINT"));
+        params.extend(param_record(s, 1, "USED", 2, &[], &s.e16(n as i16), false));
+        params.extend(param_record(s, 1, "FRAMES", 2, &[], &s.e16(s.frames as i16), false));
+        params.extend(param_record(s, 1, "SCALE", 4, &[], &s.ef(s.scale), false));
+        params.extend(param_record(s, 1, "RATE", 4, &[], &s.ef(s.rate), false));
         let chars: Vec<u8> = s.labels.iter().flat_map(|l| format!("{l:<label_len$}").into_bytes()).collect();
-        params.extend(param(1, "LABELS", -1, &[label_len as u8, n as u8], &chars, false));
-        params.extend(param(1, "UNITS", -1, &[2], b"mm", false));
-        params.extend(group(2, "ANALOG"));
+        params.extend(param_record(s, 1, "LABELS", -1, &[label_len as u8, n as u8], &chars, false));
+        params.extend(param_record(s, 1, "UNITS", -1, &[2], b"mm", false));
+        params.extend(group_record(s, 2, "ANALOG"));
         if s.channels > 0 {
             let analog_rate = s.rate * s.analog as f32 / s.channels as f32;
-            params.extend(param(2, "RATE", 4, &[], &ef(analog_rate), false));
+            params.extend(param_record(s, 2, "RATE", 4, &[], &s.ef(analog_rate), false));
         }
-        params.extend(param(2, "USED", 2, &[], &e16(s.channels as i16), true));
+        params.extend(param_record(s, 2, "USED", 2, &[], &s.e16(s.channels as i16), true));
         let blocks = params.len().div_ceil(BLOCK);
         params[2] = blocks as u8;
         params.resize(blocks * BLOCK, 0);
+        params
+    }
+
+    /// The header block, for a parameter section of `blocks` blocks at block 2.
+    fn header_block(s: &Spec, blocks: usize) -> Vec<u8> {
         let mut h = vec![0u8; BLOCK];
         h[0] = 2;
         h[1] = 0x50;
         let words: [(usize, i16); 6] =
-            [(1, n as i16), (2, s.analog as i16), (3, 1), (4, s.frames as i16), (5, 10), (8, 2 + blocks as i16)];
+            [(1, s.labels.len() as i16), (2, s.analog as i16), (3, 1), (4, s.frames as i16), (5, 10), (8, 2 + blocks as i16)];
         for (w, v) in words {
-            h[2 * w..2 * w + 2].copy_from_slice(&e16(v));
+            h[2 * w..2 * w + 2].copy_from_slice(&s.e16(v));
         }
-        h[12..16].copy_from_slice(&ef(s.scale));
-        h[20..24].copy_from_slice(&ef(s.rate));
+        h[12..16].copy_from_slice(&s.ef(s.scale));
+        h[20..24].copy_from_slice(&s.ef(s.rate));
+        h
+    }
+
+    /// The frames (points, residual 2 or -1 when `point` gives None, then
+    /// the analog samples a − f), padded to whole blocks.
+    fn data_section(s: &Spec, point: impl Fn(usize, usize) -> Option<[f32; 3]>) -> Vec<u8> {
+        let integer = s.scale > 0.0;
+        let word = |v: f32, data: &mut Vec<u8>| {
+            if integer {
+                data.extend_from_slice(&s.e16(v as i16));
+            } else {
+                data.extend_from_slice(&s.ef(v));
+            }
+        };
         let mut data = Vec::new();
         for f in 0..s.frames {
-            for m in 0..n {
+            for m in 0..s.labels.len() {
                 let (p, resid) = match point(f, m) {
                     Some(p) => (p, 2.0),
                     None => ([0.0; 3], -1.0),
                 };
                 for v in p {
-                    if integer {
-                        data.extend_from_slice(&e16((v / s.scale).round() as i16));
-                    } else {
-                        data.extend_from_slice(&ef(v));
-                    }
+                    word(if integer { (v / s.scale).round() } else { v }, &mut data);
                 }
-                if integer {
-                    data.extend_from_slice(&e16(resid as i16));
-                } else {
-                    data.extend_from_slice(&ef(resid));
-                }
+                word(resid, &mut data);
             }
             for a in 0..s.analog {
                 if integer {
-                    data.extend_from_slice(&e16(a as i16 - f as i16));
+                    data.extend_from_slice(&s.e16(a as i16 - f as i16));
                 } else {
-                    data.extend_from_slice(&ef(a as f32 - f as f32));
+                    data.extend_from_slice(&s.ef(a as f32 - f as f32));
                 }
             }
         }
         data.resize(data.len().div_ceil(BLOCK) * BLOCK, 0);
-        let mut out = h;
-        out.extend(params);
-        out.extend(data);
-        out
+        data
     }
 
     fn position(f: usize, m: usize) -> Option<[f32; 3]> {
@@ -843,5 +936,60 @@ mod tests {
             "stride.c3d: the header says 2 analog samples per frame, ANALOG:USED 2 × ANALOG:RATE 700 Hz / POINT:RATE 100 Hz says 14 (7 per channel), and neither fills the 5120-byte data section for 6 frames: the frame layout is ambiguous"
         );
         assert!(!e.contains('\n'));
+    }
+
+    #[test]
+    fn header_words_and_section_offsets() {
+        let spec = Spec { labels: &["UL", "LL"], frames: 9, rate: 60.0, scale: 0.25, analog: 4, channels: 2, big: true };
+        let b = write(&spec, position);
+        let h = read_header(&b).unwrap();
+        // One parameter block at block 2, the data right after it.
+        assert_eq!((h.proc, h.param_start, h.data_start), (Processor::Mips, BLOCK, 2 * BLOCK));
+        assert_eq!((h.points, h.analog_per_frame, h.first, h.last), (2, 4, 1, 9));
+        assert_eq!((h.scale, h.rate), (0.25, 60.0));
+        let mut late = b.clone();
+        late[16..18].copy_from_slice(&1u16.to_be_bytes()); // data block 1
+        assert!(read_header(&late).unwrap_err().contains("not after the parameter section"));
+    }
+
+    fn numeric(name: &str, value: u16) -> Param<'static> {
+        let data: &'static [u8] = Box::leak(Box::new(value.to_le_bytes()));
+        Param { group: 1, name: name.into(), kind: 2, dims: vec![], data }
+    }
+
+    #[test]
+    fn frame_count_rules() {
+        let with = |ps: Vec<Param<'static>>| Parameters { groups: vec![(1, "POINT".into())], params: ps, proc: Processor::Intel };
+        assert_eq!(frame_count(&with(vec![]), 5), 5);
+        assert_eq!(frame_count(&with(vec![numeric("FRAMES", 7)]), 5), 7);
+        // FRAMES 0 beside a non-empty range is a placeholder; with an empty one it is the count.
+        assert_eq!(frame_count(&with(vec![numeric("FRAMES", 0)]), 5), 5);
+        assert_eq!(frame_count(&with(vec![numeric("FRAMES", 40_000)]), 0), 40_000);
+        // A larger LONG_FRAMES wins, a smaller one does not.
+        assert_eq!(frame_count(&with(vec![numeric("FRAMES", 7), numeric("LONG_FRAMES", 9)]), 5), 9);
+        assert_eq!(frame_count(&with(vec![numeric("FRAMES", 7), numeric("LONG_FRAMES", 3)]), 5), 7);
+    }
+
+    #[test]
+    fn layout_fills_to_within_the_last_block() {
+        // 2 float points = 32 bytes a frame, + 2 floats of analog = 40.
+        let l = Layout { points: 2, float_data: true, available: 2 * BLOCK as u64 };
+        assert_eq!((l.frame_bytes(0), l.frame_bytes(2)), (32, 40));
+        assert!(l.fills(32, 0) && l.fills(17, 0)); // 1024 and 544 bytes of 1024
+        assert!(!l.fills(16, 0) && !l.fills(33, 0)); // a whole block short, and past the end
+        assert!(!l.fills(u64::MAX, 0));
+        let i = Layout { points: 2, float_data: false, available: BLOCK as u64 };
+        assert_eq!(i.frame_bytes(3), 22);
+    }
+
+    #[test]
+    fn read_points_scales_integers_and_masks_the_unseen() {
+        let l = Layout { points: 2, float_data: false, available: 16 };
+        let h = Header { proc: Processor::Intel, param_start: 0, data_start: 0, points: 2, analog_per_frame: 0, first: 1, last: 1, scale: 0.5, rate: 1.0 };
+        let words: [i16; 8] = [2, -4, 6, 0, 1, 1, 1, -1];
+        let bytes: Vec<u8> = words.iter().flat_map(|w| w.to_le_bytes()).collect();
+        let got = read_points(&bytes, &h, &l, 1, 16);
+        assert_eq!(got[..3], [1.0, -2.0, 3.0]);
+        assert!(got[3..].iter().all(|v| v.is_nan()));
     }
 }
