@@ -276,100 +276,10 @@ impl Corpus {
         if !(rate.is_finite() && rate > 0.0) {
             return Err(err(raw.frame_rate_hz.span().start, format!("frame_rate_hz = {rate} must be positive")));
         }
-        let mut regions = Vec::new();
-        let empty = toml::Table::new();
         let regions_at = raw.regions.as_ref().map(|r| r.span().start).unwrap_or(0);
-        let region_table = raw.regions.as_ref().map(|r| r.get_ref()).unwrap_or(&empty);
-        for (name, members) in region_table {
-            let list = members.as_array().ok_or_else(|| {
-                err(regions_at, format!("region `{name}` must be a list of names"))
-            })?;
-            let mut names = Vec::new();
-            for m in list {
-                let s = m.as_str().ok_or_else(|| {
-                    err(regions_at, format!("region `{name}`: `{m}` is not a name"))
-                })?;
-                names.push(s.to_string());
-            }
-            if names.is_empty() {
-                return Err(err(regions_at, format!("region `{name}` is empty")));
-            }
-            regions.push(Region { name: name.clone(), members: names });
-        }
-
-        if raw.utterances.is_empty() {
-            return Err(err(0, "no [[utterance]] entries".into()));
-        }
-        let with_split = raw.utterances.iter().filter(|u| u.get_ref().split.is_some()).count();
-        if with_split != 0 && with_split != raw.utterances.len() {
-            let first_missing = raw.utterances.iter().find(|u| u.get_ref().split.is_none()).unwrap();
-            return Err(err(
-                first_missing.span().start,
-                format!(
-                    "`split` is given on {with_split} of {} utterances: give it on every utterance or on none",
-                    raw.utterances.len()
-                ),
-            ));
-        }
-        let mut seen: HashMap<String, usize> = HashMap::new();
-        let mut utterances = Vec::new();
-        for su in &raw.utterances {
-            let u = su.get_ref();
-            let id = u.id.get_ref().clone();
-            let id_at = u.id.span().start;
-            if !is_plain_id(&id) {
-                return Err(err(id_at, format!("id `{id}` must be a plain file name (letters, digits, - _ + . @; no path)")));
-            }
-            if let Some(prev) = seen.insert(id.clone(), id_at) {
-                return Err(err(id_at, format!("duplicate id `{id}` (first at line {})", line_of(text, prev))));
-            }
-            let take = *u.take.get_ref();
-            if !(1..=u32::MAX as i64).contains(&take) {
-                return Err(err(u.take.span().start, format!("take = {take} must be a positive integer")));
-            }
-            let split = match &u.split {
-                None => None,
-                Some(s) => Some(match s.get_ref().as_str() {
-                    "train" => Role::Train,
-                    "test" => Role::Test,
-                    other => {
-                        return Err(err(s.span().start, format!("split = \"{other}\": expected \"train\" or \"test\"")));
-                    }
-                }),
-            };
-            let (audio_path, track_path) = locate(&id).map_err(|msg| err(id_at, msg))?;
-            utterances.push(Utterance {
-                id,
-                speaker: u.speaker.clone(),
-                sentence: u.sentence.clone(),
-                take: take as u32,
-                text: u.text.clone(),
-                split,
-                audio_path,
-                track_path,
-            });
-        }
-
-        let missing_values = match &raw.missing_value {
-            None => Vec::new(),
-            Some(v) => {
-                let at = v.span().start;
-                let number = |x: &toml::Value| match x {
-                    toml::Value::Float(f) if f.is_finite() => Some(*f),
-                    toml::Value::Integer(i) => Some(*i as f64),
-                    _ => None,
-                };
-                let list: Vec<&toml::Value> = match v.get_ref() {
-                    toml::Value::Array(a) => a.iter().collect(),
-                    other => vec![other],
-                };
-                let mut out = Vec::new();
-                for x in list {
-                    out.push(number(x).ok_or_else(|| err(at, format!("missing_value: `{x}` is not a finite number (give a number or a list of numbers)")))?);
-                }
-                out
-            }
-        };
+        let regions = manifest_regions(raw.regions.as_ref().map(|r| r.get_ref()), regions_at, &err)?;
+        let utterances = manifest_utterances(&raw.utterances, text, locate, &err)?;
+        let missing_values = raw.missing_value.as_ref().map(|v| manifest_missing_values(v, &err)).transpose()?.unwrap_or_default();
         let orientation = match &raw.orientation {
             None => None,
             Some(o) => {
@@ -380,16 +290,7 @@ impl Corpus {
                 )
             }
         };
-        let mut marker_sites = BTreeMap::new();
-        if let Some(m) = &raw.markers {
-            for (name, site) in m.get_ref() {
-                let s = crate::mesh::sites::Site::parse(site).ok_or_else(|| {
-                    let all: Vec<&str> = crate::mesh::sites::Site::ALL.iter().map(|s| s.as_str()).collect();
-                    err(m.span().start, format!("[markers]: {name} = \"{site}\" is not a site (sites: {})", all.join(", ")))
-                })?;
-                marker_sites.insert(name.clone(), s);
-            }
-        }
+        let marker_sites = raw.markers.as_ref().map(|m| manifest_marker_sites(m, &err)).transpose()?.unwrap_or_default();
         let mut blendshapes = BTreeMap::new();
         if let Some(b) = &raw.blendshapes {
             for (channel, v) in b.get_ref() {
@@ -609,6 +510,118 @@ impl Corpus {
     }
 }
 
+/// Makes a manifest error at a byte offset of the manifest.
+type ManifestErr<'a> = dyn Fn(usize, String) -> CorpusError + 'a;
+
+/// `[regions]`: each a non-empty list of names (`at` = where the table is).
+fn manifest_regions(table: Option<&toml::Table>, at: usize, err: &ManifestErr) -> Result<Vec<Region>, CorpusError> {
+    let mut regions = Vec::new();
+    let empty = toml::Table::new();
+    for (name, members) in table.unwrap_or(&empty) {
+        let list = members.as_array().ok_or_else(|| err(at, format!("region `{name}` must be a list of names")))?;
+        let mut names = Vec::new();
+        for m in list {
+            let s = m.as_str().ok_or_else(|| err(at, format!("region `{name}`: `{m}` is not a name")))?;
+            names.push(s.to_string());
+        }
+        if names.is_empty() {
+            return Err(err(at, format!("region `{name}` is empty")));
+        }
+        regions.push(Region { name: name.clone(), members: names });
+    }
+    Ok(regions)
+}
+
+/// The `[[utterance]]` entries: at least one, `split` on all or none,
+/// plain unique ids, positive takes; `locate` finds each id's audio and
+/// track files.
+fn manifest_utterances(
+    raw: &[Spanned<RawUtterance>],
+    text: &str,
+    locate: &mut dyn FnMut(&str) -> Result<(PathBuf, PathBuf), String>,
+    err: &ManifestErr,
+) -> Result<Vec<Utterance>, CorpusError> {
+    if raw.is_empty() {
+        return Err(err(0, "no [[utterance]] entries".into()));
+    }
+    let with_split = raw.iter().filter(|u| u.get_ref().split.is_some()).count();
+    if with_split != 0 && with_split != raw.len() {
+        let first_missing = raw.iter().find(|u| u.get_ref().split.is_none()).unwrap();
+        return Err(err(
+            first_missing.span().start,
+            format!("`split` is given on {with_split} of {} utterances: give it on every utterance or on none", raw.len()),
+        ));
+    }
+    let mut seen: HashMap<String, usize> = HashMap::new();
+    let mut utterances = Vec::new();
+    for su in raw {
+        let u = su.get_ref();
+        let id = u.id.get_ref().clone();
+        let id_at = u.id.span().start;
+        if !is_plain_id(&id) {
+            return Err(err(id_at, format!("id `{id}` must be a plain file name (letters, digits, - _ + . @; no path)")));
+        }
+        if let Some(prev) = seen.insert(id.clone(), id_at) {
+            return Err(err(id_at, format!("duplicate id `{id}` (first at line {})", line_of(text, prev))));
+        }
+        let take = *u.take.get_ref();
+        if !(1..=u32::MAX as i64).contains(&take) {
+            return Err(err(u.take.span().start, format!("take = {take} must be a positive integer")));
+        }
+        let split = u.split.as_ref().map(|s| manifest_role(s, err)).transpose()?;
+        let (audio_path, track_path) = locate(&id).map_err(|msg| err(id_at, msg))?;
+        let (speaker, sentence, text) = (u.speaker.clone(), u.sentence.clone(), u.text.clone());
+        utterances.push(Utterance { id, speaker, sentence, take: take as u32, text, split, audio_path, track_path });
+    }
+    Ok(utterances)
+}
+
+/// `split = "train"` or `"test"`.
+fn manifest_role(s: &Spanned<String>, err: &ManifestErr) -> Result<Role, CorpusError> {
+    match s.get_ref().as_str() {
+        "train" => Ok(Role::Train),
+        "test" => Ok(Role::Test),
+        other => Err(err(s.span().start, format!("split = \"{other}\": expected \"train\" or \"test\""))),
+    }
+}
+
+/// `missing_value`: a finite number or a list of them.
+fn manifest_missing_values(v: &Spanned<toml::Value>, err: &ManifestErr) -> Result<Vec<f64>, CorpusError> {
+    let at = v.span().start;
+    let number = |x: &toml::Value| match x {
+        toml::Value::Float(f) if f.is_finite() => Some(*f),
+        toml::Value::Integer(i) => Some(*i as f64),
+        _ => None,
+    };
+    let list: Vec<&toml::Value> = match v.get_ref() {
+        toml::Value::Array(a) => a.iter().collect(),
+        other => vec![other],
+    };
+    let mut out = Vec::new();
+    for x in list {
+        out.push(number(x).ok_or_else(|| {
+            err(at, format!("missing_value: `{x}` is not a finite number (give a number or a list of numbers)"))
+        })?);
+    }
+    Ok(out)
+}
+
+/// `[markers]`: marker name -> anatomical site.
+fn manifest_marker_sites(
+    m: &Spanned<BTreeMap<String, String>>,
+    err: &ManifestErr,
+) -> Result<BTreeMap<String, crate::mesh::sites::Site>, CorpusError> {
+    let mut marker_sites = BTreeMap::new();
+    for (name, site) in m.get_ref() {
+        let s = crate::mesh::sites::Site::parse(site).ok_or_else(|| {
+            let all: Vec<&str> = crate::mesh::sites::Site::ALL.iter().map(|s| s.as_str()).collect();
+            err(m.span().start, format!("[markers]: {name} = \"{site}\" is not a site (sites: {})", all.join(", ")))
+        })?;
+        marker_sites.insert(name.clone(), s);
+    }
+    Ok(marker_sites)
+}
+
 /// A TOML error as one line: "line L, column C: message".
 fn toml_message(text: &str, e: &toml::de::Error) -> String {
     let msg = e.message().trim().replace('\n', " ");
@@ -642,6 +655,35 @@ mod tests {
         let e = Corpus::from_manifest_str(&MANIFEST.replace("take = 2", "take = 0"), Path::new("/nowhere/c")).unwrap_err();
         assert!(matches!(e, CorpusError::Manifest { line: 15, .. }), "{e}");
         assert!(e.to_string().starts_with("/nowhere/c/corpus.toml, line 15: take = 0"), "{e}");
+    }
+
+    /// The steps of `parse_manifest` on values parsed from TOML snippets;
+    /// their errors carry the byte offset they were given.
+    fn at_offset(offset: usize, msg: String) -> CorpusError {
+        CorpusError::Manifest { path: "m.toml".into(), line: offset, msg }
+    }
+
+    #[test]
+    fn manifest_steps_alone() {
+        #[derive(Deserialize)]
+        struct V {
+            v: Spanned<toml::Value>,
+        }
+        let value = |s: &str| toml::from_str::<V>(&format!("v = {s}")).unwrap().v;
+        assert_eq!(manifest_missing_values(&value("-999"), &at_offset).unwrap(), [-999.0]);
+        assert_eq!(manifest_missing_values(&value("[0, 1.5]"), &at_offset).unwrap(), [0.0, 1.5]);
+        let e = manifest_missing_values(&value("[1, \"x\"]"), &at_offset).unwrap_err();
+        assert!(matches!(e, CorpusError::Manifest { line: 4, .. }), "{e}");
+        let table: toml::Table = toml::from_str("lips = [\"UL\", \"LL\"]\njaw = []").unwrap();
+        let e = manifest_regions(Some(&table), 7, &at_offset).unwrap_err();
+        assert!(matches!(e, CorpusError::Manifest { line: 7, ref msg, .. } if msg == "region `jaw` is empty"), "{e}");
+        let table: toml::Table = toml::from_str("lips = [\"UL\", \"LL\"]").unwrap();
+        let r = manifest_regions(Some(&table), 0, &at_offset).unwrap();
+        assert_eq!(r, vec![Region { name: "lips".into(), members: vec!["UL".into(), "LL".into()] }]);
+        assert!(manifest_regions(None, 0, &at_offset).unwrap().is_empty());
+        let role = |s: &str| manifest_role(&Spanned::new(0..1, s.to_string()), &at_offset);
+        assert_eq!((role("train").unwrap(), role("test").unwrap()), (Role::Train, Role::Test));
+        assert!(role("Train").is_err());
     }
 
     #[test]
