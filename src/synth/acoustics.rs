@@ -163,17 +163,47 @@ pub(crate) struct Synthesis {
 /// of the trajectories.
 pub(crate) fn synthesize(plan: &Plan, tr: &Trajectories, face: &Face, speaker: &Speaker, fs: f64, step: usize, rng: &mut Rng) -> Synthesis {
     let n_samples = (plan.duration_secs * fs).round() as usize;
+    let fscale = 175.0 / speaker.vocal_tract_mm;
+    let (params, states) = control_params(plan, tr, face, speaker, fs, fscale);
+    let mut glottis = Glottis::new(speaker.open_quotient);
+    let mut filters = Filters::new(fscale, fs);
+    let n_ctl = params.len();
+    let mut out = Vec::with_capacity(n_samples);
+    let mut cur = params[0];
+    let mut inc = [0.0; NP];
+    let inv_step = 1.0 / step as f64;
+    for n in 0..n_samples {
+        if n % step == 0 {
+            let k = (n / step).min(n_ctl - 1);
+            let next = &params[(k + 1).min(n_ctl - 1)];
+            cur = params[k];
+            for i in 0..NP {
+                inc[i] = (next[i] - cur[i]) * inv_step;
+            }
+        }
+        let (tilted, u) = glottis.next(cur[P_F0], fs, speaker, rng);
+        let av = cur[P_AV].max(0.0);
+        let voice = av * tilted;
+        let noise_a = rng.sym();
+        let noise_f = rng.sym();
+        let asp = ASPIRATION_GAIN * (cur[P_AH] + 0.5 * speaker.breathiness * av * (0.3 + u)) * noise_a;
+        out.push(filters.sample(&cur, voice, asp, noise_f));
+        for i in 0..NP {
+            cur[i] += inc[i];
+        }
+    }
+    Synthesis { samples: out, states }
+}
+
+/// The synthesizer's parameters at each control step (resonator
+/// coefficients, amplitudes, F0) and the acoustic state they report.
+fn control_params(plan: &Plan, tr: &Trajectories, face: &Face, speaker: &Speaker, fs: f64, fscale: f64) -> (Vec<[f64; NP]>, Vec<AcousticState>) {
     let n_ctl = tr.articulators.len();
     let dt = tr.dt_s;
-    let fscale = 175.0 / speaker.vocal_tract_mm;
-
-    // Control-rate parameters.
     let mut params: Vec<[f64; NP]> = Vec::with_capacity(n_ctl);
     let mut states = Vec::with_capacity(n_ctl);
     let mut markers = [[0.0; 3]; N_MARKERS];
-    let mut pressure = 0.0f64;
-    let build = (-dt / 0.025).exp();
-    let release = (-dt / 0.006).exp();
+    let mut pressure = OralPressure { value: 0.0, build: (-dt / 0.025).exp(), release: (-dt / 0.006).exp() };
     for k in 0..n_ctl {
         let art = &tr.articulators[k];
         let src = &tr.source[k];
@@ -185,17 +215,7 @@ pub(crate) fn synthesize(plan: &Plan, tr: &Trajectories, face: &Face, speaker: &
         let open = (g_lip * (1.0 - ct) * (1.0 - cd)).clamp(0.0, 1.0);
         let vel = smoothstep(art[VELUM]);
         let (f, b) = formants(art, lip_area_rel, geo.protrusion_mm, open, ct, cd, src.rhotic_hz, speaker);
-
-        // Oral pressure builds behind a closure (not when the velum vents
-        // it) and is released as a burst of noise when the closure opens.
-        let closed = (1.0 - open / 0.05).clamp(0.0, 1.0);
-        if closed > 0.5 {
-            let target = 1.0 - vel;
-            pressure = target + (pressure - target) * build;
-        } else {
-            pressure *= release;
-        }
-        let burst = pressure * (1.0 - closed);
+        let burst = pressure.step(open, vel);
 
         let oral_gain = open.powf(1.2).max(0.45 * src.lateral);
         let fric_hz = src.ff_hz * fscale * (1.0 - 0.2 * art[ROUND].clamp(0.0, 1.0));
@@ -210,57 +230,67 @@ pub(crate) fn synthesize(plan: &Plan, tr: &Trajectories, face: &Face, speaker: &
         p[P_OG] = oral_gain;
         p[P_NASAL] = NASAL_GAIN * vel;
         p[P_VBAR] = VOICE_BAR_GAIN * (1.0 - oral_gain) * (1.0 - vel);
-        let t = k as f64 * dt;
-        p[P_F0] = plan.f0_hz(t);
+        p[P_F0] = plan.f0_hz(k as f64 * dt);
         params.push(p);
-        states.push(AcousticState {
-            formants_hz: f,
-            bandwidths_hz: b,
-            f0_hz: p[P_F0],
-            voicing: src.av,
-            frication: p[P_AF],
-            aspiration: src.ah,
-            oral_gain,
-            nasal: vel,
-            frication_hz: fric_hz,
-        });
+        let (voicing, frication, aspiration, nasal, frication_hz) = (src.av, p[P_AF], src.ah, vel, fric_hz);
+        let f0_hz = p[P_F0];
+        states.push(AcousticState { formants_hz: f, bandwidths_hz: b, f0_hz, voicing, frication, aspiration, oral_gain, nasal, frication_hz });
+    }
+    (params, states)
+}
+
+/// Oral pressure builds behind a closure (not when the velum vents it) and
+/// is released as a burst of noise when the closure opens; `build` and
+/// `release` are the per-step decay factors toward the target and to 0.
+struct OralPressure {
+    value: f64,
+    build: f64,
+    release: f64,
+}
+
+impl OralPressure {
+    /// One control step at oral opening `open` and velum `vel`; returns the burst.
+    fn step(&mut self, open: f64, vel: f64) -> f64 {
+        let closed = (1.0 - open / 0.05).clamp(0.0, 1.0);
+        if closed > 0.5 {
+            let target = 1.0 - vel;
+            self.value = target + (self.value - target) * self.build;
+        } else {
+            self.value *= self.release;
+        }
+        self.value * (1.0 - closed)
+    }
+}
+
+/// The glottal source: a Rosenberg flow pulse (opening `tp`, closing `tn`
+/// as fractions of a period), differentiated (radiation), with jitter and
+/// shimmer drawn once a period.
+struct Glottis {
+    tp: f64,
+    tn: f64,
+    phase: f64,
+    u_prev: f64,
+    glottal_prev: f64,
+    period_jitter: f64,
+    amp_jitter: f64,
+}
+
+impl Glottis {
+    fn new(open_quotient: f64) -> Self {
+        let (tp, tn) = (0.62 * open_quotient, 0.38 * open_quotient);
+        Glottis { tp, tn, phase: 0.0, u_prev: 0.0, glottal_prev: 0.0, period_jitter: 1.0, amp_jitter: 1.0 }
     }
 
-    // Fixed filters of the nasal branch (murmur: a strong low pole and a
-    // weak broad one) and of the voice bar.
-    let n1 = resonator(270.0 * fscale.sqrt(), 90.0, fs);
-    let n2 = resonator(1050.0 * fscale, 400.0, fs);
-    let vb = resonator(190.0, 110.0, fs);
-
-    let mut out = Vec::with_capacity(n_samples);
-    let mut cascade = [Biquad::default(); 5];
-    let (mut fric, mut nas1, mut nas2, mut vbar) = (Biquad::default(), Biquad::default(), Biquad::default(), Biquad::default());
-    let oq = speaker.open_quotient;
-    let (tp, tn) = (0.62 * oq, 0.38 * oq);
-    let mut phase = 0.0f64;
-    let mut u_prev = 0.0f64;
-    let mut glottal_prev = 0.0f64;
-    let mut period_jitter = 1.0;
-    let mut amp_jitter = 1.0;
-    let mut cur = params[0];
-    let mut inc = [0.0; NP];
-    let inv_step = 1.0 / step as f64;
-    for n in 0..n_samples {
-        if n % step == 0 {
-            let k = (n / step).min(n_ctl - 1);
-            let next = &params[(k + 1).min(n_ctl - 1)];
-            cur = params[k];
-            for i in 0..NP {
-                inc[i] = (next[i] - cur[i]) * inv_step;
-            }
+    /// The next sample at `f0_hz`: (tilted differentiated flow, flow).
+    fn next(&mut self, f0_hz: f64, fs: f64, speaker: &Speaker, rng: &mut Rng) -> (f64, f64) {
+        let (tp, tn) = (self.tp, self.tn);
+        self.phase += f0_hz * self.period_jitter / fs;
+        if self.phase >= 1.0 {
+            self.phase -= 1.0;
+            self.period_jitter = 1.0 + speaker.jitter * rng.normal();
+            self.amp_jitter = (1.0 + speaker.shimmer * rng.normal()).max(0.5);
         }
-        // Glottal source: Rosenberg flow pulse, differentiated (radiation).
-        phase += cur[P_F0] * period_jitter / fs;
-        if phase >= 1.0 {
-            phase -= 1.0;
-            period_jitter = 1.0 + speaker.jitter * rng.normal();
-            amp_jitter = (1.0 + speaker.shimmer * rng.normal()).max(0.5);
-        }
+        let phase = self.phase;
         let u = if phase < tp {
             0.5 * (1.0 - (std::f64::consts::PI * phase / tp).cos())
         } else if phase < tp + tn {
@@ -268,35 +298,95 @@ pub(crate) fn synthesize(plan: &Plan, tr: &Trajectories, face: &Face, speaker: &
         } else {
             0.0
         };
-        let glottal = (u - u_prev) * 30.0 * amp_jitter;
-        u_prev = u;
+        let glottal = (u - self.u_prev) * 30.0 * self.amp_jitter;
+        self.u_prev = u;
         // A gentle spectral tilt correction (+6 dB/oct above ~1 kHz, the
         // energy a cascade of five poles misses from the higher formants).
-        let tilted = glottal - 0.65 * glottal_prev;
-        glottal_prev = glottal;
-        let av = cur[P_AV].max(0.0);
-        let voice = av * tilted;
-        let noise_a = rng.sym();
-        let noise_f = rng.sym();
-        let asp = ASPIRATION_GAIN * (cur[P_AH] + 0.5 * speaker.breathiness * av * (0.3 + u)) * noise_a;
+        let tilted = glottal - 0.65 * self.glottal_prev;
+        self.glottal_prev = glottal;
+        (tilted, u)
+    }
+}
 
+/// The filter states: the oral cascade, the frication bandpass, and the
+/// fixed filters of the nasal branch (murmur: a strong low pole and a weak
+/// broad one) and of the voice bar.
+struct Filters {
+    cascade: [Biquad; 5],
+    fric: Biquad,
+    nas1: Biquad,
+    nas2: Biquad,
+    vbar: Biquad,
+    n1: [f64; 3],
+    n2: [f64; 3],
+    vb: [f64; 3],
+}
+
+impl Filters {
+    fn new(fscale: f64, fs: f64) -> Self {
+        let n1 = resonator(270.0 * fscale.sqrt(), 90.0, fs);
+        let n2 = resonator(1050.0 * fscale, 400.0, fs);
+        let vb = resonator(190.0, 110.0, fs);
+        let d = Biquad::default();
+        Filters { cascade: [d; 5], fric: d, nas1: d, nas2: d, vbar: d, n1, n2, vb }
+    }
+
+    /// One output sample from the current parameters `cur`, the voiced
+    /// source, the aspiration and the frication noise.
+    fn sample(&mut self, cur: &[f64; NP], voice: f64, asp: f64, noise_f: f64) -> f64 {
         // Oral path: cascade of formant resonators.
         let mut x = voice + asp;
-        for (i, r) in cascade.iter_mut().enumerate() {
+        for (i, r) in self.cascade.iter_mut().enumerate() {
             x = r.resonate(x, cur[3 * i], cur[3 * i + 1], cur[3 * i + 2]);
         }
         let oral = x * cur[P_OG];
         // Frication (and bursts): bandpass noise, radiated in front of the constriction.
-        let fr = fric.bandpass(FRICATION_GAIN * cur[P_AF] * noise_f, cur[P_FRIC], cur[P_FRIC + 1], cur[P_FRIC + 2]);
+        let fr = self.fric.bandpass(FRICATION_GAIN * cur[P_AF] * noise_f, cur[P_FRIC], cur[P_FRIC + 1], cur[P_FRIC + 2]);
         // Nasal murmur and voice bar.
+        let (n1, n2, vb) = (self.n1, self.n2, self.vb);
         let nasal_in = voice * cur[P_NASAL];
-        let nasal = nas2.resonate(nas1.resonate(nasal_in, n1[0], n1[1], n1[2]), n2[0], n2[1], n2[2]);
-        let bar = vbar.resonate(voice * cur[P_VBAR], vb[0], vb[1], vb[2]);
-        out.push(oral + fr + nasal + bar);
-
-        for i in 0..NP {
-            cur[i] += inc[i];
-        }
+        let nasal = self.nas2.resonate(self.nas1.resonate(nasal_in, n1[0], n1[1], n1[2]), n2[0], n2[1], n2[2]);
+        let bar = self.vbar.resonate(voice * cur[P_VBAR], vb[0], vb[1], vb[2]);
+        oral + fr + nasal + bar
     }
-    Synthesis { samples: out, states }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn oral_pressure_builds_behind_a_closure_and_bursts_on_release() {
+        let mut p = OralPressure { value: 0.0, build: 0.5, release: 0.25 };
+        // Closed (open 0), velum shut: the pressure halves its distance to 1 each step, no burst.
+        for k in 1..=3 {
+            assert_eq!(p.step(0.0, 0.0), 0.0);
+            assert_eq!(p.value, 1.0 - 0.5f64.powi(k));
+        }
+        // Wide open: the pressure decays by `release` and all of it is burst.
+        let before = p.value;
+        assert_eq!(p.step(1.0, 0.0), 0.25 * before);
+        // A vented closure (velum open) builds toward 0.
+        let mut v = OralPressure { value: 0.0, build: 0.5, release: 0.25 };
+        v.step(0.0, 1.0);
+        assert_eq!(v.value, 0.0);
+    }
+
+    #[test]
+    fn glottal_pulse_without_jitter_repeats_each_period() {
+        let mut speaker = Speaker::new(0, 1);
+        (speaker.jitter, speaker.shimmer) = (0.0, 0.0);
+        let mut g = Glottis::new(0.5);
+        let mut rng = Rng::new(3);
+        // 125 Hz at 8 kHz: 64 samples a period (a phase step of 1/64, exact);
+        // the flow opens for 0.31 and closes for 0.19 of it, then is 0.
+        let flows: Vec<f64> = (0..192).map(|_| g.next(125.0, 8000.0, &speaker, &mut rng).1).collect();
+        for n in 0..128 {
+            assert!((flows[n] - flows[n + 64]).abs() < 1e-12, "sample {n}");
+        }
+        let peak = flows[..64].iter().cloned().fold(0.0, f64::max);
+        assert!((peak - 1.0).abs() < 1e-2, "{peak}");
+        // Closed from phase 0.5 (sample 31, at the edge of the closing phase) to the period's end.
+        assert!(flows[31].abs() < 1e-12 && flows[32..64].iter().all(|&u| u == 0.0));
+    }
 }

@@ -140,16 +140,29 @@ impl Face {
 
     /// Marker positions (mm) for an articulator vector, and the lip geometry.
     pub(crate) fn pose(&self, art: &[f64; NA], out: &mut [[f64; 3]; N_MARKERS]) -> LipGeometry {
-        let jaw = art[JAW].clamp(-0.1, 1.3);
-        let round = art[ROUND].clamp(-0.2, 1.3);
-        let spread = art[SPREAD].clamp(-0.2, 1.3);
-        let prot = art[PROTRUDE].clamp(-0.3, 1.3);
-        let close = art[CLOSE].clamp(0.0, 1.5);
-        let lip = self.lip;
+        let g = Gestures {
+            jaw: art[JAW].clamp(-0.1, 1.3),
+            round: art[ROUND].clamp(-0.2, 1.3),
+            spread: art[SPREAD].clamp(-0.2, 1.3),
+            prot: art[PROTRUDE].clamp(-0.3, 1.3),
+            close: art[CLOSE].clamp(0.0, 1.5),
+        };
+        self.pose_jaw(g.jaw, out);
+        let closure = self.lip_closure(&g, out);
+        self.pose_lips(&g, &closure, out);
+        let (lip, round) = (self.lip, g.round);
+        let corner_width = out[CORNER_L][0] - out[CORNER_R][0];
+        LipGeometry {
+            aperture_mm: closure.aperture_mm,
+            width_mm: (corner_width - 8.0 * self.scale - 14.0 * round.clamp(0.0, 1.0) * lip).max(2.0),
+            protrusion_mm: lip * 5.5 * g.prot,
+        }
+    }
 
-        // 1. Jaw: rotation about a hinge near the ear plus the condyle's
-        // forward glide (which grows with the square of the opening). Each
-        // marker follows a fraction of that rigid motion.
+    /// 1. Jaw: rotation about a hinge near the ear plus the condyle's
+    /// forward glide (which grows with the square of the opening). Each
+    /// marker follows a fraction of that rigid motion from its neutral place.
+    fn pose_jaw(&self, jaw: f64, out: &mut [[f64; 3]; N_MARKERS]) {
         let theta = self.jaw_max_rad * jaw;
         let (sn, cs) = theta.sin_cos();
         let glide = jaw.max(0.0).powi(2) * self.scale;
@@ -162,28 +175,33 @@ impl Face {
             let w = JAW_WEIGHT[m];
             out[m] = [x, y + w * (ry - y), z + w * (rz - z)];
         }
+    }
 
-        // 2. Lip aperture: the jaw opens it; the closure gesture brings the
-        // lips together up to contact, where they press (soft saturation).
+    /// 2. Lip aperture: the jaw (already posed in `out`) opens it; the
+    /// closure gesture brings the lips together up to contact, where they
+    /// press (soft saturation).
+    fn lip_closure(&self, g: &Gestures, out: &[[f64; 3]; N_MARKERS]) -> Closure {
         let jaw_drop = self.neutral[LL_C][1] - out[LL_C][1];
-        let raw = REST_APERTURE_MM * self.scale + jaw_drop - 2.0 * round.max(0.0) * jaw.max(0.0);
+        let raw = REST_APERTURE_MM * self.scale + jaw_drop - 2.0 * g.round.max(0.0) * g.jaw.max(0.0);
         let free = softplus(raw, CONTACT_SOFTNESS_MM);
-        let reach = close * (raw.max(0.0) + 1.5);
+        let reach = g.close * (raw.max(0.0) + 1.5);
         let aperture = softplus(raw - reach, CONTACT_SOFTNESS_MM);
-        let delta = free - aperture;
         let press = 0.25 * softplus(reach - raw - 0.5, CONTACT_SOFTNESS_MM);
+        Closure { aperture_mm: aperture, delta_mm: free - aperture, press_mm: press }
+    }
 
-        // 3. Lip width: spreading pulls the corners out (and back along the
-        // face), rounding pulls them in (and forward); the two are antagonists
-        // and saturate.
+    /// 3. The lips, chin and cheeks: closure, protrusion, and the lip width
+    /// (spreading pulls the corners out and back along the face, rounding
+    /// pulls them in and forward; the two are antagonists and saturate).
+    fn pose_lips(&self, g: &Gestures, c: &Closure, out: &mut [[f64; 3]; N_MARKERS]) {
+        let (lip, round, spread, prot) = (self.lip, g.round, g.spread, g.prot);
+        let (delta, press) = (c.delta_mm, c.press_mm);
         let dw = 0.22 * spread * (1.0 - 0.5 * round.max(0.0)) - 0.28 * round;
         let width_factor = 1.0 + 0.35 * (dw / 0.35).tanh() * lip / self.scale;
-
         let on_surface = |m: usize, x_new: f64| {
             let x0 = self.neutral[m][0];
             self.curvature[m] * (x0 * x0 - x_new * x_new)
         };
-
         for m in [CORNER_R, CORNER_L] {
             let x = self.neutral[m][0] * width_factor;
             let p = &mut out[m];
@@ -191,7 +209,6 @@ impl Face {
             p[2] += on_surface(m, x) + lip * (2.5 * prot + 2.0 * round);
             p[0] = x;
         }
-
         let side_factor = 1.0 + 0.5 * (width_factor - 1.0);
         // Upper lip: down with closure, up and forward with protrusion (eversion).
         for (m, k) in [(UL_C, 1.0), (UL_R, 0.85), (UL_L, 0.85)] {
@@ -219,14 +236,24 @@ impl Face {
             p[1] += lip * 1.0 * spread;
             p[2] += lip * (-0.5 * spread + 0.5 * prot);
         }
-
-        let corner_width = out[CORNER_L][0] - out[CORNER_R][0];
-        LipGeometry {
-            aperture_mm: aperture,
-            width_mm: (corner_width - 8.0 * self.scale - 14.0 * round.clamp(0.0, 1.0) * lip).max(2.0),
-            protrusion_mm: lip * 5.5 * prot,
-        }
     }
+}
+
+/// The lip gestures of one frame, clamped to their working ranges.
+struct Gestures {
+    jaw: f64,
+    round: f64,
+    spread: f64,
+    prot: f64,
+    close: f64,
+}
+
+/// Step 2 of [`Face::pose`]: the aperture, how much closure took off the
+/// free aperture (`delta`), and the contact pressure (all mm).
+struct Closure {
+    aperture_mm: f64,
+    delta_mm: f64,
+    press_mm: f64,
 }
 
 #[cfg(test)]
@@ -237,6 +264,39 @@ mod tests {
 
     fn face() -> Face {
         Face::new(&Speaker::new(0, 1))
+    }
+
+    #[test]
+    fn jaw_step_is_a_rotation_about_the_hinge() {
+        let f = face();
+        let mut out = [[9.0; 3]; N_MARKERS];
+        f.pose_jaw(0.0, &mut out);
+        for (p, n) in out.iter().zip(f.neutral()) {
+            assert!(p.iter().zip(n).all(|(a, b)| (a - b).abs() < 1e-9), "{p:?} {n:?}");
+        }
+        // Closing past rest (jaw < 0) has no glide: a marker that follows the
+        // jaw fully keeps its distance from the hinge and its x.
+        f.pose_jaw(-0.1, &mut out);
+        let [hy, hz] = f.hinge_yz;
+        let m = (0..N_MARKERS).find(|&m| JAW_WEIGHT[m] == 1.0).expect("a marker on the jaw");
+        let r = |p: &[f64; 3]| ((p[1] - hy).powi(2) + (p[2] - hz).powi(2)).sqrt();
+        assert!((r(&out[m]) - r(&f.neutral()[m])).abs() < 1e-9);
+        assert_eq!(out[m][0], f.neutral()[m][0]);
+        assert!(out[m] != f.neutral()[m]);
+    }
+
+    #[test]
+    fn lip_closure_without_the_gesture_takes_nothing_off() {
+        let f = face();
+        let mut out = [[0.0; 3]; N_MARKERS];
+        f.pose_jaw(0.5, &mut out);
+        let g = Gestures { jaw: 0.5, round: 0.0, spread: 0.0, prot: 0.0, close: 0.0 };
+        let c = f.lip_closure(&g, &out);
+        assert_eq!(c.delta_mm, 0.0);
+        assert!(c.aperture_mm > REST_APERTURE_MM * f.scale, "the jaw opens the lips: {}", c.aperture_mm);
+        // Full closure brings the aperture to contact (soft, ~0) and presses.
+        let c = f.lip_closure(&Gestures { close: 1.0, ..g }, &out);
+        assert!(c.aperture_mm < 1.0 && c.delta_mm > 0.0 && c.press_mm > 0.0, "{} {}", c.aperture_mm, c.press_mm);
     }
 
     #[test]

@@ -36,50 +36,14 @@ pub(crate) fn utterance(params: &SynthParams, speaker_index: usize, speaker: &Sp
     let traj = articulation::trajectories(&plan, speaker, dt);
     let face = Face::new(speaker);
     let synth = acoustics::synthesize(&plan, &traj, &face, speaker, fs, step, &mut Rng::derive(seed, &tags(STREAM_AUDIO)));
-
-    // Level: the take's loudness; then background noise at the SNR.
-    let mut x = synth.samples;
-    let a = ((plan.speech_start_s * fs) as usize).min(x.len());
-    let b = ((plan.speech_end_s * fs) as usize).clamp(a, x.len());
-    let speech_rms = rms(&x[a..b]).max(1e-12);
-    let target_rms = 10f64.powf((LEVEL_DBFS + style.loudness_db) / 20.0);
-    let gain = target_rms / speech_rms;
-    let noise_rms = target_rms * 10f64.powf(-params.snr_db / 20.0);
-    let mut rng = Rng::derive(seed, &tags(STREAM_NOISE));
-    // 90% of the noise power low-passed at ~270 Hz (room rumble), 10% at
-    // ~1.3 kHz (hiss): a recording room's spectrum rather than white noise.
-    let (a_rumble, a_hiss): (f64, f64) = (0.9, 0.6);
-    let sd = |a: f64| ((1.0 - a) / (1.0 + a) / 3.0).sqrt();
-    let (k_rumble, k_hiss) = (0.9f64.sqrt() / sd(a_rumble), 0.1f64.sqrt() / sd(a_hiss));
-    let (mut rumble, mut hiss) = (0.0, 0.0);
-    for v in &mut x {
-        rumble = a_rumble * rumble + (1.0 - a_rumble) * rng.sym();
-        hiss = a_hiss * hiss + (1.0 - a_hiss) * rng.sym();
-        let noise = noise_rms * (k_rumble * rumble + k_hiss * hiss);
-        *v = *v * gain + noise;
-    }
-    let peak = x.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-    let limit = 0.95;
-    let post = if peak > limit { limit / peak } else { 1.0 };
-    // 16-bit samples exactly as a WAV reader will see them.
-    let samples: Vec<f32> = x
-        .iter()
-        .map(|v| ((v * post).clamp(-1.0, 1.0) * 32767.0).round() as i16 as f32 / 32768.0)
-        .collect();
+    let mut noise_rng = Rng::derive(seed, &tags(STREAM_NOISE));
+    let samples = level_and_noise(synth.samples, &plan, &style, params, &mut noise_rng);
     let audio = Signal::new(samples, params.sample_rate_hz);
 
-    // Frames at k / rate covering the audio.
-    let duration = audio.duration_secs();
-    let rate = params.frame_rate_hz;
-    let mut n_frames = (duration * rate).ceil() as usize;
-    while n_frames > 1 && (n_frames - 1) as f64 / rate >= duration {
-        n_frames -= 1;
-    }
-    let times_s: Vec<f64> = (0..n_frames).map(|k| k as f64 / rate).collect();
-
+    let times_s = frame_times(audio.duration_secs(), params.frame_rate_hz);
     let mut rng = Rng::derive(seed, &tags(STREAM_MARKERS));
     let head = HeadMotion::draw(&mut rng, params.head_motion_deg);
-    let mut markers_mm = Vec::with_capacity(n_frames * 3 * N_MARKERS);
+    let mut markers_mm = Vec::with_capacity(times_s.len() * 3 * N_MARKERS);
     let mut pose = [[0.0; 3]; N_MARKERS];
     let mut controls = FrameControls::default();
     let mut seg = 0;
@@ -114,6 +78,50 @@ pub(crate) fn utterance(params: &SynthParams, speaker_index: usize, speaker: &Sp
         markers_mm,
         controls,
     })
+}
+
+/// Level: the take's loudness over the speech; then background noise at
+/// the SNR, a limiter to 0.95 and 16-bit samples.
+fn level_and_noise(mut x: Vec<f64>, plan: &plan::Plan, style: &TakeStyle, params: &SynthParams, rng: &mut Rng) -> Vec<f32> {
+    let fs = params.sample_rate_hz as f64;
+    let a = ((plan.speech_start_s * fs) as usize).min(x.len());
+    let b = ((plan.speech_end_s * fs) as usize).clamp(a, x.len());
+    let speech_rms = rms(&x[a..b]).max(1e-12);
+    let target_rms = 10f64.powf((LEVEL_DBFS + style.loudness_db) / 20.0);
+    let gain = target_rms / speech_rms;
+    let noise_rms = target_rms * 10f64.powf(-params.snr_db / 20.0);
+    // 90% of the noise power low-passed at ~270 Hz (room rumble), 10% at
+    // ~1.3 kHz (hiss): a recording room's spectrum rather than white noise.
+    let (a_rumble, a_hiss): (f64, f64) = (0.9, 0.6);
+    let sd = |a: f64| ((1.0 - a) / (1.0 + a) / 3.0).sqrt();
+    let (k_rumble, k_hiss) = (0.9f64.sqrt() / sd(a_rumble), 0.1f64.sqrt() / sd(a_hiss));
+    let (mut rumble, mut hiss) = (0.0, 0.0);
+    for v in &mut x {
+        rumble = a_rumble * rumble + (1.0 - a_rumble) * rng.sym();
+        hiss = a_hiss * hiss + (1.0 - a_hiss) * rng.sym();
+        let noise = noise_rms * (k_rumble * rumble + k_hiss * hiss);
+        *v = *v * gain + noise;
+    }
+    limit_to_16_bit(&x)
+}
+
+/// Scaled down to a peak of 0.95 if louder, then 16-bit samples exactly as
+/// a WAV reader will see them.
+fn limit_to_16_bit(x: &[f64]) -> Vec<f32> {
+    let peak = x.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let limit = 0.95;
+    let post = if peak > limit { limit / peak } else { 1.0 };
+    x.iter().map(|v| ((v * post).clamp(-1.0, 1.0) * 32767.0).round() as i16 as f32 / 32768.0).collect()
+}
+
+/// Frames at k / `rate_hz` covering `duration_secs`: the last one starts
+/// before the end.
+fn frame_times(duration_secs: f64, rate_hz: f64) -> Vec<f64> {
+    let mut n_frames = (duration_secs * rate_hz).ceil() as usize;
+    while n_frames > 1 && (n_frames - 1) as f64 / rate_hz >= duration_secs {
+        n_frames -= 1;
+    }
+    (0..n_frames).map(|k| k as f64 / rate_hz).collect()
 }
 
 fn rms(x: &[f64]) -> f64 {
@@ -185,5 +193,28 @@ impl HeadMotion {
                 p[a] = v[a] + Self::PIVOT_MM[a] + trans[a];
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn frame_times_cover_the_audio_and_start_before_its_end() {
+        assert_eq!(frame_times(1.0, 100.0).len(), 100);
+        assert_eq!(frame_times(1.001, 100.0).len(), 101);
+        assert_eq!(frame_times(1e-6, 100.0), [0.0]);
+        let t = frame_times(2.5, 60.0);
+        assert_eq!(t.len(), 150);
+        assert!(t.iter().all(|&t| t < 2.5) && t[149] == 149.0 / 60.0);
+    }
+
+    #[test]
+    fn limiter_scales_a_loud_take_to_0_95_in_16_bit_steps() {
+        let q = |v: f64| (v * 32767.0).round() as i16 as f32 / 32768.0;
+        assert_eq!(limit_to_16_bit(&[1.9, -0.95, 0.0]), [q(0.95), q(-0.475), 0.0]);
+        // A quiet take is only quantised.
+        assert_eq!(limit_to_16_bit(&[0.5, -0.25]), [q(0.5), q(-0.25)]);
     }
 }

@@ -1,7 +1,7 @@
 //! From a sentence to timed segments with articulatory and source targets,
 //! and the take's F0 contour.
 
-use super::phonemes::{self, Class, NA, PROTRUDE, REST, ROUND, SPREAD, JAW, FRONT, HEIGHT, Sentence, Source, F};
+use super::phonemes::{self, Class, NA, Phoneme, PROTRUDE, REST, ROUND, SPREAD, JAW, FRONT, HEIGHT, Sentence, Source, F};
 use super::rng::Rng;
 use super::speaker::Speaker;
 
@@ -98,50 +98,8 @@ pub(crate) fn plan(sentence: &Sentence, speaker: &Speaker, style: &TakeStyle, rn
     let mut seen_stress = 0;
     let n_stress = tokens.iter().filter(|t| t.stressed).count();
     for tok in &tokens {
-        let p = tok.phoneme;
-        let mut dur = p.dur_s;
-        if tok.stressed {
-            dur *= 1.3;
-        }
-        if tok.word == last_word {
-            dur *= 1.35; // phrase-final lengthening
-        }
-        dur *= (0.08 * rng.normal()).clamp(-0.2, 0.2).exp();
-        dur /= rate;
-        let targets = scale_targets(&p.targets, speaker, style);
-        let mut push = |start: f64, end: f64, targets: [f64; NA], source: Source| {
-            segments.push(Segment { start_s: start, end_s: end, symbol: p.symbol, targets, source });
-        };
-        match p.class {
-            Class::Stop => {
-                let closure = dur * if p.voiced { 0.70 } else { 0.60 };
-                let closure_src = Source { av: p.source.av, ah: 0.0, af: 0.0, ..p.source };
-                push(t, t + closure, targets, closure_src);
-                let mut released = targets;
-                if let Some(a) = p.place.articulator() {
-                    released[a] = F;
-                }
-                let release_src = if p.voiced {
-                    Source { av: 1.0, ah: 0.0, af: 0.05, ..p.source }
-                } else {
-                    Source { av: 0.0, ah: 0.55, af: 0.15, ..p.source }
-                };
-                push(t + closure, t + dur, released, release_src);
-            }
-            Class::Affricate => {
-                let closure = dur * 0.45;
-                push(t, t + closure, targets, Source { av: if p.voiced { 0.5 } else { 0.0 }, af: 0.0, ..p.source });
-                let second = scale_targets(&p.targets2.unwrap_or(p.targets), speaker, style);
-                push(t + closure, t + dur, second, Source { av: if p.voiced { 0.6 } else { 0.0 }, ..p.source });
-            }
-            Class::Diphthong => {
-                let first = dur * 0.45;
-                push(t, t + first, targets, p.source);
-                let second = scale_targets(&p.targets2.unwrap_or(p.targets), speaker, style);
-                push(t + first, t + dur, second, p.source);
-            }
-            _ => push(t, t + dur, targets, p.source),
-        }
+        let dur = token_duration(tok, tok.word == last_word, rate, rng);
+        phoneme_segments(tok.phoneme, t, dur, speaker, style, &mut segments);
         if tok.stressed {
             seen_stress += 1;
             // The first and the last stressed syllables are always accented.
@@ -172,6 +130,60 @@ pub(crate) fn plan(sentence: &Sentence, speaker: &Speaker, style: &TakeStyle, rn
     })
 }
 
+/// A token's duration (s): the phoneme's, longer when stressed and at the
+/// end of the phrase, with a random ±20% at most, divided by the speaking rate.
+fn token_duration(tok: &phonemes::Token, phrase_final: bool, rate: f64, rng: &mut Rng) -> f64 {
+    let mut dur = tok.phoneme.dur_s;
+    if tok.stressed {
+        dur *= 1.3;
+    }
+    if phrase_final {
+        dur *= 1.35; // phrase-final lengthening
+    }
+    dur *= (0.08 * rng.normal()).clamp(-0.2, 0.2).exp();
+    dur / rate
+}
+
+/// The segments of phoneme `p` from `t` for `dur` s: a stop is a closure
+/// then a release, an affricate a closure then its fricative, a diphthong
+/// its two targets; any other phoneme is one segment.
+fn phoneme_segments(p: &Phoneme, t: f64, dur: f64, speaker: &Speaker, style: &TakeStyle, segments: &mut Vec<Segment>) {
+    let targets = scale_targets(&p.targets, speaker, style);
+    let mut push = |start: f64, end: f64, targets: [f64; NA], source: Source| {
+        segments.push(Segment { start_s: start, end_s: end, symbol: p.symbol, targets, source });
+    };
+    match p.class {
+        Class::Stop => {
+            let closure = dur * if p.voiced { 0.70 } else { 0.60 };
+            let closure_src = Source { av: p.source.av, ah: 0.0, af: 0.0, ..p.source };
+            push(t, t + closure, targets, closure_src);
+            let mut released = targets;
+            if let Some(a) = p.place.articulator() {
+                released[a] = F;
+            }
+            let release_src = if p.voiced {
+                Source { av: 1.0, ah: 0.0, af: 0.05, ..p.source }
+            } else {
+                Source { av: 0.0, ah: 0.55, af: 0.15, ..p.source }
+            };
+            push(t + closure, t + dur, released, release_src);
+        }
+        Class::Affricate => {
+            let closure = dur * 0.45;
+            push(t, t + closure, targets, Source { av: if p.voiced { 0.5 } else { 0.0 }, af: 0.0, ..p.source });
+            let second = scale_targets(&p.targets2.unwrap_or(p.targets), speaker, style);
+            push(t + closure, t + dur, second, Source { av: if p.voiced { 0.6 } else { 0.0 }, ..p.source });
+        }
+        Class::Diphthong => {
+            let first = dur * 0.45;
+            push(t, t + first, targets, p.source);
+            let second = scale_targets(&p.targets2.unwrap_or(p.targets), speaker, style);
+            push(t + first, t + dur, second, p.source);
+        }
+        _ => push(t, t + dur, targets, p.source),
+    }
+}
+
 impl Plan {
     /// The intended F0 (Hz) at time `t`: declination, final lowering,
     /// accents and a slow wander.
@@ -193,5 +205,41 @@ impl Plan {
         let tau = std::f64::consts::TAU;
         st += 0.3 * (tau * 0.7 * t + self.wander[0]).sin() + 0.2 * (tau * 1.9 * t + self.wander[1]).sin();
         self.f0_base_hz * (st / 12.0).exp2()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_stop_is_a_closure_then_a_release_tiling_its_duration() {
+        let speaker = Speaker::new(0, 1);
+        let style = TakeStyle::draw(&mut Rng::new(5));
+        let b = phonemes::phoneme("b").unwrap();
+        let mut segments = Vec::new();
+        phoneme_segments(b, 1.0, 0.1, &speaker, &style, &mut segments);
+        assert_eq!(segments.len(), 2);
+        assert_eq!((segments[0].start_s, segments[1].end_s), (1.0, 1.1));
+        assert_eq!(segments[0].end_s, segments[1].start_s);
+        assert!((segments[0].end_s - 1.07).abs() < 1e-12, "voiced closure: 70% of the stop");
+        assert_eq!((segments[0].source.af, segments[1].source.av), (0.0, 1.0));
+        let sil = phonemes::phoneme("sil").unwrap();
+        phoneme_segments(sil, 2.0, 0.3, &speaker, &style, &mut segments);
+        assert_eq!(segments.len(), 3);
+        assert_eq!((segments[2].start_s, segments[2].end_s, segments[2].symbol), (2.0, 2.3, "sil"));
+    }
+
+    #[test]
+    fn token_duration_lengthens_stress_and_the_phrase_end() {
+        let b = phonemes::phoneme("b").unwrap();
+        let tok = |stressed| phonemes::Token { phoneme: b, stressed, word: 0 };
+        // The same draw of the random factor for each: the ratios are exact.
+        let d = |stressed, last| token_duration(&tok(stressed), last, 2.0, &mut Rng::new(9));
+        let plain = d(false, false);
+        assert!((d(true, false) / plain - 1.3).abs() < 1e-12);
+        assert!((d(true, true) / plain - 1.3 * 1.35).abs() < 1e-12);
+        let r = plain * 2.0 / b.dur_s;
+        assert!(((-0.2f64).exp()..=0.2f64.exp()).contains(&r), "{r}");
     }
 }
