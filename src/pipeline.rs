@@ -113,90 +113,22 @@ impl SpeakerData {
                 corpus.speakers().join(", ")
             )));
         }
-        let total = picked.len();
-        let analysed = std::sync::atomic::AtomicUsize::new(0);
-        progress.step(Step::Features { done: 0, total });
-        let loaded: Vec<(Features, Track)> = picked
-            .par_iter()
-            .map(|(u, _)| {
-                if progress.cancelled() {
-                    return Err(ModelError::Cancelled.into());
-                }
-                let r = load_utterance(corpus, u, config, 0)?;
-                let done = analysed.fetch_add(1, std::sync::atomic::Ordering::SeqCst) + 1;
-                progress.step(Step::Features { done, total });
-                Ok(r)
-            })
-            .collect::<Result<_, PipelineError>>()?;
-        // Every track must have the first one's columns.
-        let columns = loaded[0].1.columns.clone();
-        for ((u, _), (_, t)) in picked.iter().zip(&loaded) {
-            if t.columns != columns {
-                return Err(PipelineError::Data(format!(
-                    "{}: its columns differ from those of {} (every track of a speaker must have the same columns)",
-                    u.track_path.display(),
-                    picked[0].0.track_path.display()
-                )));
-            }
-        }
+        let loaded = load_picked(corpus, &picked, config, progress)?;
+        let columns = same_columns(&picked, &loaded)?;
         // Keep the columns with a value, and some variation, in training.
         let mut warnings = Vec::new();
-        let width = columns.len();
-        let mut keep = Vec::new();
-        for c in 0..width {
-            let mut values = picked
-                .iter()
-                .zip(&loaded)
-                .filter(|((_, role), _)| *role == Role::Train)
-                .flat_map(|(_, (_, t))| (0..t.frames()).map(move |f| t.row(f)[c]))
-                .filter(|v| v.is_finite());
-            match values.next() {
-                None => warnings.push(format!("speaker {speaker}: `{}` has no values in training: dropped", columns[c])),
-                Some(first) => {
-                    if values.all(|v| v == first) {
-                        warnings.push(format!("speaker {speaker}: `{}` is constant in training: dropped", columns[c]));
-                    } else {
-                        keep.push(c);
-                    }
-                }
-            }
-        }
+        let train: Vec<&Track> =
+            picked.iter().zip(&loaded).filter(|((_, role), _)| *role == Role::Train).map(|(_, (_, t))| t).collect();
+        let keep = varying_columns(speaker, &columns, &train, &mut warnings);
         if keep.is_empty() {
             return Err(PipelineError::Data(format!(
                 "{}: speaker {speaker} has no track column that varies in the training takes",
                 corpus.manifest_path.display()
             )));
         }
-        let new_index = |c: usize| keep.iter().position(|&k| k == c);
         let kept_columns: Vec<String> = keep.iter().map(|&c| columns[c].clone()).collect();
-        let sources: Vec<SourceInfo> = loaded[0]
-            .1
-            .sources
-            .iter()
-            .filter_map(|s| {
-                let cols: Vec<usize> = s.columns.iter().filter_map(|&c| new_index(c)).collect();
-                (!cols.is_empty()).then(|| SourceInfo { name: s.name.clone(), columns: cols })
-            })
-            .collect();
-        let mut regions = Vec::new();
-        for r in &corpus.regions {
-            // A member is a source (marker or channel) or one column by name (`TT_x`).
-            let track = &loaded[0].1;
-            let cols: Vec<usize> = r
-                .members
-                .iter()
-                .flat_map(|m| match track.sources.iter().find(|s| &s.name == m) {
-                    Some(s) => s.columns.clone(),
-                    None => track.columns.iter().position(|c| c == m).into_iter().collect(),
-                })
-                .filter_map(new_index)
-                .collect();
-            if cols.is_empty() {
-                warnings.push(format!("speaker {speaker}: region `{}` has no columns left: not scored", r.name));
-            } else {
-                regions.push(RegionInfo { name: r.name.clone(), columns: cols });
-            }
-        }
+        let sources = kept_sources(&loaded[0].1, &keep);
+        let regions = kept_regions(&corpus.regions, &loaded[0].1, &keep, speaker, &mut warnings);
         let utterances = picked
             .iter()
             .zip(loaded)
@@ -275,6 +207,105 @@ impl SpeakerData {
                 .collect(),
         })
     }
+}
+
+/// The features and track of each picked utterance, in parallel, with
+/// progress (and cancellation) per utterance.
+fn load_picked(
+    corpus: &Corpus,
+    picked: &[(&Utterance, Role)],
+    config: &FeatureConfig,
+    progress: &dyn Progress,
+) -> Result<Vec<(Features, Track)>, PipelineError> {
+    let total = picked.len();
+    let analysed = std::sync::atomic::AtomicUsize::new(0);
+    progress.step(Step::Features { done: 0, total });
+    picked
+        .par_iter()
+        .map(|(u, _)| {
+            if progress.cancelled() {
+                return Err(ModelError::Cancelled.into());
+            }
+            let r = load_utterance(corpus, u, config, 0)?;
+            let done = analysed.fetch_add(1, std::sync::atomic::Ordering::SeqCst) + 1;
+            progress.step(Step::Features { done, total });
+            Ok(r)
+        })
+        .collect::<Result<_, PipelineError>>()
+}
+
+/// The columns of the first track, which every track must have.
+fn same_columns(picked: &[(&Utterance, Role)], loaded: &[(Features, Track)]) -> Result<Vec<String>, PipelineError> {
+    let columns = loaded[0].1.columns.clone();
+    for ((u, _), (_, t)) in picked.iter().zip(loaded) {
+        if t.columns != columns {
+            return Err(PipelineError::Data(format!(
+                "{}: its columns differ from those of {} (every track of a speaker must have the same columns)",
+                u.track_path.display(),
+                picked[0].0.track_path.display()
+            )));
+        }
+    }
+    Ok(columns)
+}
+
+/// The indices of the columns with a finite value, and some variation, in
+/// the training tracks; a warning for each one dropped.
+fn varying_columns(speaker: &str, columns: &[String], train: &[&Track], warnings: &mut Vec<String>) -> Vec<usize> {
+    let mut keep = Vec::new();
+    for c in 0..columns.len() {
+        let mut values = train.iter().flat_map(|t| (0..t.frames()).map(move |f| t.row(f)[c])).filter(|v| v.is_finite());
+        match values.next() {
+            None => warnings.push(format!("speaker {speaker}: `{}` has no values in training: dropped", columns[c])),
+            Some(first) => {
+                if values.all(|v| v == first) {
+                    warnings.push(format!("speaker {speaker}: `{}` is constant in training: dropped", columns[c]));
+                } else {
+                    keep.push(c);
+                }
+            }
+        }
+    }
+    keep
+}
+
+/// The track's sources with their columns renumbered among the kept ones
+/// (a source with none left is dropped).
+fn kept_sources(track: &Track, keep: &[usize]) -> Vec<SourceInfo> {
+    let new_index = |c: usize| keep.iter().position(|&k| k == c);
+    track
+        .sources
+        .iter()
+        .filter_map(|s| {
+            let cols: Vec<usize> = s.columns.iter().filter_map(|&c| new_index(c)).collect();
+            (!cols.is_empty()).then(|| SourceInfo { name: s.name.clone(), columns: cols })
+        })
+        .collect()
+}
+
+/// The corpus's regions as kept columns; a member is a source (marker or
+/// channel) of `track` or one column by name (`TT_x`). A region with no
+/// column left is not scored (a warning).
+fn kept_regions(regions: &[crate::corpus::Region], track: &Track, keep: &[usize], speaker: &str, warnings: &mut Vec<String>) -> Vec<RegionInfo> {
+    let new_index = |c: usize| keep.iter().position(|&k| k == c);
+    let mut out = Vec::new();
+    for r in regions {
+        let cols: Vec<usize> = r
+            .members
+            .iter()
+            .flat_map(|m| match track.sources.iter().find(|s| &s.name == m) {
+                Some(s) => s.columns.clone(),
+                None => track.columns.iter().position(|c| c == m).into_iter().collect(),
+            })
+            .filter_map(new_index)
+            .collect();
+        if cols.is_empty() {
+            warnings.push(format!("speaker {speaker}: region `{}` has no columns left: not scored", r.name));
+        } else {
+            out.push(RegionInfo { name: r.name.clone(), columns: cols });
+        }
+    }
+    out
 }
 
 /// Recovered and smoothed trajectories (frames × the model's columns).
@@ -542,4 +573,40 @@ pub fn train_into_corpus(
         saved(speaker, &path, &warnings);
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn track(columns: &[&str], data: Vec<f64>) -> Track {
+        let frames = data.len() / columns.len();
+        let times = (0..frames).map(|i| i as f64 * 0.01).collect();
+        Track::from_columns("t.csv".into(), times, columns.iter().map(|c| c.to_string()).collect(), data)
+    }
+
+    #[test]
+    fn columns_without_values_or_variation_in_training_are_dropped() {
+        let cols = ["A_x", "A_y", "B_x", "B_y"];
+        let nan = f64::NAN;
+        // A_x varies across the two takes only; A_y is constant; B_x has no value; B_y varies.
+        let a = track(&cols, vec![1.0, 5.0, nan, 0.0, 1.0, 5.0, nan, 1.0]);
+        let b = track(&cols, vec![2.0, 5.0, nan, 0.0, 2.0, nan, nan, 0.0]);
+        let columns: Vec<String> = cols.iter().map(|c| c.to_string()).collect();
+        let mut warnings = Vec::new();
+        assert_eq!(varying_columns("S", &columns, &[&a, &b], &mut warnings), [0, 3]);
+        assert_eq!(warnings, ["speaker S: `A_y` is constant in training: dropped", "speaker S: `B_x` has no values in training: dropped"]);
+        assert_eq!(varying_columns("S", &columns, &[&a], &mut Vec::new()), [3]);
+        // Sources and regions renumbered among the kept columns.
+        let sources = kept_sources(&a, &[0, 3]);
+        assert_eq!(sources.iter().map(|s| (s.name.as_str(), s.columns.clone())).collect::<Vec<_>>(), [("A", vec![0]), ("B", vec![1])]);
+        let regions = [
+            crate::corpus::Region { name: "lips".into(), members: vec!["A".into(), "B_y".into()] },
+            crate::corpus::Region { name: "none".into(), members: vec!["A_y".into()] },
+        ];
+        let mut warnings = Vec::new();
+        let r = kept_regions(&regions, &a, &[0, 3], "S", &mut warnings);
+        assert_eq!((r.len(), r[0].name.as_str(), r[0].columns.clone()), (1, "lips", vec![0, 1]));
+        assert_eq!(warnings, ["speaker S: region `none` has no columns left: not scored"]);
+    }
 }

@@ -63,8 +63,7 @@ where
     // the end, up to the duration read.
     let duration_secs = std::cell::Cell::new(blocks.declared_secs().unwrap_or(f64::INFINITY));
     let mut resampler = StreamResampler::new(source_rate_hz, config.analysis_rate_hz).map_err(FeatureError::from)?;
-    let mut extractor = FeatureExtractor::new(config)?;
-    let frame_len = config.frame_len() as i64;
+    let mut framer = Framer::new(config)?;
     let time_at = |k: usize| -> Option<f64> {
         match times {
             FrameTimes::Fixed => {
@@ -74,21 +73,9 @@ where
             FrameTimes::Given(t) => t.get(k).copied(),
         }
     };
-    let alpha = config.pre_emphasis;
     let mut prev = 0.0f64;
     let mut raw = Vec::with_capacity(BLOCK_FRAMES);
     let mut resampled = Vec::new();
-    // The part of the (pre-emphasised) analysis-rate signal later frames
-    // still need: window[0] is sample `window_start`.
-    let mut window: Vec<f32> = Vec::new();
-    let mut window_start: i64 = 0;
-    let mut row = vec![0.0; config.frame_dims()];
-    // Deltas look ±2 frames ahead and back: with them, the per-frame
-    // features are kept (not the audio) and handed over at the end.
-    let mut held_times = Vec::new();
-    let mut held = Vec::new();
-    let mut next = 0usize;
-    let mut degenerate = 0usize;
     loop {
         raw.clear();
         let n = blocks.next_block(&mut raw, BLOCK_FRAMES).map_err(FeatureError::from)?;
@@ -96,71 +83,137 @@ where
         let ended = n == 0;
         if ended {
             let samples = resampler.input_frames();
-            if samples == 0 {
-                return Err(FeatureError::from(AudioError::Empty { path: path.to_owned() }).into());
-            }
-            let needed = (config.frame_secs * source_rate_hz as f64).round() as usize;
-            if samples < needed as u64 {
-                return Err(FeatureError::from(AudioError::TooShort {
-                    path: path.to_owned(),
-                    samples: samples as usize,
-                    needed,
-                    frame_ms: config.frame_secs * 1e3,
-                })
-                .into());
-            }
+            check_stream_length(path, samples, source_rate_hz, config)?;
             duration_secs.set(duration_secs.get().min(samples as f64 / source_rate_hz as f64));
             resampler.finish(&mut resampled).map_err(FeatureError::from)?;
         } else {
             resampler.push(&raw, &mut resampled).map_err(FeatureError::from)?;
         }
-        if alpha > 0.0 {
-            for v in &mut resampled {
-                let x = *v as f64;
-                *v = (x - alpha * prev) as f32;
-                prev = x;
-            }
-        }
-        window.extend_from_slice(&resampled);
-        let window_end = window_start + window.len() as i64;
-        while let Some(t) = time_at(next) {
-            if !ended && extractor.frame_start(t) + frame_len > window_end {
-                break;
-            }
-            if !extractor.frame_at_offset(&window, window_start, t, &mut row) {
-                degenerate += 1;
-            }
-            if config.deltas {
-                held_times.push(t);
-                held.extend_from_slice(&row);
-            } else {
-                sink(t, &row)?;
-            }
-            next += 1;
-        }
+        pre_emphasise(&mut resampled, config.pre_emphasis, &mut prev);
+        framer.window.extend_from_slice(&resampled);
+        framer.emit_ready(ended, &time_at, &mut sink)?;
         if ended {
             break;
         }
-        // Frame starts never decrease: what lies before the next one is done.
-        if let Some(t) = time_at(next) {
-            let drop = (extractor.frame_start(t) - window_start).clamp(0, window.len() as i64);
-            window.drain(..drop as usize);
-            window_start += drop;
+        framer.drop_done(&time_at);
+    }
+    let (frames, degenerate_frames) = (framer.next, framer.degenerate);
+    framer.finish(&mut sink)?;
+    Ok(StreamSummary { names: config.names(), frames, degenerate_frames, source_rate_hz, source_samples: resampler.input_frames() })
+}
+
+/// At the end of the stream: `samples` source samples must hold at least
+/// one frame (the errors of [`crate::audio::read_wav`] and the batch path).
+fn check_stream_length(path: &Path, samples: u64, source_rate_hz: u32, config: &FeatureConfig) -> Result<(), FeatureError> {
+    if samples == 0 {
+        return Err(FeatureError::from(AudioError::Empty { path: path.to_owned() }));
+    }
+    let needed = (config.frame_secs * source_rate_hz as f64).round() as usize;
+    if samples < needed as u64 {
+        return Err(FeatureError::from(AudioError::TooShort {
+            path: path.to_owned(),
+            samples: samples as usize,
+            needed,
+            frame_ms: config.frame_secs * 1e3,
+        }));
+    }
+    Ok(())
+}
+
+/// Pre-emphasis y[n] = x[n] − α·x[n−1] in place, `prev` carrying x[n−1]
+/// across blocks (α = 0: unchanged).
+fn pre_emphasise(samples: &mut [f32], alpha: f64, prev: &mut f64) {
+    if alpha > 0.0 {
+        for v in samples {
+            let x = *v as f64;
+            *v = (x - alpha * *prev) as f32;
+            *prev = x;
         }
     }
-    if config.deltas {
-        let f = super::with_deltas(config, held_times, held, 0);
-        for (i, t) in f.times_s.iter().enumerate() {
-            sink(*t, f.row(i))?;
+}
+
+/// The frames cut from the analysis-rate signal as it arrives.
+struct Framer<'a> {
+    config: &'a FeatureConfig,
+    extractor: FeatureExtractor,
+    frame_len: i64,
+    /// The part of the (pre-emphasised) analysis-rate signal later frames
+    /// still need: window[0] is sample `window_start`.
+    window: Vec<f32>,
+    window_start: i64,
+    row: Vec<f64>,
+    /// Deltas look ±2 frames ahead and back: with them, the per-frame
+    /// features are kept (not the audio) and handed over at the end.
+    held_times: Vec<f64>,
+    held: Vec<f64>,
+    /// Frames analysed so far, and of those the degenerate ones.
+    next: usize,
+    degenerate: usize,
+}
+
+impl<'a> Framer<'a> {
+    fn new(config: &'a FeatureConfig) -> Result<Self, FeatureError> {
+        Ok(Framer {
+            config,
+            extractor: FeatureExtractor::new(config)?,
+            frame_len: config.frame_len() as i64,
+            window: Vec::new(),
+            window_start: 0,
+            row: vec![0.0; config.frame_dims()],
+            held_times: Vec::new(),
+            held: Vec::new(),
+            next: 0,
+            degenerate: 0,
+        })
+    }
+
+    /// Analyses every frame whose samples have all arrived (all of them
+    /// once the signal has `ended`), handing it to `sink` or holding it.
+    fn emit_ready<E, F>(&mut self, ended: bool, time_at: &impl Fn(usize) -> Option<f64>, sink: &mut F) -> Result<(), E>
+    where
+        F: FnMut(f64, &[f64]) -> Result<(), E>,
+    {
+        let window_end = self.window_start + self.window.len() as i64;
+        while let Some(t) = time_at(self.next) {
+            if !ended && self.extractor.frame_start(t) + self.frame_len > window_end {
+                break;
+            }
+            if !self.extractor.frame_at_offset(&self.window, self.window_start, t, &mut self.row) {
+                self.degenerate += 1;
+            }
+            if self.config.deltas {
+                self.held_times.push(t);
+                self.held.extend_from_slice(&self.row);
+            } else {
+                sink(t, &self.row)?;
+            }
+            self.next += 1;
+        }
+        Ok(())
+    }
+
+    /// Frame starts never decrease: what lies before the next one is done.
+    fn drop_done(&mut self, time_at: &impl Fn(usize) -> Option<f64>) {
+        if let Some(t) = time_at(self.next) {
+            let drop = (self.extractor.frame_start(t) - self.window_start).clamp(0, self.window.len() as i64);
+            self.window.drain(..drop as usize);
+            self.window_start += drop;
         }
     }
-    Ok(StreamSummary {
-        names: config.names(),
-        frames: next,
-        degenerate_frames: degenerate,
-        source_rate_hz,
-        source_samples: resampler.input_frames(),
-    })
+
+    /// With deltas, the held frames with their deltas, to `sink`.
+    fn finish<E, F>(self, sink: &mut F) -> Result<(), E>
+    where
+        F: FnMut(f64, &[f64]) -> Result<(), E>,
+    {
+        if self.config.deltas {
+            let f = super::with_deltas(self.config, self.held_times, self.held, 0);
+            for (i, t) in f.times_s.iter().enumerate() {
+                sink(*t, f.row(i))?;
+            }
+        }
+        Ok(())
+    }
 }
 
 #[cfg(test)]
@@ -241,5 +294,20 @@ mod tests {
         });
         assert!(matches!(r, Err(FeatureError::Config(m)) if m == "stop"));
         assert_eq!(seen, 5);
+    }
+
+    #[test]
+    fn pre_emphasis_carries_its_sample_across_blocks() {
+        let x: Vec<f32> = (0..10).map(|i| ((i * i) % 7) as f32 - 3.0).collect();
+        let direct: Vec<f32> = (0..10).map(|i| (x[i] as f64 - 0.97 * if i == 0 { 0.0 } else { x[i - 1] as f64 }) as f32).collect();
+        let (mut a, mut b) = (x[..4].to_vec(), x[4..].to_vec());
+        let mut prev = 0.0;
+        pre_emphasise(&mut a, 0.97, &mut prev);
+        pre_emphasise(&mut b, 0.97, &mut prev);
+        a.extend(b);
+        assert_eq!(a, direct);
+        let mut same = x.clone();
+        pre_emphasise(&mut same, 0.0, &mut prev);
+        assert_eq!(same, x);
     }
 }
