@@ -11,7 +11,7 @@ use nalgebra::DMatrix;
 use talkface::animate::{Animator, DeformMode, Pose};
 use talkface::corpus::{tracks, Track};
 use talkface::features::FrameTimes;
-use talkface::mesh::rig::{MarkerLayout, RigOptions};
+use talkface::mesh::rig::{MarkerLayout, RigOptions, RigState};
 use talkface::mesh::{default_face, CpuMesh};
 use talkface::model::FaceModel;
 use talkface::render::{Camera, CutAway, MarkerCloud, MeshPose, Palette, Pane, Renderer, Scene};
@@ -138,17 +138,7 @@ fn profile_camera(front: Camera, sites_m: &[[f32; 3]]) -> Camera {
 
 pub fn run(args: RenderArgs) -> anyhow::Result<ExitCode> {
     let (width, height) = super::parse_size(&args.size, 16)?;
-    let (mesh, landmarks): (CpuMesh, _) = match &args.mesh {
-        Some(p) => default_face::load_mesh(p, args.landmarks.as_deref())?,
-        None => {
-            let (m, l) = default_face::load()?;
-            let l = match &args.landmarks {
-                Some(p) => talkface::mesh::landmarks::Landmarks::load(p)?,
-                None => l,
-            };
-            (m, Some(l))
-        }
-    };
+    let (mesh, landmarks) = load_face(&args)?;
     let model = match &args.model {
         Some(p) => Some(FaceModel::load(p)?),
         None => None,
@@ -159,8 +149,6 @@ pub fn run(args: RenderArgs) -> anyhow::Result<ExitCode> {
     if args.tracks.is_none() && args.audio.is_none() {
         bail!("nothing to draw: give --tracks (measured) and/or --model with --audio (estimates)");
     }
-    // The marker layout and its neutral pose: the model's columns and mean
-    // face when there is a model, else the measured track's.
     let measured = match &args.tracks {
         Some(p) => Some(load_tracks(p)?),
         None => None,
@@ -174,41 +162,10 @@ pub fn run(args: RenderArgs) -> anyhow::Result<ExitCode> {
     }
     let mesh_name = args.mesh.as_ref().map(|p| p.display().to_string()).unwrap_or_else(|| default_face::NAME.into());
     let rig_options = corpus.as_ref().map(RigOptions::for_corpus).unwrap_or_default().with_rig_file(&mesh, &mesh_name, !args.no_rig_file)?;
-    let (columns, layout, neutral) = match (&model, &measured) {
-        (Some(m), _) => (m.columns.clone(), MarkerLayout::from_model(m)?, MarkerLayout::from_model(m)?.model_mean(m)?),
-        (None, Some(t)) => {
-            let full = MarkerLayout::from_track(t, corpus.as_ref().map(|c| c.units.as_str()))?;
-            // A sensor absent from the take (all-NaN columns) is left out of the face.
-            let (layout, absent) = full.without_absent(&t.data)?;
-            for a in &absent {
-                eprintln!("talkface: note: marker `{a}`: no finite value in {}: left out of the face", t.path.display());
-            }
-            let neutral = layout.mean_frame(&t.data)?;
-            (t.columns.clone(), layout, neutral)
-        }
-        (None, None) => unreachable!(),
-    };
-    let mut sources: Vec<Source> = Vec::new();
-    if let Some(t) = &measured {
-        sources.push(Source { name: "measured", track: select_columns(t, &columns)? });
-    }
-    let mut timeline: Vec<f64> = measured.as_ref().map(|t| t.times_s.clone()).unwrap_or_default();
-    if let (Some(m), Some(audio)) = (&model, &args.audio) {
-        let f = talkface::features::features_of_wav(audio, 0, &m.features, &FrameTimes::Fixed)?;
-        let inputs = DMatrix::from_row_slice(f.frames(), f.dims(), &f.data);
-        for est in m.estimators() {
-            let x = talkface::pipeline::estimate(m, &inputs, est)?;
-            sources.push(Source { name: est.name(), track: to_track(audio, &f.times_s, &columns, &x) });
-        }
-        timeline = f.times_s.clone();
-    }
+    let (columns, layout, neutral) = marker_layout(model.as_ref(), measured.as_ref(), corpus.as_ref())?;
+    let (sources, timeline) = sources_and_timeline(&args, model.as_ref(), measured.as_ref(), &columns)?;
     let mut animator = Animator::with_options(mesh, &layout, &neutral, landmarks.as_ref(), args.deform, &rig_options)?;
-    for note in &animator.rig.notes {
-        eprintln!("talkface: note: {note}");
-    }
-    if let talkface::mesh::rig::RigMethod::RigFile { path, markers, .. } = &animator.rig.method {
-        eprintln!("talkface: rig file: {} ({} markers)", path.display(), markers.len());
-    }
+    print_rig_notes(&animator);
     let times = frame_times(&args, &timeline)?;
     let resampled: Vec<Track> = sources.iter().map(|s| s.track.resample_at(&times)).collect();
     let renderer = Renderer::headless(4)?;
@@ -221,38 +178,11 @@ pub fn run(args: RenderArgs) -> anyhow::Result<ExitCode> {
     }
     let mut states: Vec<_> = sources.iter().map(|_| animator.state()).collect();
     let frame_path = |k: usize| if args.all { args.out.join(format!("frame_{k:05}.png")) } else { args.out.clone() };
-    for k in 0..if args.all { times.len() } else { 1 } {
-        super::refuse_overwrite(&frame_path(k), args.force)?;
-    }
-    if args.all {
-        std::fs::create_dir_all(&args.out).with_context(|| format!("{}: cannot create", args.out.display()))?;
-    }
+    prepare_outputs(&args, times.len(), frame_path)?;
     let mut pose = Pose::default();
-    for (k, _) in times.iter().enumerate() {
-        let mut panes = Vec::new();
-        let mut clouds = Vec::new();
-        let mut overlay_pose = None;
-        for (i, s) in sources.iter().enumerate() {
-            animator.pose_into(resampled[i].row(k), &mut states[i], &mut pose)?;
-            let cloud = MarkerCloud { positions_m: pose.markers_m.clone(), style: Palette::for_source(s.name, 0) };
-            // Intraoral sensors show only in the cut-away (the skin hides them otherwise).
-            let inner = (args.cutaway && !pose.intraoral_m.is_empty())
-                .then(|| MarkerCloud { positions_m: pose.intraoral_m.clone(), style: Palette::intraoral(cloud.style) });
-            let mesh_pose = MeshPose::Cpu { positions: pose.positions.clone(), normals: pose.normals.clone() };
-            match args.layout {
-                Layout::Side => panes.push(Pane { pose: mesh_pose, markers: [Some(cloud), inner].into_iter().flatten().collect() }),
-                Layout::Overlay => {
-                    if overlay_pose.is_none() {
-                        overlay_pose = Some(mesh_pose);
-                    }
-                    clouds.push(cloud);
-                    clouds.extend(inner);
-                }
-            }
-        }
-        if args.layout == Layout::Overlay {
-            panes.push(Pane { pose: overlay_pose.unwrap_or(MeshPose::Neutral), markers: clouds });
-        }
+    for k in 0..times.len() {
+        let rows: Vec<&[f64]> = resampled.iter().map(|t| t.row(k)).collect();
+        let panes = frame_panes(&args, &mut animator, &sources, &rows, &mut states, &mut pose)?;
         let scene = Scene {
             panes,
             camera,
@@ -265,6 +195,136 @@ pub fn run(args: RenderArgs) -> anyhow::Result<ExitCode> {
         let image = renderer.render_image(Some(&gpu_mesh), &scene, &target)?;
         image.write_png(&frame_path(k))?;
     }
+    report(&args, &sources, &states, times.len(), (width, height));
+    Ok(ExitCode::SUCCESS)
+}
+
+/// The rig's notes and, when a rig file placed the markers, which.
+fn print_rig_notes(animator: &Animator) {
+    for note in &animator.rig.notes {
+        eprintln!("talkface: note: {note}");
+    }
+    if let talkface::mesh::rig::RigMethod::RigFile { path, markers, .. } = &animator.rig.method {
+        eprintln!("talkface: rig file: {} ({} markers)", path.display(), markers.len());
+    }
+}
+
+/// The face mesh and its marker sites: --mesh (with --landmarks or the file
+/// beside it), else the built-in face (its own landmarks unless --landmarks).
+fn load_face(args: &RenderArgs) -> anyhow::Result<(CpuMesh, Option<talkface::mesh::landmarks::Landmarks>)> {
+    Ok(match &args.mesh {
+        Some(p) => default_face::load_mesh(p, args.landmarks.as_deref())?,
+        None => {
+            let (m, l) = default_face::load()?;
+            let l = match &args.landmarks {
+                Some(p) => talkface::mesh::landmarks::Landmarks::load(p)?,
+                None => l,
+            };
+            (m, Some(l))
+        }
+    })
+}
+
+/// The marker layout and its neutral pose: the model's columns and mean
+/// face when there is a model, else the measured track's (a sensor absent
+/// from the take, all-NaN columns, is left out of the face, with a note).
+fn marker_layout(
+    model: Option<&FaceModel>,
+    measured: Option<&Track>,
+    corpus: Option<&talkface::corpus::Corpus>,
+) -> anyhow::Result<(Vec<String>, MarkerLayout, Vec<[f64; 3]>)> {
+    Ok(match (model, measured) {
+        (Some(m), _) => (m.columns.clone(), MarkerLayout::from_model(m)?, MarkerLayout::from_model(m)?.model_mean(m)?),
+        (None, Some(t)) => {
+            let full = MarkerLayout::from_track(t, corpus.map(|c| c.units.as_str()))?;
+            let (layout, absent) = full.without_absent(&t.data)?;
+            for a in &absent {
+                eprintln!("talkface: note: marker `{a}`: no finite value in {}: left out of the face", t.path.display());
+            }
+            let neutral = layout.mean_frame(&t.data)?;
+            (t.columns.clone(), layout, neutral)
+        }
+        (None, None) => unreachable!(),
+    })
+}
+
+/// The measured track and each of the model's estimates for --audio, in
+/// `columns`, and the timeline to pick frames from (the model's frames when
+/// there are estimates, else the track's).
+fn sources_and_timeline(
+    args: &RenderArgs,
+    model: Option<&FaceModel>,
+    measured: Option<&Track>,
+    columns: &[String],
+) -> anyhow::Result<(Vec<Source>, Vec<f64>)> {
+    let mut sources: Vec<Source> = Vec::new();
+    if let Some(t) = measured {
+        sources.push(Source { name: "measured", track: select_columns(t, columns)? });
+    }
+    let mut timeline: Vec<f64> = measured.map(|t| t.times_s.clone()).unwrap_or_default();
+    if let (Some(m), Some(audio)) = (model, &args.audio) {
+        let f = talkface::features::features_of_wav(audio, 0, &m.features, &FrameTimes::Fixed)?;
+        let inputs = DMatrix::from_row_slice(f.frames(), f.dims(), &f.data);
+        for est in m.estimators() {
+            let x = talkface::pipeline::estimate(m, &inputs, est)?;
+            sources.push(Source { name: est.name(), track: to_track(audio, &f.times_s, columns, &x) });
+        }
+        timeline = f.times_s.clone();
+    }
+    Ok((sources, timeline))
+}
+
+/// Refuses to overwrite any of the `frames` outputs without --force; with
+/// --all, creates the output folder.
+fn prepare_outputs(args: &RenderArgs, frames: usize, frame_path: impl Fn(usize) -> PathBuf) -> anyhow::Result<()> {
+    for k in 0..if args.all { frames } else { 1 } {
+        super::refuse_overwrite(&frame_path(k), args.force)?;
+    }
+    if args.all {
+        std::fs::create_dir_all(&args.out).with_context(|| format!("{}: cannot create", args.out.display()))?;
+    }
+    Ok(())
+}
+
+/// The panes of one frame: each source posed from its `rows` entry, side by
+/// side, or one face (the first source's) carrying every marker cloud.
+fn frame_panes(
+    args: &RenderArgs,
+    animator: &mut Animator,
+    sources: &[Source],
+    rows: &[&[f64]],
+    states: &mut [RigState],
+    pose: &mut Pose,
+) -> anyhow::Result<Vec<Pane>> {
+    let mut panes = Vec::new();
+    let mut clouds = Vec::new();
+    let mut overlay_pose = None;
+    for (i, s) in sources.iter().enumerate() {
+        animator.pose_into(rows[i], &mut states[i], pose)?;
+        let cloud = MarkerCloud { positions_m: pose.markers_m.clone(), style: Palette::for_source(s.name, 0) };
+        // Intraoral sensors show only in the cut-away (the skin hides them otherwise).
+        let inner = (args.cutaway && !pose.intraoral_m.is_empty())
+            .then(|| MarkerCloud { positions_m: pose.intraoral_m.clone(), style: Palette::intraoral(cloud.style) });
+        let mesh_pose = MeshPose::Cpu { positions: pose.positions.clone(), normals: pose.normals.clone() };
+        match args.layout {
+            Layout::Side => panes.push(Pane { pose: mesh_pose, markers: [Some(cloud), inner].into_iter().flatten().collect() }),
+            Layout::Overlay => {
+                if overlay_pose.is_none() {
+                    overlay_pose = Some(mesh_pose);
+                }
+                clouds.push(cloud);
+                clouds.extend(inner);
+            }
+        }
+    }
+    if args.layout == Layout::Overlay {
+        panes.push(Pane { pose: overlay_pose.unwrap_or(MeshPose::Neutral), markers: clouds });
+    }
+    Ok(panes)
+}
+
+/// The note on gap-filled markers and the one-line summary.
+fn report(args: &RenderArgs, sources: &[Source], states: &[RigState], frames: usize, (width, height): (u32, u32)) {
     let filled: u64 = states.iter().map(|s| s.filled_total()).sum();
     if filled > 0 {
         eprintln!("talkface: note: {filled} marker positions were missing (NaN) and drawn at their last good position");
@@ -273,13 +333,12 @@ pub fn run(args: RenderArgs) -> anyhow::Result<ExitCode> {
     println!(
         "{}: {} frame(s) {}x{} of {} on {}",
         args.out.display(),
-        times.len(),
+        frames,
         width,
         height,
         what.join(" | "),
         args.mesh.as_ref().map(|p| p.display().to_string()).unwrap_or_else(|| default_face::NAME.into())
     );
-    Ok(ExitCode::SUCCESS)
 }
 
 /// The times to draw: every 1/60 s with --all, --time, else --frame N of the timeline.

@@ -9,7 +9,7 @@ use clap::Args;
 
 use talkface::corpus::Corpus;
 use talkface::mesh::default_face;
-use talkface::mesh::rig::{Rig, RigMethod, RigOptions, SpeakerNeutral};
+use talkface::mesh::rig::{ReportMarker, Rig, RigMethod, RigOptions, SpeakerNeutral};
 
 #[derive(Debug, Args)]
 pub struct RigArgs {
@@ -48,7 +48,49 @@ pub fn run(args: RigArgs) -> anyhow::Result<ExitCode> {
     for p in [&args.json, &args.out].into_iter().flatten() {
         super::refuse_overwrite(p, args.force)?;
     }
-    let (mesh, landmarks, mesh_name) = match &args.mesh {
+    let (mesh, landmarks, mesh_name) = load_face(&args)?;
+    let corpus = Corpus::open(&args.corpus)?;
+    // A blendshape corpus has no markers to place: its channel -> morph target table instead.
+    if talkface::mesh::blendshapes::is_weight_units(&corpus.units) {
+        return super::blend_table::run(&corpus, &mesh, &mesh_name, args.speaker.as_deref(), args.json.as_deref(), args.out.as_deref());
+    }
+    let sn = SpeakerNeutral::of_corpus(&corpus, args.speaker.as_deref()).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let opts = RigOptions::for_corpus(&corpus).with_rig_file(&mesh, &mesh_name, !args.no_rig_file)?;
+    let rig = Rig::new(&sn.layout, &sn.neutral, &mesh, landmarks.as_ref(), &opts)
+        .with_context(|| format!("{} speaker {} on {mesh_name}", corpus.root.display(), sn.speaker))?;
+    println!("{}: speaker {} on {mesh_name}", corpus.name, sn.speaker);
+    if let RigMethod::RigFile { path, markers, .. } = &rig.method {
+        println!("rig file: {} ({} markers)", path.display(), markers.len());
+    }
+    println!("placement: {}", placement_line(&rig.method));
+    for n in &rig.notes {
+        println!("note: {n}");
+    }
+    for a in &sn.absent {
+        println!("note: marker `{a}`: no finite value in any of the speaker's takes: left out");
+    }
+    let report = rig.report(landmarks.as_ref());
+    print_table(&report);
+    if let Some(j) = &args.json {
+        let doc = report_json(&report, &mesh_name, &sn, &rig);
+        std::fs::write(j, serde_json::to_string_pretty(&doc)? + "\n").with_context(|| format!("{}: cannot write", j.display()))?;
+    }
+    if let Some(out) = &args.out {
+        #[cfg(feature = "viewer")]
+        {
+            draw(&args, &corpus, &sn, &mesh, &rig, out)?;
+            println!("{}: neutral and widest-open face, front and profile, labelled", out.display());
+        }
+        #[cfg(not(feature = "viewer"))]
+        anyhow::bail!("{}: --out needs talkface built with the `viewer` feature (the renderer)", out.display());
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// The face mesh, its marker sites and its name for messages: --mesh (with
+/// --landmarks or the file beside it), else the built-in face.
+fn load_face(args: &RigArgs) -> anyhow::Result<(talkface::mesh::CpuMesh, Option<talkface::mesh::landmarks::Landmarks>, String)> {
+    Ok(match &args.mesh {
         Some(p) => {
             let (m, l) = default_face::load_mesh(p, args.landmarks.as_deref())?;
             (m, l, p.display().to_string())
@@ -61,21 +103,17 @@ pub fn run(args: RigArgs) -> anyhow::Result<ExitCode> {
             };
             (m, Some(l), default_face::NAME.to_string())
         }
-    };
-    let corpus = Corpus::open(&args.corpus)?;
-    // A blendshape corpus has no markers to place: its channel -> morph target table instead.
-    if talkface::mesh::blendshapes::is_weight_units(&corpus.units) {
-        return super::blend_table::run(&corpus, &mesh, &mesh_name, args.speaker.as_deref(), args.json.as_deref(), args.out.as_deref());
-    }
-    let sn = SpeakerNeutral::of_corpus(&corpus, args.speaker.as_deref()).map_err(|e| anyhow::anyhow!("{e}"))?;
-    let opts = RigOptions::for_corpus(&corpus).with_rig_file(&mesh, &mesh_name, !args.no_rig_file)?;
-    let rig = Rig::new(&sn.layout, &sn.neutral, &mesh, landmarks.as_ref(), &opts)
-        .with_context(|| format!("{} speaker {} on {mesh_name}", corpus.root.display(), sn.speaker))?;
-    let automatic = match &rig.method {
+    })
+}
+
+/// How the markers were placed, in words (for a rig file, how the
+/// automatic placement it was checked against was made).
+fn placement_line(method: &RigMethod) -> String {
+    let automatic = match method {
         RigMethod::RigFile { automatic, .. } => automatic.as_ref(),
         m => m,
     };
-    let method = match automatic {
+    match automatic {
         RigMethod::Sites { fit, anchors, rms_m, .. } => {
             format!("sites: {fit} fit on {} ({:.2} mm RMS)", anchors.join(", "), rms_m * 1000.0)
         }
@@ -83,21 +121,13 @@ pub fn run(args: RigArgs) -> anyhow::Result<ExitCode> {
         RigMethod::Procrustes { matched, .. } => format!("similarity on {} named markers, the rest snapped", matched.len()),
         RigMethod::Cloud => "cloud alignment without names (last resort)".into(),
         RigMethod::RigFile { .. } => "rig file".into(),
-    };
-    println!("{}: speaker {} on {mesh_name}", corpus.name, sn.speaker);
-    if let RigMethod::RigFile { path, markers, .. } = &rig.method {
-        println!("rig file: {} ({} markers)", path.display(), markers.len());
     }
-    println!("placement: {method}");
-    for n in &rig.notes {
-        println!("note: {n}");
-    }
-    for a in &sn.absent {
-        println!("note: marker `{a}`: no finite value in any of the speaker's takes: left out");
-    }
-    let report = rig.report(landmarks.as_ref());
+}
+
+/// One line per marker: name, site, placement, distance to its site, mesh position (mm).
+fn print_table(report: &[ReportMarker]) {
     println!("{:<8} {:<18} {:<10} {:>9}  {:>28}", "marker", "site", "placement", "dist mm", "mesh position (mm)");
-    for m in &report {
+    for m in report {
         let d = m.distance_to_site.map(|d| format!("{:.1}", d * 1000.0)).unwrap_or_else(|| "-".into());
         let p = m.mesh_position.map(|v| v * 1000.0);
         println!(
@@ -111,41 +141,32 @@ pub fn run(args: RigArgs) -> anyhow::Result<ExitCode> {
             p[2]
         );
     }
-    if let Some(j) = &args.json {
-        let markers: Vec<serde_json::Value> = report
-            .iter()
-            .map(|m| {
-                serde_json::json!({
-                    "name": m.name,
-                    "site": m.site,
-                    "mesh_position": m.mesh_position,
-                    "intraoral": m.intraoral,
-                    "distance_to_site": m.distance_to_site,
-                    "placement": m.placement,
-                })
+}
+
+/// The --json document: every marker's placement (in m), the absent markers and the notes.
+fn report_json(report: &[ReportMarker], mesh_name: &str, sn: &SpeakerNeutral, rig: &Rig) -> serde_json::Value {
+    let markers: Vec<serde_json::Value> = report
+        .iter()
+        .map(|m| {
+            serde_json::json!({
+                "name": m.name,
+                "site": m.site,
+                "mesh_position": m.mesh_position,
+                "intraoral": m.intraoral,
+                "distance_to_site": m.distance_to_site,
+                "placement": m.placement,
             })
-            .collect();
-        let absent: Vec<&String> = sn.absent.iter().collect();
-        let doc = serde_json::json!({
-            "mesh": mesh_name,
-            "speaker": sn.speaker,
-            "units": "m",
-            "markers": markers,
-            "absent": absent,
-            "notes": rig.notes,
-        });
-        std::fs::write(j, serde_json::to_string_pretty(&doc)? + "\n").with_context(|| format!("{}: cannot write", j.display()))?;
-    }
-    if let Some(out) = &args.out {
-        #[cfg(feature = "viewer")]
-        {
-            draw(&args, &corpus, &sn, &mesh, &rig, out)?;
-            println!("{}: neutral and widest-open face, front and profile, labelled", out.display());
-        }
-        #[cfg(not(feature = "viewer"))]
-        anyhow::bail!("{}: --out needs talkface built with the `viewer` feature (the renderer)", out.display());
-    }
-    Ok(ExitCode::SUCCESS)
+        })
+        .collect();
+    let absent: Vec<&String> = sn.absent.iter().collect();
+    serde_json::json!({
+        "mesh": mesh_name,
+        "speaker": sn.speaker,
+        "units": "m",
+        "markers": markers,
+        "absent": absent,
+        "notes": rig.notes,
+    })
 }
 
 /// The picture: the neutral face and the frame of largest jaw opening, each
