@@ -543,91 +543,8 @@ impl TalkfaceApp {
 
     fn menu(&mut self, ui: &mut egui::Ui) {
         egui::MenuBar::new().ui(ui, |ui| {
-            ui.menu_button("File", |ui| {
-                if ui.button("Open corpus…").clicked() {
-                    if let Some(d) = rfd::FileDialog::new().set_title("Open a corpus folder").pick_folder() {
-                        let r = self.open_corpus(&d, None);
-                        self.report(r);
-                    }
-                    ui.close();
-                }
-                if ui.button("Open model…").clicked() {
-                    if let Some(f) = rfd::FileDialog::new().add_filter("talkface model", &["tfmodel", "json"]).pick_file() {
-                        let r = self.open_model(&f);
-                        self.report(r);
-                    }
-                    ui.close();
-                }
-                if ui.button("Open audio…").clicked() {
-                    if let Some(f) = rfd::FileDialog::new().add_filter("WAV", &["wav"]).pick_file() {
-                        let r = self.open_audio(&f);
-                        self.report(r);
-                    }
-                    ui.close();
-                }
-                if ui.button("Open mesh…").clicked() {
-                    if let Some(f) = rfd::FileDialog::new().add_filter("glTF", &["glb", "gltf"]).pick_file() {
-                        let r = self.open_mesh(&f);
-                        self.report(r);
-                    }
-                    ui.close();
-                }
-                ui.menu_button("Recent", |ui| {
-                    let mut pick: Option<(u8, PathBuf)> = None;
-                    for (kind, list) in [(0u8, &self.state.recent_corpora), (1, &self.state.recent_models), (2, &self.state.recent_audio), (3, &self.state.recent_meshes)] {
-                        for p in list {
-                            let label = ["corpus", "model", "audio", "mesh"][kind as usize];
-                            if ui.button(format!("{label}: {}", p.display())).clicked() {
-                                pick = Some((kind, p.clone()));
-                            }
-                        }
-                    }
-                    if let Some((kind, p)) = pick {
-                        let r = match kind {
-                            0 => self.open_corpus(&p, None),
-                            1 => self.open_model(&p),
-                            2 => self.open_audio(&p),
-                            _ => self.open_mesh(&p),
-                        };
-                        self.report(r);
-                        ui.close();
-                    }
-                });
-                ui.separator();
-                if ui.button("Export face as PNG…").clicked() {
-                    let r = self.export_face();
-                    self.report(r);
-                    ui.close();
-                }
-                if ui.button("Export Figure 2 as PNG…").clicked() {
-                    let r = self.export_figure();
-                    self.report(r);
-                    ui.close();
-                }
-                if ui.button("Export predicted tracks as CSV…").clicked() {
-                    let r = self.export_tracks();
-                    self.report(r);
-                    ui.close();
-                }
-            });
-            ui.menu_button("View", |ui| {
-                ui.radio_value(&mut self.state.layout, FaceLayout::SideBySide, "side by side");
-                ui.radio_value(&mut self.state.layout, FaceLayout::Overlay, "overlay");
-                ui.separator();
-                ui.checkbox(&mut self.state.show_mesh, "mesh");
-                ui.checkbox(&mut self.state.show_markers, "markers");
-                ui.checkbox(&mut self.state.show_wireframe, "wireframe");
-                self.face.menu_items(ui, &mut self.state);
-                super::face_view::cutaway_toggle(ui, &mut self.state);
-                ui.separator();
-                ui.checkbox(&mut self.state.show_browser, "utterance browser");
-                ui.checkbox(&mut self.state.show_table, "Table 3 bars");
-                if ui.button("reset camera").clicked() {
-                    self.state.camera_yaw = 0.0;
-                    self.state.camera_pitch = 0.0;
-                    self.state.camera_zoom = 1.0;
-                }
-            });
+            ui.menu_button("File", |ui| self.file_menu(ui));
+            ui.menu_button("View", |ui| self.view_menu(ui));
         });
     }
 
@@ -710,58 +627,135 @@ impl TalkfaceApp {
     }
 }
 
-impl eframe::App for TalkfaceApp {
-    fn ui(&mut self, ui: &mut egui::Ui, _frame: &mut eframe::Frame) {
-        let ctx = ui.ctx().clone();
-        self.handle_keys(&ctx);
-        self.handle_drops(&ctx);
-        self.errors.extend(super::notices::take());
-        self.tick();
-        let t = self.position();
-        egui::Panel::top("menu").show(ui, |ui| self.menu(ui));
-        if self.train.shown() {
-            let events = egui::Panel::top("train").show(ui, |ui| self.train.ui(ui)).inner;
-            self.train_events(events);
+/// The steps of the menu bar and of a frame (`menu` and `eframe::App::ui`).
+impl TalkfaceApp {
+    fn file_menu(&mut self, ui: &mut egui::Ui) {
+        if ui.button("Open corpus…").clicked() {
+            if let Some(d) = rfd::FileDialog::new().set_title("Open a corpus folder").pick_folder() {
+                let r = self.open_corpus(&d, None);
+                self.report(r);
+            }
+            ui.close();
         }
-        let actions = egui::Panel::bottom("transport")
-            .show(ui, |ui| {
-                let actions = self.transport.ui(ui, &self.clock, t, self.state.loop_selection, self.loop_range);
-                ui.horizontal(|ui| {
-                    if let Some(v) = &self.view {
-                        let model = self.model_index_for(v.speaker.as_deref()).map(|i| {
-                            let p = &self.models[i].0;
-                            p.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| p.display().to_string())
-                        });
-                        let mesh = Path::new(&self.face.mesh_name).file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| self.face.mesh_name.clone());
-                        ui.label(format!(
-                            "{} · frame {} of {} at {} Hz · model {} · mesh {}",
-                            v.id,
-                            v.frame_at(t),
-                            v.frames(),
-                            v.frame_rate_hz,
-                            model.unwrap_or_else(|| "none".into()),
-                            mesh
-                        ))
-                        .on_hover_text(format!("face view: {:.1} ms to draw the last frame", self.face.last_render_ms));
-                    }
-                    if !self.status.is_empty() {
-                        ui.label(egui::RichText::new(&self.status).weak());
-                    }
-                });
-                if let Some(e) = self.errors.last().cloned() {
-                    ui.horizontal(|ui| {
-                        ui.colored_label(egui::Color32::DARK_RED, e);
-                        if ui.small_button("dismiss").clicked() {
-                            self.errors.clear();
-                        }
-                    });
+        if ui.button("Open model…").clicked() {
+            if let Some(f) = rfd::FileDialog::new().add_filter("talkface model", &["tfmodel", "json"]).pick_file() {
+                let r = self.open_model(&f);
+                self.report(r);
+            }
+            ui.close();
+        }
+        if ui.button("Open audio…").clicked() {
+            if let Some(f) = rfd::FileDialog::new().add_filter("WAV", &["wav"]).pick_file() {
+                let r = self.open_audio(&f);
+                self.report(r);
+            }
+            ui.close();
+        }
+        if ui.button("Open mesh…").clicked() {
+            if let Some(f) = rfd::FileDialog::new().add_filter("glTF", &["glb", "gltf"]).pick_file() {
+                let r = self.open_mesh(&f);
+                self.report(r);
+            }
+            ui.close();
+        }
+        ui.menu_button("Recent", |ui| self.recent_menu(ui));
+        ui.separator();
+        if ui.button("Export face as PNG…").clicked() {
+            let r = self.export_face();
+            self.report(r);
+            ui.close();
+        }
+        if ui.button("Export Figure 2 as PNG…").clicked() {
+            let r = self.export_figure();
+            self.report(r);
+            ui.close();
+        }
+        if ui.button("Export predicted tracks as CSV…").clicked() {
+            let r = self.export_tracks();
+            self.report(r);
+            ui.close();
+        }
+    }
+
+    /// The recent corpora, models, audio and meshes; a click opens one.
+    fn recent_menu(&mut self, ui: &mut egui::Ui) {
+        let mut pick: Option<(u8, PathBuf)> = None;
+        for (kind, list) in [(0u8, &self.state.recent_corpora), (1, &self.state.recent_models), (2, &self.state.recent_audio), (3, &self.state.recent_meshes)] {
+            for p in list {
+                let label = ["corpus", "model", "audio", "mesh"][kind as usize];
+                if ui.button(format!("{label}: {}", p.display())).clicked() {
+                    pick = Some((kind, p.clone()));
                 }
-                actions
-            })
-            .inner;
-        for a in actions {
-            self.apply(a);
+            }
         }
+        if let Some((kind, p)) = pick {
+            let r = match kind {
+                0 => self.open_corpus(&p, None),
+                1 => self.open_model(&p),
+                2 => self.open_audio(&p),
+                _ => self.open_mesh(&p),
+            };
+            self.report(r);
+            ui.close();
+        }
+    }
+
+    fn view_menu(&mut self, ui: &mut egui::Ui) {
+        ui.radio_value(&mut self.state.layout, FaceLayout::SideBySide, "side by side");
+        ui.radio_value(&mut self.state.layout, FaceLayout::Overlay, "overlay");
+        ui.separator();
+        ui.checkbox(&mut self.state.show_mesh, "mesh");
+        ui.checkbox(&mut self.state.show_markers, "markers");
+        ui.checkbox(&mut self.state.show_wireframe, "wireframe");
+        self.face.menu_items(ui, &mut self.state);
+        super::face_view::cutaway_toggle(ui, &mut self.state);
+        ui.separator();
+        ui.checkbox(&mut self.state.show_browser, "utterance browser");
+        ui.checkbox(&mut self.state.show_table, "Table 3 bars");
+        if ui.button("reset camera").clicked() {
+            self.state.camera_yaw = 0.0;
+            self.state.camera_pitch = 0.0;
+            self.state.camera_zoom = 1.0;
+        }
+    }
+
+    /// Under the transport: what is shown (take, frame, model, mesh), the
+    /// status, and the last error with a dismiss button.
+    fn status_lines(&mut self, ui: &mut egui::Ui, t: f64) {
+        ui.horizontal(|ui| {
+            if let Some(v) = &self.view {
+                let model = self.model_index_for(v.speaker.as_deref()).map(|i| {
+                    let p = &self.models[i].0;
+                    p.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| p.display().to_string())
+                });
+                let mesh = Path::new(&self.face.mesh_name).file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| self.face.mesh_name.clone());
+                ui.label(format!(
+                    "{} · frame {} of {} at {} Hz · model {} · mesh {}",
+                    v.id,
+                    v.frame_at(t),
+                    v.frames(),
+                    v.frame_rate_hz,
+                    model.unwrap_or_else(|| "none".into()),
+                    mesh
+                ))
+                .on_hover_text(format!("face view: {:.1} ms to draw the last frame", self.face.last_render_ms));
+            }
+            if !self.status.is_empty() {
+                ui.label(egui::RichText::new(&self.status).weak());
+            }
+        });
+        if let Some(e) = self.errors.last().cloned() {
+            ui.horizontal(|ui| {
+                ui.colored_label(egui::Color32::DARK_RED, e);
+                if ui.small_button("dismiss").clicked() {
+                    self.errors.clear();
+                }
+            });
+        }
+    }
+
+    /// The utterance browser (left) and the Table 3 bars (right), when shown.
+    fn side_panels(&mut self, ui: &mut egui::Ui) {
         if self.state.show_browser && !self.hide.browser {
             let mut pick = None;
             if let Some(corpus) = &self.corpus {
@@ -784,36 +778,68 @@ impl eframe::App for TalkfaceApp {
                 });
             }
         }
-        let mut seek = None;
-        egui::CentralPanel::default().show(ui, |ui| {
-            ui.horizontal_wrapped(|ui| {
-                ui.label("faces:");
-                ui.radio_value(&mut self.state.layout, FaceLayout::SideBySide, "side by side");
-                ui.radio_value(&mut self.state.layout, FaceLayout::Overlay, "overlay");
+    }
+
+    /// The central panel: the face toggles, the faces and the plots; a seek
+    /// asked for by the plots.
+    fn central(&mut self, ui: &mut egui::Ui, t: f64) -> Option<f64> {
+        ui.horizontal_wrapped(|ui| {
+            ui.label("faces:");
+            ui.radio_value(&mut self.state.layout, FaceLayout::SideBySide, "side by side");
+            ui.radio_value(&mut self.state.layout, FaceLayout::Overlay, "overlay");
+            ui.separator();
+            ui.checkbox(&mut self.state.show_mesh, "mesh");
+            ui.checkbox(&mut self.state.show_markers, "markers");
+            ui.checkbox(&mut self.state.show_wireframe, "wireframe");
+            if let Some(v) = &self.view {
                 ui.separator();
-                ui.checkbox(&mut self.state.show_mesh, "mesh");
-                ui.checkbox(&mut self.state.show_markers, "markers");
-                ui.checkbox(&mut self.state.show_wireframe, "wireframe");
-                if let Some(v) = &self.view {
-                    ui.separator();
-                    self.panes.ui(ui, &mut self.state, v);
-                }
-            });
-            let h = ui.available_height();
-            let face_h = (h * 0.45).max(120.0);
-            let mi = self.view.as_ref().and_then(|v| self.model_index_for(v.speaker.as_deref()));
-            let model = mi.map(|i| &self.models[i].1);
-            let frame = self.view.as_ref().map(|v| v.frame_at(t)).unwrap_or(0);
-            if !self.hide.faces {
-                ui.allocate_ui(egui::vec2(ui.available_width(), face_h), |ui| {
-                    self.face.ui(ui, &mut self.state, self.view.as_ref(), model, frame);
-                });
-                ui.separator();
-            }
-            if let Some(view) = self.view.as_ref().filter(|_| !self.hide.plots) {
-                seek = self.figure.ui(ui, view, t);
+                self.panes.ui(ui, &mut self.state, v);
             }
         });
+        let h = ui.available_height();
+        let face_h = (h * 0.45).max(120.0);
+        let mi = self.view.as_ref().and_then(|v| self.model_index_for(v.speaker.as_deref()));
+        let model = mi.map(|i| &self.models[i].1);
+        let frame = self.view.as_ref().map(|v| v.frame_at(t)).unwrap_or(0);
+        if !self.hide.faces {
+            ui.allocate_ui(egui::vec2(ui.available_width(), face_h), |ui| {
+                self.face.ui(ui, &mut self.state, self.view.as_ref(), model, frame);
+            });
+            ui.separator();
+        }
+        let mut seek = None;
+        if let Some(view) = self.view.as_ref().filter(|_| !self.hide.plots) {
+            seek = self.figure.ui(ui, view, t);
+        }
+        seek
+    }
+}
+
+impl eframe::App for TalkfaceApp {
+    fn ui(&mut self, ui: &mut egui::Ui, _frame: &mut eframe::Frame) {
+        let ctx = ui.ctx().clone();
+        self.handle_keys(&ctx);
+        self.handle_drops(&ctx);
+        self.errors.extend(super::notices::take());
+        self.tick();
+        let t = self.position();
+        egui::Panel::top("menu").show(ui, |ui| self.menu(ui));
+        if self.train.shown() {
+            let events = egui::Panel::top("train").show(ui, |ui| self.train.ui(ui)).inner;
+            self.train_events(events);
+        }
+        let actions = egui::Panel::bottom("transport")
+            .show(ui, |ui| {
+                let actions = self.transport.ui(ui, &self.clock, t, self.state.loop_selection, self.loop_range);
+                self.status_lines(ui, t);
+                actions
+            })
+            .inner;
+        for a in actions {
+            self.apply(a);
+        }
+        self.side_panels(ui);
+        let seek = egui::CentralPanel::default().show(ui, |ui| self.central(ui, t)).inner;
         if let Some(s) = seek {
             self.seek(s);
         }

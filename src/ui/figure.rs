@@ -529,98 +529,19 @@ impl Figure2 {
     /// Waveform and trajectory plots filling the available space.
     fn plots(&mut self, ui: &mut egui::Ui, view: &UtteranceView, playhead_s: Option<f64>) -> Option<f64> {
         let cols = self.columns_for(view);
-        let (t0, t1) = self.time_range(view);
         let show_wave = self.settings.show_waveform;
-        let n_plots = cols.len() + usize::from(show_wave);
-        let mut layout = Heights::new(ui, n_plots);
-        let x_axis = X_AXIS_HEIGHT;
-        let avail = ui.available_size();
-        // Room on the right for the last time label.
-        let avail_w = if avail.x.is_finite() { avail.x } else { DEFAULT_PLOT_WIDTH };
-        let plot_w = (avail_w - RIGHT_PAD).max(Y_AXIS_WIDTH + 32.0);
-        let ppp = ui.ctx().pixels_per_point();
-        let plot_px = ((plot_w - Y_AXIS_WIDTH) * ppp).max(1.0) as usize;
-        let styles = estimator_styles(view);
-        let i0 = view.times_s.partition_point(|&t| t < t0).saturating_sub(1);
-        let i1 = (view.times_s.partition_point(|&t| t <= t1) + 1).min(view.frames());
-
+        let mut layout = Heights::new(ui, cols.len() + usize::from(show_wave));
+        let g = self.plot_geometry(ui, view);
         let mut seek: Option<f64> = None;
         let mut nav = Nav::default();
         self.last.clear();
-
-        // The waveform.
         if show_wave {
-            let wave = self.waveform_for(view);
-            let header = ui.horizontal(|ui| {
-                ui.label(RichText::new("audio").strong().color(Color32::BLACK));
-                let name = view.audio_path.file_name().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
-                ui.label(RichText::new(name).color(Color32::DARK_GRAY));
-                ui.add_space(16.0);
-                legend(ui, view, &styles);
-            });
-            let peak = f64::from(wave.peak()).max(1e-6) * 1.05;
-            let last = cols.is_empty();
-            let plot_h = layout.next(ui, header.response.rect.height());
-            let resp = base_plot("talkface_fig2_waveform", plot_w, plot_h + if last { x_axis } else { 0.0 }, last, false).show(ui, |pu| {
-                pu.set_plot_bounds(PlotBounds::from_min_max([t0, -peak], [t1, peak]));
-            });
-            let frame = *resp.transform.frame();
-            paint_envelope(ui, &resp.transform, wave.as_ref(), t0, t1, ppp);
-            self.finish_plot(ui, &resp.response, &resp.transform, "waveform", playhead_s, view, &mut seek, &mut nav);
-            self.last.push(PlotArea { column: None, rect: frame });
+            self.waveform_plot(ui, view, &g, cols.is_empty(), &mut layout, playhead_s, &mut seek, &mut nav);
         }
-
         // One plot per trajectory.
         for (k, &c) in cols.iter().enumerate() {
-            let name = &view.columns[c];
-            let header = ui.horizontal(|ui| {
-                let title = match region_of(view, c) {
-                    Some(region) => format!("{region} · {name}"),
-                    None => name.clone(),
-                };
-                ui.label(RichText::new(title).strong().color(Color32::BLACK));
-                ui.add_space(12.0);
-                for (e, (est, style)) in view.estimates.iter().zip(&styles) {
-                    let r = e.score.as_ref().and_then(|s| s.columns.get(c).copied().flatten());
-                    let mut text = RichText::new(format!("{est} r = {}", r_text(r))).color(label_color(est, style));
-                    if *est == "neural" {
-                        text = text.strong();
-                    }
-                    ui.label(text);
-                    ui.add_space(8.0);
-                }
-            });
-            let mut series: Vec<&nalgebra::DMatrix<f64>> = view.estimates.iter().map(|e| &e.data).collect();
-            if let Some(m) = &view.measured {
-                series.push(m);
-            }
-            let (ylo, yhi) = y_range(&series, c, i0, i1);
-            let last = k + 1 == cols.len();
-            let plot_h = layout.next(ui, header.response.rect.height());
-            let resp = base_plot(("talkface_fig2", name.as_str()), plot_w, plot_h + if last { x_axis } else { 0.0 }, last, true).show(ui, |pu| {
-                pu.set_plot_bounds(PlotBounds::from_min_max([t0, ylo], [t1, yhi]));
-                // Estimates under the measured line; the thick neural line at the bottom.
-                let mut order: Vec<usize> = (0..view.estimates.len()).collect();
-                order.sort_by_key(|&i| if styles[i].0 == "neural" { 0 } else { 1 });
-                for i in order {
-                    let (est, style) = styles[i];
-                    let data = &view.estimates[i].data;
-                    for seg in trace_segments(&view.times_s, |r| data[(r, c)], t0, t1, plot_px) {
-                        pu.line(egui_plot::Line::new(est, seg).color(style.color).width(style.width).allow_hover(false));
-                    }
-                }
-                if let Some(m) = &view.measured {
-                    let style = trace_style("measured", 0);
-                    for seg in trace_segments(&view.times_s, |r| m[(r, c)], t0, t1, plot_px) {
-                        pu.line(egui_plot::Line::new("measured", seg).color(style.color).width(style.width).allow_hover(false));
-                    }
-                }
-            });
-            let frame = *resp.transform.frame();
-            self.finish_plot(ui, &resp.response, &resp.transform, &format!("trajectory {name}"), playhead_s, view, &mut seek, &mut nav);
-            self.last.push(PlotArea { column: Some(c), rect: frame });
+            self.trajectory_plot(ui, view, &g, c, k + 1 == cols.len(), &mut layout, playhead_s, &mut seek, &mut nav);
         }
-
         // Zoom and pan apply from the next frame on.
         if nav.zoom != 1.0 || nav.pan_s != 0.0 {
             if nav.zoom != 1.0 {
@@ -632,6 +553,102 @@ impl Figure2 {
             ui.ctx().request_repaint();
         }
         seek
+    }
+
+    /// What every plot of this frame shares: the time range, the plot width
+    /// (room on the right for the last time label) and its pixels, the
+    /// frames in view and the estimators' line styles.
+    fn plot_geometry(&self, ui: &egui::Ui, view: &UtteranceView) -> PlotGeometry {
+        let (t0, t1) = self.time_range(view);
+        let avail = ui.available_size();
+        let avail_w = if avail.x.is_finite() { avail.x } else { DEFAULT_PLOT_WIDTH };
+        let plot_w = (avail_w - RIGHT_PAD).max(Y_AXIS_WIDTH + 32.0);
+        let ppp = ui.ctx().pixels_per_point();
+        let plot_px = ((plot_w - Y_AXIS_WIDTH) * ppp).max(1.0) as usize;
+        let i0 = view.times_s.partition_point(|&t| t < t0).saturating_sub(1);
+        let i1 = (view.times_s.partition_point(|&t| t <= t1) + 1).min(view.frames());
+        PlotGeometry { t0, t1, plot_w, ppp, plot_px, i0, i1, styles: estimator_styles(view) }
+    }
+
+    /// The audio plot: a header (file name, legend) and the envelope.
+    #[allow(clippy::too_many_arguments)]
+    fn waveform_plot(
+        &mut self,
+        ui: &mut egui::Ui,
+        view: &UtteranceView,
+        g: &PlotGeometry,
+        last: bool,
+        layout: &mut Heights,
+        playhead_s: Option<f64>,
+        seek: &mut Option<f64>,
+        nav: &mut Nav,
+    ) {
+        let (t0, t1) = (g.t0, g.t1);
+        let wave = self.waveform_for(view);
+        let header = ui.horizontal(|ui| {
+            ui.label(RichText::new("audio").strong().color(Color32::BLACK));
+            let name = view.audio_path.file_name().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+            ui.label(RichText::new(name).color(Color32::DARK_GRAY));
+            ui.add_space(16.0);
+            legend(ui, view, &g.styles);
+        });
+        let peak = f64::from(wave.peak()).max(1e-6) * 1.05;
+        let plot_h = layout.next(ui, header.response.rect.height());
+        let resp = base_plot("talkface_fig2_waveform", g.plot_w, plot_h + if last { X_AXIS_HEIGHT } else { 0.0 }, last, false).show(ui, |pu| {
+            pu.set_plot_bounds(PlotBounds::from_min_max([t0, -peak], [t1, peak]));
+        });
+        let frame = *resp.transform.frame();
+        paint_envelope(ui, &resp.transform, wave.as_ref(), t0, t1, g.ppp);
+        self.finish_plot(ui, &resp.response, &resp.transform, "waveform", playhead_s, view, seek, nav);
+        self.last.push(PlotArea { column: None, rect: frame });
+    }
+
+    /// The plot of column `c`: a header (region, name, each estimate's r)
+    /// and the estimates under the measured line.
+    #[allow(clippy::too_many_arguments)]
+    fn trajectory_plot(
+        &mut self,
+        ui: &mut egui::Ui,
+        view: &UtteranceView,
+        g: &PlotGeometry,
+        c: usize,
+        last: bool,
+        layout: &mut Heights,
+        playhead_s: Option<f64>,
+        seek: &mut Option<f64>,
+        nav: &mut Nav,
+    ) {
+        let (t0, t1, plot_px, styles) = (g.t0, g.t1, g.plot_px, &g.styles);
+        let name = &view.columns[c];
+        let header = ui.horizontal(|ui| trajectory_header(ui, view, c, styles));
+        let mut series: Vec<&nalgebra::DMatrix<f64>> = view.estimates.iter().map(|e| &e.data).collect();
+        if let Some(m) = &view.measured {
+            series.push(m);
+        }
+        let (ylo, yhi) = y_range(&series, c, g.i0, g.i1);
+        let plot_h = layout.next(ui, header.response.rect.height());
+        let resp = base_plot(("talkface_fig2", name.as_str()), g.plot_w, plot_h + if last { X_AXIS_HEIGHT } else { 0.0 }, last, true).show(ui, |pu| {
+            pu.set_plot_bounds(PlotBounds::from_min_max([t0, ylo], [t1, yhi]));
+            // Estimates under the measured line; the thick neural line at the bottom.
+            let mut order: Vec<usize> = (0..view.estimates.len()).collect();
+            order.sort_by_key(|&i| if styles[i].0 == "neural" { 0 } else { 1 });
+            for i in order {
+                let (est, style) = styles[i];
+                let data = &view.estimates[i].data;
+                for seg in trace_segments(&view.times_s, |r| data[(r, c)], t0, t1, plot_px) {
+                    pu.line(egui_plot::Line::new(est, seg).color(style.color).width(style.width).allow_hover(false));
+                }
+            }
+            if let Some(m) = &view.measured {
+                let style = trace_style("measured", 0);
+                for seg in trace_segments(&view.times_s, |r| m[(r, c)], t0, t1, plot_px) {
+                    pu.line(egui_plot::Line::new("measured", seg).color(style.color).width(style.width).allow_hover(false));
+                }
+            }
+        });
+        let frame = *resp.transform.frame();
+        self.finish_plot(ui, &resp.response, &resp.transform, &format!("trajectory {name}"), playhead_s, view, seek, nav);
+        self.last.push(PlotArea { column: Some(c), rect: frame });
     }
 
     /// Accessibility label, playhead, and the pointer: seek, zoom, pan.
@@ -683,6 +700,41 @@ impl Figure2 {
                 ui.input_mut(|i| i.smooth_scroll_delta = Vec2::ZERO);
             }
         }
+    }
+}
+
+/// What the plots of one frame share (see `plot_geometry`).
+struct PlotGeometry {
+    t0: f64,
+    t1: f64,
+    /// Plot width in points, and the pixels of its data area.
+    plot_w: f32,
+    ppp: f32,
+    plot_px: usize,
+    /// Frames i0..i1 cover the time range (one more on each side).
+    i0: usize,
+    i1: usize,
+    styles: Vec<(&'static str, TraceStyle)>,
+}
+
+/// A trajectory plot's header: region · name, then each estimate's r (the
+/// neural one strong).
+fn trajectory_header(ui: &mut egui::Ui, view: &UtteranceView, c: usize, styles: &[(&'static str, TraceStyle)]) {
+    let name = &view.columns[c];
+    let title = match region_of(view, c) {
+        Some(region) => format!("{region} · {name}"),
+        None => name.clone(),
+    };
+    ui.label(RichText::new(title).strong().color(Color32::BLACK));
+    ui.add_space(12.0);
+    for (e, (est, style)) in view.estimates.iter().zip(styles) {
+        let r = e.score.as_ref().and_then(|s| s.columns.get(c).copied().flatten());
+        let mut text = RichText::new(format!("{est} r = {}", r_text(r))).color(label_color(est, style));
+        if *est == "neural" {
+            text = text.strong();
+        }
+        ui.label(text);
+        ui.add_space(8.0);
     }
 }
 

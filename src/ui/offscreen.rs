@@ -48,7 +48,7 @@ pub fn render_ui_on(
     width: u32,
     height: u32,
     pixels_per_point: f32,
-    mut add_contents: impl FnMut(&mut egui::Ui),
+    add_contents: impl FnMut(&mut egui::Ui),
 ) -> Result<Image, RenderError> {
     let max_side = MAX_SIDE.min(device.limits().max_texture_dimension_2d);
     if width == 0 || height == 0 || width > max_side || height > max_side {
@@ -59,16 +59,7 @@ pub fn render_ui_on(
     }
     let egui_ctx = egui::Context::default();
     egui_ctx.set_theme(egui::Theme::Light);
-    let size_points = egui::vec2(width as f32 / pixels_per_point, height as f32 / pixels_per_point);
-    let mut input = egui::RawInput {
-        screen_rect: Some(egui::Rect::from_min_size(egui::Pos2::ZERO, size_points)),
-        max_texture_side: Some(device.limits().max_texture_dimension_2d as usize),
-        time: Some(0.0),
-        focused: false,
-        ..Default::default()
-    };
-    input.viewports.entry(egui::ViewportId::ROOT).or_default().native_pixels_per_point = Some(pixels_per_point);
-
+    let input = fixed_input(width, height, pixels_per_point, device.limits().max_texture_dimension_2d);
     let mut renderer = crate::render::scoped_on(device, None, "set up egui's renderer", || {
         egui_wgpu::Renderer::new(
             device,
@@ -76,6 +67,47 @@ pub fn render_ui_on(
             egui_wgpu::RendererOptions { msaa_samples: 1, depth_stencil_format: None, dithering: false, predictable_texture_filtering: false },
         )
     })?;
+    let (output, frees) = run_passes(&egui_ctx, &input, device, queue, &mut renderer, add_contents);
+    let ppp = output.pixels_per_point;
+    let primitives = egui_ctx.tessellate(output.shapes, ppp);
+    let screen = egui_wgpu::ScreenDescriptor { size_in_pixels: [width, height], pixels_per_point: ppp };
+    let texture = draw_offscreen(device, queue, &mut renderer, &primitives, &screen)?;
+    let mut image = crate::render::read_texture_rgba(device, queue, None, &texture, width, height)?;
+    for id in frees {
+        renderer.free_texture(&id);
+    }
+    for px in image.rgba.chunks_exact_mut(4) {
+        px[3] = 255;
+    }
+    Ok(image)
+}
+
+/// The input of every pass: a fixed screen of `width / ppp` × `height /
+/// ppp` points, unfocused, at time 0.
+fn fixed_input(width: u32, height: u32, pixels_per_point: f32, max_texture_side: u32) -> egui::RawInput {
+    let size_points = egui::vec2(width as f32 / pixels_per_point, height as f32 / pixels_per_point);
+    let mut input = egui::RawInput {
+        screen_rect: Some(egui::Rect::from_min_size(egui::Pos2::ZERO, size_points)),
+        max_texture_side: Some(max_texture_side as usize),
+        time: Some(0.0),
+        focused: false,
+        ..Default::default()
+    };
+    input.viewports.entry(egui::ViewportId::ROOT).or_default().native_pixels_per_point = Some(pixels_per_point);
+    input
+}
+
+/// Two passes of the closure on a white frame (a third when the second asks
+/// for an immediate repaint), every pass's texture deltas uploaded; the last
+/// output and the textures to free after drawing.
+fn run_passes(
+    egui_ctx: &egui::Context,
+    input: &egui::RawInput,
+    device: &wgpu::Device,
+    queue: &wgpu::Queue,
+    renderer: &mut egui_wgpu::Renderer,
+    mut add_contents: impl FnMut(&mut egui::Ui),
+) -> (egui::FullOutput, Vec<egui::TextureId>) {
     let mut frees = Vec::new();
     let mut output = None;
     for pass in 0..3 {
@@ -97,14 +129,21 @@ pub fn render_ui_on(
             break;
         }
     }
-    let output = output.expect("at least one pass");
-    let ppp = output.pixels_per_point;
-    let primitives = egui_ctx.tessellate(output.shapes, ppp);
-    let screen = egui_wgpu::ScreenDescriptor { size_in_pixels: [width, height], pixels_per_point: ppp };
+    (output.expect("at least one pass"), frees)
+}
 
-    // Resource creation and the submit inside error scopes: a device that
-    // cannot do something is an error, not wgpu's default panic.
-    let texture = crate::render::scoped_on(device, None, "draw the figure", || {
+/// The tessellated shapes drawn into a fresh `EGUI_FORMAT` texture on
+/// white. Resource creation and the submit run inside error scopes: a
+/// device that cannot do something is an error, not wgpu's default panic.
+fn draw_offscreen(
+    device: &wgpu::Device,
+    queue: &wgpu::Queue,
+    renderer: &mut egui_wgpu::Renderer,
+    primitives: &[egui::ClippedPrimitive],
+    screen: &egui_wgpu::ScreenDescriptor,
+) -> Result<wgpu::Texture, RenderError> {
+    let [width, height] = screen.size_in_pixels;
+    crate::render::scoped_on(device, None, "draw the figure", || {
         let texture = device.create_texture(&wgpu::TextureDescriptor {
             label: Some("talkface egui offscreen"),
             size: wgpu::Extent3d { width, height, depth_or_array_layers: 1 },
@@ -117,7 +156,7 @@ pub fn render_ui_on(
         });
         let view = texture.create_view(&wgpu::TextureViewDescriptor { label: Some("talkface egui offscreen view"), ..Default::default() });
         let mut encoder = device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("talkface egui offscreen") });
-        let user_buffers = renderer.update_buffers(device, queue, &mut encoder, &primitives, &screen);
+        let user_buffers = renderer.update_buffers(device, queue, &mut encoder, primitives, screen);
         {
             let mut pass = encoder
                 .begin_render_pass(&wgpu::RenderPassDescriptor {
@@ -134,18 +173,23 @@ pub fn render_ui_on(
                     multiview_mask: None,
                 })
                 .forget_lifetime();
-            renderer.render(&mut pass, &primitives, &screen);
+            renderer.render(&mut pass, primitives, screen);
         }
         queue.submit(user_buffers.into_iter().chain(std::iter::once(encoder.finish())));
         texture
-    })?;
-    let mut image = crate::render::read_texture_rgba(device, queue, None, &texture, width, height)?;
-    for id in frees {
-        renderer.free_texture(&id);
-    }
-    for px in image.rgba.chunks_exact_mut(4) {
-        px[3] = 255;
-    }
-    Ok(image)
+    })
 }
 
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fixed_input_is_the_image_in_points_at_time_zero() {
+        let input = fixed_input(800, 600, 2.0, 4096);
+        assert_eq!(input.screen_rect, Some(egui::Rect::from_min_size(egui::Pos2::ZERO, egui::vec2(400.0, 300.0))));
+        assert_eq!((input.time, input.focused, input.max_texture_side), (Some(0.0), false, Some(4096)));
+        assert_eq!(input.viewports[&egui::ViewportId::ROOT].native_pixels_per_point, Some(2.0));
+    }
+}
