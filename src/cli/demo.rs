@@ -103,6 +103,8 @@ pub fn run(args: DemoArgs) -> anyhow::Result<ExitCode> {
     }
     let out = args.out.clone().unwrap_or_else(|| dir.join("headless"));
     let model = write_tables_and_estimates(&out, &report, &corpus, u, &models)?;
+    #[cfg(not(feature = "viewer"))]
+    let _ = model; // Figure 2 and the frames, which use it, need the viewer feature
     let written = format!("models in {}; Table 3 and the estimates of held-out take {} in {}", models_dir.display(), u.id, out.display());
     #[cfg(feature = "viewer")]
     {
