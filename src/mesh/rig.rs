@@ -571,6 +571,22 @@ pub struct RigMarker {
     pub site: Option<Site>,
 }
 
+impl RigMarker {
+    /// Whether this marker stands for the mandible (the jaw rules of the
+    /// deformation and of the opening search): its site when it has one
+    /// (`chin`, `jaw_left`, `jaw_right`), else a name containing `chin` or
+    /// `jaw` (any case). The one place this test is written.
+    pub fn is_jaw(&self) -> bool {
+        self.site.map_or_else(|| is_jaw_name(&self.name), Site::is_jaw)
+    }
+}
+
+/// A marker name that stands for the jaw: it contains `chin` or `jaw`, any case.
+pub fn is_jaw_name(name: &str) -> bool {
+    let n = name.to_ascii_lowercase();
+    n.contains("chin") || n.contains("jaw")
+}
+
 /// Markers tied to mesh sites, with the marker-to-mesh transform.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Rig {
@@ -644,62 +660,13 @@ impl Rig {
         landmarks: Option<&Landmarks>,
         opts: &RigOptions,
     ) -> Result<Rig, RigError> {
-        if neutral.len() != layout.len() {
-            return Err(RigError::Usage(format!("{} neutral positions for {} markers", neutral.len(), layout.len())));
-        }
-        check_rotation(&opts.mesh_from_marker_axes)?;
-        if mesh.primitives.iter().all(|p| p.positions_m.is_empty()) {
-            return Err(RigError::Mesh("the mesh has no vertices".into()));
-        }
-        mesh.validate().map_err(|e| RigError::Mesh(e.to_string()))?;
-
-        // The markers to rig.
-        let picked: Vec<usize> = match &opts.markers {
-            None => (0..layout.len()).collect(),
-            Some(list) => {
-                let mut seen = std::collections::BTreeSet::new();
-                let mut out = Vec::with_capacity(list.len());
-                for name in list {
-                    let i = layout.names.iter().position(|n| n == name).ok_or_else(|| RigError::Marker {
-                        name: name.clone(),
-                        msg: format!("the tracks have no such marker (they have: {})", layout.names.join(", ")),
-                    })?;
-                    if !seen.insert(i) {
-                        return Err(RigError::Marker { name: name.clone(), msg: "asked for twice".into() });
-                    }
-                    out.push(i);
-                }
-                if out.is_empty() {
-                    return Err(RigError::Usage("no markers to rig".into()));
-                }
-                out
-            }
-        };
-        for &i in &picked {
-            if neutral[i].iter().any(|v| !v.is_finite()) {
-                return Err(RigError::Marker { name: layout.names[i].clone(), msg: "its neutral position is not finite".into() });
-            }
-        }
-
+        check_rig_inputs(layout, neutral, mesh, opts)?;
+        let picked = picked_markers(layout, neutral, opts)?;
         let mut notes = Vec::new();
         let skin = pick_skin(mesh, landmarks, opts)?;
         let skin_pos = &mesh.primitives[skin].positions_m;
-
         // Named sites from the landmarks file (when it fits this mesh).
-        let mut named: Vec<Option<usize>> = vec![None; picked.len()];
-        let mut file_fits = false;
-        if let Some(lm) = landmarks.filter(|_| opts.mode != RigMode::Cloud) {
-            match named_sites(lm, mesh, skin, &picked, layout, opts) {
-                Ok(n) => {
-                    named = n;
-                    file_fits = true;
-                }
-                Err(e) if opts.mode == RigMode::Auto => notes.push(format!("landmarks file ignored: {e}")),
-                Err(e) => return Err(e),
-            }
-        }
-        let n_named = named.iter().filter(|n| n.is_some()).count();
-
+        let (named, file_fits) = file_sites(landmarks, mesh, skin, &picked, layout, opts, &mut notes)?;
         // Anatomical sites (corpus [markers], landmark aliases, the alias table).
         if let Some(lm) = landmarks.filter(|_| file_fits && matches!(opts.mode, RigMode::Auto | RigMode::Align)) {
             let site_of_marker: Vec<Option<Site>> = picked
@@ -711,75 +678,11 @@ impl Rig {
                 return place_by_sites(layout, neutral, mesh, lm, skin, &picked, &named, &site_of_marker, opts, notes);
             }
         }
-
         if opts.mode == RigMode::Landmarks {
-            let lm = landmarks.ok_or_else(|| RigError::Usage("rig mode `landmarks` needs a landmarks file".into()))?;
-            if let Some(k) = named.iter().position(Option::is_none) {
-                let mut have: Vec<&str> = lm.markers.iter().map(|m| m.name.as_str()).collect();
-                have.extend(lm.landmarks.iter().map(|m| m.name.as_str()));
-                return Err(RigError::Landmarks {
-                    path: lm.path.clone(),
-                    msg: format!("no site named `{}` for that marker (the file has: {})", layout.names[picked[k]], have.join(", ")),
-                });
-            }
+            require_all_named(landmarks, &named, &picked, layout)?;
         }
-
         let src: Vec<[f64; 3]> = picked.iter().map(|&i| neutral[i]).collect();
-        let site_of = |v: usize| skin_pos[v].map(f64::from);
-
-        let all_named = file_fits && n_named == picked.len();
-        let use_names = matches!(opts.mode, RigMode::Auto | RigMode::Landmarks | RigMode::Align) && file_fits;
-        let matched: Vec<usize> = (0..picked.len()).filter(|&k| named[k].is_some()).collect();
-        let procrustes = if use_names && matched.len() >= 3 {
-            let s: Vec<[f64; 3]> = matched.iter().map(|&k| src[k]).collect();
-            let d: Vec<[f64; 3]> = matched.iter().map(|&k| site_of(named[k].unwrap_or(0))).collect();
-            umeyama(&s, &d)
-        } else {
-            None
-        };
-        if opts.mode == RigMode::Align && procrustes.is_none() {
-            return Err(RigError::Usage(format!(
-                "rig mode `align` needs 3 or more non-collinear markers named in the landmarks file ({} match)",
-                matched.len()
-            )));
-        }
-
-        let (method, transform, snap_all) = if opts.mode == RigMode::Landmarks || (opts.mode == RigMode::Auto && all_named) {
-            let path = landmarks.map(|l| l.path.clone()).unwrap_or_default();
-            let t = match procrustes {
-                Some(t) => t,
-                None => {
-                    notes.push(format!(
-                        "{} named markers are too few (or collinear) for a similarity fit: scale from the units, axes as given, centroids matched",
-                        matched.len()
-                    ));
-                    let d: Vec<[f64; 3]> = named.iter().map(|v| site_of(v.unwrap_or(0))).collect();
-                    centroid_transform(&src, &d, layout.metres_per_unit, &opts.mesh_from_marker_axes)
-                }
-            };
-            (RigMethod::Landmarks { path }, t, false)
-        } else if let Some(t) = procrustes {
-            let path = landmarks.map(|l| l.path.clone()).unwrap_or_default();
-            let names = matched.iter().map(|&k| layout.names[picked[k]].clone()).collect();
-            (RigMethod::Procrustes { path, matched: names }, t, opts.mode == RigMode::Align)
-        } else {
-            if src.len() < 3 {
-                let names: Vec<String> = picked.iter().map(|&i| format!("`{}`", layout.names[i])).collect();
-                return Err(RigError::Usage(format!(
-                    "cannot place markers {}: no name is a site of the landmarks file or the alias table, and {} unnamed markers are too few \
-                     for a cloud alignment (3 or more); name their sites in the corpus's [markers] table",
-                    names.join(", "),
-                    src.len()
-                )));
-            }
-            if opts.mode == RigMode::Auto && landmarks.is_some() && file_fits {
-                notes.push(format!("only {n_named} marker names match the landmarks file: aligned without names"));
-            }
-            let axes = opts.orientation.unwrap_or(opts.mesh_from_marker_axes);
-            let t = cloud_transform(&src, mesh, skin, layout.metres_per_unit, &axes, &mut notes)?;
-            (RigMethod::Cloud, t, true)
-        };
-
+        let (method, transform, snap_all) = name_or_cloud_fit(layout, &src, mesh, skin, landmarks, &picked, &named, file_fits, opts, &mut notes)?;
         // Sites: named ones kept (unless snapping all), the others snapped.
         let reps = weld_representatives(skin_pos);
         let tree = KdTree::new(skin_pos, (0..skin_pos.len() as u32).filter(|&v| reps[v as usize] == v as usize));
@@ -794,30 +697,12 @@ impl Rig {
                     (v as usize, false)
                 }
             };
-            let site = site_of(vertex);
+            let site = skin_pos[vertex].map(f64::from);
             let residual_m = ((moved[0] - site[0]).powi(2) + (moved[1] - site[1]).powi(2) + (moved[2] - site[2]).powi(2)).sqrt();
-            markers.push(RigMarker {
-                name: layout.names[i].clone(),
-                columns: layout.columns[i],
-                vertex,
-                site_m: skin_pos[vertex],
-                neutral: src[k],
-                residual_m,
-                named_site,
-                site: None,
-            });
+            let (name, columns) = (layout.names[i].clone(), layout.columns[i]);
+            markers.push(RigMarker { name, columns, vertex, site_m: skin_pos[vertex], neutral: src[k], residual_m, named_site, site: None });
         }
-        // Two markers on one (welded) vertex would make the interpolation singular.
-        let mut owner: HashMap<usize, usize> = HashMap::new();
-        for (k, m) in markers.iter().enumerate() {
-            if let Some(&o) = owner.get(&reps[m.vertex]) {
-                return Err(RigError::Marker {
-                    name: m.name.clone(),
-                    msg: format!("its site is vertex {} of primitive {skin}, which marker `{}` already has", m.vertex, markers[o].name),
-                });
-            }
-            owner.insert(reps[m.vertex], k);
-        }
+        one_marker_per_vertex(&markers, &reps, skin)?;
         Ok(Rig { method, mesh_from_markers: transform, skin_primitive: skin, width: layout.width, markers, notes, off_skin: Vec::new() })
     }
 
@@ -1080,6 +965,171 @@ fn frame_rotation(a: [f64; 3], b: [f64; 3], w: [f64; 3], c: [f64; 3], d: [f64; 3
     Some(f * e.transpose())
 }
 
+/// [`Rig::new`]'s checks of its arguments: one neutral position per layout
+/// marker, a rotation for the axes, a valid mesh with vertices.
+fn check_rig_inputs(layout: &MarkerLayout, neutral: &[[f64; 3]], mesh: &CpuMesh, opts: &RigOptions) -> Result<(), RigError> {
+    if neutral.len() != layout.len() {
+        return Err(RigError::Usage(format!("{} neutral positions for {} markers", neutral.len(), layout.len())));
+    }
+    check_rotation(&opts.mesh_from_marker_axes)?;
+    if mesh.primitives.iter().all(|p| p.positions_m.is_empty()) {
+        return Err(RigError::Mesh("the mesh has no vertices".into()));
+    }
+    mesh.validate().map_err(|e| RigError::Mesh(e.to_string()))
+}
+
+/// The layout indices of the markers to rig (all, or the options' list, in
+/// its order, each once); each must have a finite neutral position.
+fn picked_markers(layout: &MarkerLayout, neutral: &[[f64; 3]], opts: &RigOptions) -> Result<Vec<usize>, RigError> {
+    let picked: Vec<usize> = match &opts.markers {
+        None => (0..layout.len()).collect(),
+        Some(list) => {
+            let mut seen = std::collections::BTreeSet::new();
+            let mut out = Vec::with_capacity(list.len());
+            for name in list {
+                let i = layout.names.iter().position(|n| n == name).ok_or_else(|| RigError::Marker {
+                    name: name.clone(),
+                    msg: format!("the tracks have no such marker (they have: {})", layout.names.join(", ")),
+                })?;
+                if !seen.insert(i) {
+                    return Err(RigError::Marker { name: name.clone(), msg: "asked for twice".into() });
+                }
+                out.push(i);
+            }
+            if out.is_empty() {
+                return Err(RigError::Usage("no markers to rig".into()));
+            }
+            out
+        }
+    };
+    for &i in &picked {
+        if neutral[i].iter().any(|v| !v.is_finite()) {
+            return Err(RigError::Marker { name: layout.names[i].clone(), msg: "its neutral position is not finite".into() });
+        }
+    }
+    Ok(picked)
+}
+
+/// Per picked marker, the skin vertex the landmarks file names for it, and
+/// whether the file fits this mesh at all (in mode `Auto` a file that does
+/// not is noted and ignored; in the others it is an error; `Cloud` reads none).
+fn file_sites(
+    landmarks: Option<&Landmarks>,
+    mesh: &CpuMesh,
+    skin: usize,
+    picked: &[usize],
+    layout: &MarkerLayout,
+    opts: &RigOptions,
+    notes: &mut Vec<String>,
+) -> Result<(Vec<Option<usize>>, bool), RigError> {
+    if let Some(lm) = landmarks.filter(|_| opts.mode != RigMode::Cloud) {
+        match named_sites(lm, mesh, skin, picked, layout, opts) {
+            Ok(n) => return Ok((n, true)),
+            Err(e) if opts.mode == RigMode::Auto => notes.push(format!("landmarks file ignored: {e}")),
+            Err(e) => return Err(e),
+        }
+    }
+    Ok((vec![None; picked.len()], false))
+}
+
+/// Mode `Landmarks`: a landmarks file naming every picked marker.
+fn require_all_named(landmarks: Option<&Landmarks>, named: &[Option<usize>], picked: &[usize], layout: &MarkerLayout) -> Result<(), RigError> {
+    let lm = landmarks.ok_or_else(|| RigError::Usage("rig mode `landmarks` needs a landmarks file".into()))?;
+    if let Some(k) = named.iter().position(Option::is_none) {
+        let mut have: Vec<&str> = lm.markers.iter().map(|m| m.name.as_str()).collect();
+        have.extend(lm.landmarks.iter().map(|m| m.name.as_str()));
+        return Err(RigError::Landmarks {
+            path: lm.path.clone(),
+            msg: format!("no site named `{}` for that marker (the file has: {})", layout.names[picked[k]], have.join(", ")),
+        });
+    }
+    Ok(())
+}
+
+/// The placement by names or by the cloud (see [`RigMethod`]): the method,
+/// the transform, and whether every marker is snapped to its nearest vertex.
+#[allow(clippy::too_many_arguments)]
+fn name_or_cloud_fit(
+    layout: &MarkerLayout,
+    src: &[[f64; 3]],
+    mesh: &CpuMesh,
+    skin: usize,
+    landmarks: Option<&Landmarks>,
+    picked: &[usize],
+    named: &[Option<usize>],
+    file_fits: bool,
+    opts: &RigOptions,
+    notes: &mut Vec<String>,
+) -> Result<(RigMethod, Similarity, bool), RigError> {
+    let site_of = |v: usize| mesh.primitives[skin].positions_m[v].map(f64::from);
+    let n_named = named.iter().filter(|n| n.is_some()).count();
+    let all_named = file_fits && n_named == picked.len();
+    let use_names = matches!(opts.mode, RigMode::Auto | RigMode::Landmarks | RigMode::Align) && file_fits;
+    let matched: Vec<usize> = (0..picked.len()).filter(|&k| named[k].is_some()).collect();
+    let procrustes = if use_names && matched.len() >= 3 {
+        let s: Vec<[f64; 3]> = matched.iter().map(|&k| src[k]).collect();
+        let d: Vec<[f64; 3]> = matched.iter().map(|&k| site_of(named[k].unwrap_or(0))).collect();
+        umeyama(&s, &d)
+    } else {
+        None
+    };
+    if opts.mode == RigMode::Align && procrustes.is_none() {
+        return Err(RigError::Usage(format!(
+            "rig mode `align` needs 3 or more non-collinear markers named in the landmarks file ({} match)",
+            matched.len()
+        )));
+    }
+    let path = || landmarks.map(|l| l.path.clone()).unwrap_or_default();
+    if opts.mode == RigMode::Landmarks || (opts.mode == RigMode::Auto && all_named) {
+        let t = match procrustes {
+            Some(t) => t,
+            None => {
+                notes.push(format!(
+                    "{} named markers are too few (or collinear) for a similarity fit: scale from the units, axes as given, centroids matched",
+                    matched.len()
+                ));
+                let d: Vec<[f64; 3]> = named.iter().map(|v| site_of(v.unwrap_or(0))).collect();
+                centroid_transform(src, &d, layout.metres_per_unit, &opts.mesh_from_marker_axes)
+            }
+        };
+        return Ok((RigMethod::Landmarks { path: path() }, t, false));
+    }
+    if let Some(t) = procrustes {
+        let names = matched.iter().map(|&k| layout.names[picked[k]].clone()).collect();
+        return Ok((RigMethod::Procrustes { path: path(), matched: names }, t, opts.mode == RigMode::Align));
+    }
+    if src.len() < 3 {
+        let names: Vec<String> = picked.iter().map(|&i| format!("`{}`", layout.names[i])).collect();
+        return Err(RigError::Usage(format!(
+            "cannot place markers {}: no name is a site of the landmarks file or the alias table, and {} unnamed markers are too few \
+             for a cloud alignment (3 or more); name their sites in the corpus's [markers] table",
+            names.join(", "),
+            src.len()
+        )));
+    }
+    if opts.mode == RigMode::Auto && landmarks.is_some() && file_fits {
+        notes.push(format!("only {n_named} marker names match the landmarks file: aligned without names"));
+    }
+    let axes = opts.orientation.unwrap_or(opts.mesh_from_marker_axes);
+    let t = cloud_transform(src, mesh, skin, layout.metres_per_unit, &axes, notes)?;
+    Ok((RigMethod::Cloud, t, true))
+}
+
+/// Two markers on one (welded) vertex would make the interpolation singular.
+fn one_marker_per_vertex(markers: &[RigMarker], reps: &[usize], skin: usize) -> Result<(), RigError> {
+    let mut owner: HashMap<usize, usize> = HashMap::new();
+    for (k, m) in markers.iter().enumerate() {
+        if let Some(&o) = owner.get(&reps[m.vertex]) {
+            return Err(RigError::Marker {
+                name: m.name.clone(),
+                msg: format!("its site is vertex {} of primitive {skin}, which marker `{}` already has", m.vertex, markers[o].name),
+            });
+        }
+        owner.insert(reps[m.vertex], k);
+    }
+    Ok(())
+}
+
 /// The site placement of [`Rig::new`] (see the module documentation).
 #[allow(clippy::too_many_arguments)]
 fn place_by_sites(
@@ -1094,13 +1144,63 @@ fn place_by_sites(
     opts: &RigOptions,
     mut notes: Vec<String>,
 ) -> Result<Rig, RigError> {
-    let skin_pos = &mesh.primitives[skin].positions_m;
-    let n = picked.len();
-    let name = |k: usize| layout.names[picked[k]].as_str();
-    let reps = weld_representatives(skin_pos);
+    let names: Vec<&str> = picked.iter().map(|&i| layout.names[i].as_str()).collect();
+    let vertex = site_vertices(lm, mesh, skin, named, site_of_marker, &names, opts, &mut notes);
+    let src: Vec<[f64; 3]> = picked.iter().map(|&i| neutral[i]).collect();
+    // Midsagittal (x/y) data lies in a plane: fit it to the sites seen in
+    // the face's midline plane, where it is then put (see `onto_midline`).
+    let midline = layout.is_midsagittal().then(|| midline_x_m(lm, mesh, skin, opts));
+    let a = Anchored::new(names, src, &vertex, named, site_of_marker, &mesh.primitives[skin].positions_m, midline);
+    let scale = match layout.metres_per_unit {
+        Some(s) => s,
+        None => {
+            let s = guess_scale(&a.src);
+            notes.push(format!("marker units unknown: guessed {s} m per unit from the cloud's size"));
+            s
+        }
+    };
+    let (fit, transform) = a.fit(opts.orientation, layout.metres_per_unit, scale, &mut notes)?;
+    let transform = match midline {
+        Some(x) => {
+            notes.push(format!("midsagittal (x, y) markers: placed in the face's midline plane, x = {:.1} mm", x * 1000.0));
+            let m = a.a_src.len().max(1) as f64;
+            let centre = [0, 1, 2].map(|i| a.a_src.iter().map(|p| p[i]).sum::<f64>() / m);
+            onto_midline(&transform, x, centre)
+        }
+        None => transform,
+    };
+    let rms = a.check_fit(fit, &transform, opts.max_rms_m)?;
+    notes.push(format!("placed by sites ({fit} on {}): anchors {:.2} mm RMS from their sites", a.anchor_names(), rms * 1000.0));
+    let (markers, off_skin) = a.place(layout, picked, &vertex, site_of_marker, &transform, &mesh.primitives[skin].positions_m, &mut notes);
+    if markers.is_empty() {
+        return Err(a.refuse("none of them is a skin marker with a site on this mesh".into()));
+    }
+    let method = RigMethod::Sites {
+        path: lm.path.clone(),
+        fit: fit.to_string(),
+        anchors: a.anchors.iter().map(|&k| a.names[k].to_string()).collect(),
+        rms_m: rms,
+    };
+    Ok(Rig { method, mesh_from_markers: transform, skin_primitive: skin, width: layout.width, markers, notes, off_skin })
+}
+
+/// Per picked marker, its skin vertex: the named one, else its anatomical
+/// site's (skin sites only; a site already taken is noted and left off).
+#[allow(clippy::too_many_arguments)]
+fn site_vertices(
+    lm: &Landmarks,
+    mesh: &CpuMesh,
+    skin: usize,
+    named: &[Option<usize>],
+    site_of_marker: &[Option<Site>],
+    names: &[&str],
+    opts: &RigOptions,
+    notes: &mut Vec<String>,
+) -> Vec<Option<usize>> {
+    let reps = weld_representatives(&mesh.primitives[skin].positions_m);
     let mut taken: std::collections::HashSet<usize> = named.iter().flatten().map(|&v| reps[v]).collect();
     let mut vertex: Vec<Option<usize>> = named.to_vec();
-    for k in 0..n {
+    for k in 0..named.len() {
         let Some(s) = site_of_marker[k] else { continue };
         if s.is_intraoral() {
             continue;
@@ -1109,209 +1209,246 @@ fn place_by_sites(
             if taken.insert(reps[v]) {
                 vertex[k] = Some(v);
             } else {
-                notes.push(format!("marker `{}`: its site {s} is already another marker's: left off the face", name(k)));
+                notes.push(format!("marker `{}`: its site {s} is already another marker's: left off the face", names[k]));
             }
         }
     }
-    let src: Vec<[f64; 3]> = picked.iter().map(|&i| neutral[i]).collect();
-    let site_pos = |v: usize| skin_pos[v].map(f64::from);
-    // Anchors: sensors that sit on the skin point their site names (lips, lip
-    // corners, cheeks, nose; any exact landmark name). The chin and jaw sites
-    // are not anchors: EMA's JAW sensor is glued to the lower incisors' gum,
-    // centimetres from the skin of the chin it drives.
-    let anchors: Vec<usize> = (0..n)
-        .filter(|&k| {
-            vertex[k].is_some()
-                && match site_of_marker[k] {
-                    Some(s) => s.is_lip() || matches!(s, Site::CheekLeft | Site::CheekRight | Site::Nose | Site::Forehead),
-                    None => named[k].is_some(),
-                }
-        })
-        .collect();
-    let a_src: Vec<[f64; 3]> = anchors.iter().map(|&k| src[k]).collect();
-    let a_dst: Vec<[f64; 3]> = anchors.iter().map(|&k| site_pos(vertex[k].unwrap_or(0))).collect();
-    // Midsagittal (x/y) data lies in a plane: fit it to the sites seen in
-    // the face's midline plane, where it is then put (see `onto_midline`).
-    let midline = layout.is_midsagittal().then(|| midline_x_m(lm, mesh, skin, opts));
-    let a_fit: Vec<[f64; 3]> = match midline {
-        Some(x) => a_dst.iter().map(|d| [x, d[1], d[2]]).collect(),
-        None => a_dst.clone(),
-    };
-    let behind: Vec<usize> = (0..n).filter(|&k| site_of_marker[k].is_some_and(|s| s.is_intraoral() || s.is_jaw())).collect();
-    let all_names = || (0..n).map(|k| format!("`{}`", name(k))).collect::<Vec<_>>().join(", ");
-    let anchor_names = || anchors.iter().map(|&k| format!("`{}`", name(k))).collect::<Vec<_>>().join(", ");
-    let refuse = |why: String| RigError::Usage(format!("cannot place markers {}: {why}", all_names()));
-    let scale = match layout.metres_per_unit {
-        Some(s) => s,
-        None => {
-            let s = guess_scale(&src);
-            notes.push(format!("marker units unknown: guessed {s} m per unit from the cloud's size"));
-            s
+    vertex
+}
+
+/// Whether a marker anchors the site placement: sensors that sit on the
+/// skin point their site names (lips, lip corners, cheeks, nose, forehead;
+/// any exact landmark name). The chin and jaw sites are not anchors: EMA's
+/// JAW sensor is glued to the lower incisors' gum, centimetres from the
+/// skin of the chin it drives.
+fn is_anchor(site: Option<Site>, has_vertex: bool, named: bool) -> bool {
+    has_vertex
+        && match site {
+            Some(s) => s.is_lip() || matches!(s, Site::CheekLeft | Site::CheekRight | Site::Nose | Site::Forehead),
+            None => named,
         }
-    };
-    let translate = |rot: [[f64; 3]; 3], scale: f64| {
+}
+
+/// The markers of a site placement, its anchors (marker space and where
+/// they are fitted to) and the sensors behind the lips.
+struct Anchored<'a> {
+    names: Vec<&'a str>,
+    src: Vec<[f64; 3]>,
+    anchors: Vec<usize>,
+    a_src: Vec<[f64; 3]>,
+    a_fit: Vec<[f64; 3]>,
+    behind: Vec<usize>,
+    /// Midsagittal (x, y) data, fitted in the face's midline plane.
+    midsagittal: bool,
+}
+
+impl<'a> Anchored<'a> {
+    fn new(
+        names: Vec<&'a str>,
+        src: Vec<[f64; 3]>,
+        vertex: &[Option<usize>],
+        named: &[Option<usize>],
+        site_of_marker: &[Option<Site>],
+        skin_pos: &[[f32; 3]],
+        midline_x_m: Option<f64>,
+    ) -> Anchored<'a> {
+        let n = names.len();
+        let anchors: Vec<usize> = (0..n).filter(|&k| is_anchor(site_of_marker[k], vertex[k].is_some(), named[k].is_some())).collect();
+        let a_src: Vec<[f64; 3]> = anchors.iter().map(|&k| src[k]).collect();
+        let a_dst = anchors.iter().map(|&k| skin_pos[vertex[k].unwrap_or(0)].map(f64::from));
+        let a_fit: Vec<[f64; 3]> = match midline_x_m {
+            Some(x) => a_dst.map(|d| [x, d[1], d[2]]).collect(),
+            None => a_dst.collect(),
+        };
+        let behind: Vec<usize> = (0..n).filter(|&k| site_of_marker[k].is_some_and(|s| s.is_intraoral() || s.is_jaw())).collect();
+        Anchored { names, src, anchors, a_src, a_fit, behind, midsagittal: midline_x_m.is_some() }
+    }
+
+    fn all_names(&self) -> String {
+        self.names.iter().map(|n| format!("`{n}`")).collect::<Vec<_>>().join(", ")
+    }
+
+    fn anchor_names(&self) -> String {
+        self.anchors.iter().map(|&k| format!("`{}`", self.names[k])).collect::<Vec<_>>().join(", ")
+    }
+
+    fn refuse(&self, why: String) -> RigError {
+        RigError::Usage(format!("cannot place markers {}: {why}", self.all_names()))
+    }
+
+    /// The rotation and scale given, the translation matching the anchors' centroids.
+    fn translate(&self, rot: [[f64; 3]; 3], scale: f64) -> Similarity {
         let base = Similarity { rotation: rot, scale, translation: [0.0; 3] };
-        let m = a_src.len().max(1) as f64;
+        let m = self.a_src.len().max(1) as f64;
         let mut t = [0.0; 3];
-        for (s, d) in a_src.iter().zip(&a_fit) {
+        for (s, d) in self.a_src.iter().zip(&self.a_fit) {
             let q = base.apply_point(*s);
             for i in 0..3 {
                 t[i] += (d[i] - q[i]) / m;
             }
         }
         Similarity { translation: t, ..base }
-    };
-    let to_rows = |m: Matrix3<f64>| [0, 1, 2].map(|i| [m[(i, 0)], m[(i, 1)], m[(i, 2)]]);
-    let (fit, transform) = if let Some(r) = opts.orientation {
+    }
+
+    /// The fit's name and transform: the corpus's orientation, else a
+    /// similarity on the anchors, else the anatomical frame of two anchors
+    /// and the sensors behind them; else the reason there is none.
+    fn fit(
+        &self,
+        orientation: Option<[[f64; 3]; 3]>,
+        metres_per_unit: Option<f64>,
+        scale: f64,
+        notes: &mut Vec<String>,
+    ) -> Result<(&'static str, Similarity), RigError> {
+        if let Some(r) = orientation {
+            return Ok(("orientation", self.fit_orientation(r, scale, notes)?));
+        }
+        if let Some(u) = umeyama(&self.a_src, &self.a_fit) {
+            // The rotation of the fit; the scale from the units when known (the
+            // motion keeps its size), the translation refitted for that scale.
+            let u = match metres_per_unit {
+                Some(m) => {
+                    let ratio = u.scale / m;
+                    if !(0.5..=2.0).contains(&ratio) {
+                        return Err(self.refuse(format!(
+                            "the similarity fitted on {} scales the markers {ratio:.2} times their units (outside 0.5 to 2): the names do not fit this face",
+                            self.anchor_names()
+                        )));
+                    }
+                    self.translate(u.rotation, m)
+                }
+                None => u,
+            };
+            return Ok(("umeyama", u));
+        }
+        if self.anchors.len() == 2 && !self.behind.is_empty() {
+            return Ok(("anatomical", self.fit_anatomical(scale)?));
+        }
+        Err(self.refuse(self.no_fit_reason()))
+    }
+
+    /// The corpus's orientation, with the checks that it can place these markers.
+    fn fit_orientation(&self, r: [[f64; 3]; 3], scale: f64, notes: &mut Vec<String>) -> Result<Similarity, RigError> {
         // 2D data is midsagittal: its missing z must be the lateral axis.
-        if midline.is_some() && r[0][2].abs() < 0.5 {
-            return Err(refuse(
+        if self.midsagittal && r[0][2].abs() < 0.5 {
+            return Err(self.refuse(
                 "the markers have x and y only (midsagittal data), but the corpus's orientation puts them in another plane: \
                  x and y must be anterior/posterior and superior/inferior"
                     .into(),
             ));
         }
-        if anchors.is_empty() {
-            return Err(refuse(
+        if self.anchors.is_empty() {
+            return Err(self.refuse(
                 "the corpus gives its orientation, but no marker has a lip, cheek or nose site of this mesh to fix the position".into(),
             ));
         }
         if Matrix3::from_fn(|i, j| r[i][j]).determinant() < 0.0 {
             notes.push("the corpus's orientation is a left-handed frame: the placement mirrors it".into());
         }
-        ("orientation", translate(r, scale))
-    } else if let Some(u) = umeyama(&a_src, &a_fit) {
-        // The rotation of the fit; the scale from the units when known (the
-        // motion keeps its size), the translation refitted for that scale.
-        let u = match layout.metres_per_unit {
-            Some(m) => {
-                let ratio = u.scale / m;
-                if !(0.5..=2.0).contains(&ratio) {
-                    return Err(refuse(format!(
-                        "the similarity fitted on {} scales the markers {ratio:.2} times their units (outside 0.5 to 2): the names do not fit this face",
-                        anchor_names()
-                    )));
-                }
-                translate(u.rotation, m)
-            }
-            None => u,
-        };
-        ("umeyama", u)
-    } else if anchors.len() == 2 && !behind.is_empty() {
-        let (a, b) = (anchors[0], anchors[1]);
-        let n_b = behind.len() as f64;
-        let cue = [0, 1, 2].map(|i| behind.iter().map(|&k| src[k][i]).sum::<f64>() / n_b);
+        Ok(self.translate(r, scale))
+    }
+
+    /// Two anchors and the mean of the sensors behind them fix a frame.
+    fn fit_anatomical(&self, scale: f64) -> Result<Similarity, RigError> {
+        let (a, b) = (self.anchors[0], self.anchors[1]);
+        let src = &self.src;
+        let n_b = self.behind.len() as f64;
+        let cue = [0, 1, 2].map(|i| self.behind.iter().map(|&k| src[k][i]).sum::<f64>() / n_b);
         let mid = [0, 1, 2].map(|i| (src[a][i] + src[b][i]) / 2.0);
         let w = [0, 1, 2].map(|i| mid[i] - cue[i]);
-        let r = frame_rotation(src[a], src[b], w, a_fit[0], a_fit[1], [0.0, 0.0, 1.0]).ok_or_else(|| {
-            refuse(format!("{} and the sensors behind them are in one line: the rotation is ambiguous", anchor_names()))
+        let r = frame_rotation(src[a], src[b], w, self.a_fit[0], self.a_fit[1], [0.0, 0.0, 1.0]).ok_or_else(|| {
+            self.refuse(format!("{} and the sensors behind them are in one line: the rotation is ambiguous", self.anchor_names()))
         })?;
-        ("anatomical", translate(to_rows(r), scale))
-    } else {
-        let why = match anchors.len() {
+        Ok(self.translate([0, 1, 2].map(|i| [r[(i, 0)], r[(i, 1)], r[(i, 2)]]), scale))
+    }
+
+    /// Why no fit places these markers.
+    fn no_fit_reason(&self) -> String {
+        match self.anchors.len() {
             0 => "no marker has a lip, cheek or nose site of this mesh (by the alias table, the corpus's [markers] or the landmarks file), \
                   and the corpus gives no orientation"
                 .to_string(),
             2 => format!(
                 "{} alone leave the rotation about the line through them unknown (give the corpus's orientation, or a tongue or jaw sensor)",
-                anchor_names()
+                self.anchor_names()
             ),
-            _ => format!("{} are too few or in one line for a fit, and the corpus gives no orientation", anchor_names()),
-        };
-        return Err(refuse(why));
-    };
-    let transform = match midline {
-        Some(x) => {
-            notes.push(format!("midsagittal (x, y) markers: placed in the face's midline plane, x = {:.1} mm", x * 1000.0));
-            let m = a_src.len().max(1) as f64;
-            let centre = [0, 1, 2].map(|i| a_src.iter().map(|p| p[i]).sum::<f64>() / m);
-            onto_midline(&transform, x, centre)
-        }
-        None => transform,
-    };
-    // Anatomy: sensors behind the lips must land behind them.
-    if fit != "orientation" && !behind.is_empty() {
-        let z = |ks: &[usize]| ks.iter().map(|&k| transform.apply_point(src[k])[2]).sum::<f64>() / ks.len() as f64;
-        if z(&behind) > z(&anchors) {
-            return Err(refuse(format!("the {fit} fit on {} puts the tongue and jaw sensors in front of the lips", anchor_names())));
+            _ => format!("{} are too few or in one line for a fit, and the corpus gives no orientation", self.anchor_names()),
         }
     }
-    // (Midsagittal data: distances within the midline plane, to the sites' projections.)
-    let dists: Vec<f64> = a_src.iter().zip(&a_fit).map(|(s, d)| dist3(transform.apply_point(*s), *d)).collect();
-    let rms = (dists.iter().map(|d| d * d).sum::<f64>() / dists.len().max(1) as f64).sqrt();
-    if !(rms <= opts.max_rms_m) {
-        let each: Vec<String> = anchors.iter().zip(&dists).map(|(&k, d)| format!("`{}` {:.1} mm", name(k), d * 1000.0)).collect();
-        return Err(refuse(format!(
-            "after the {fit} fit the anchors are {:.1} mm RMS from their sites (bound {:.1} mm): {}",
-            rms * 1000.0,
-            opts.max_rms_m * 1000.0,
-            each.join(", ")
-        )));
-    }
-    notes.push(format!("placed by sites ({fit} on {}): anchors {:.2} mm RMS from their sites", anchor_names(), rms * 1000.0));
 
-    let mut markers = Vec::new();
-    let mut off_skin = Vec::new();
-    for k in 0..n {
-        let i = picked[k];
-        let p = transform.apply_point(src[k]);
-        let site = site_of_marker[k];
-        let kind = site.map(Site::kind);
-        match (vertex[k], kind) {
-            (Some(v), None | Some(SiteKind::Skin)) => {
-                let sp = site_pos(v);
-                markers.push(RigMarker {
-                    name: name(k).to_string(),
-                    columns: layout.columns[i],
-                    vertex: v,
-                    site_m: skin_pos[v],
-                    neutral: src[k],
-                    residual_m: dist3(p, sp),
-                    named_site: true,
-                    site,
-                });
-            }
-            _ => {
-                let kind = match kind {
-                    Some(SiteKind::Intraoral) => OffSkinKind::Intraoral,
-                    Some(SiteKind::Reference) => OffSkinKind::Reference,
-                    _ => {
-                        notes.push(match site {
-                            Some(s) => format!(
-                                "marker `{}`: this mesh's landmarks have no {s} site (looked for {}): left off the face",
-                                name(k),
-                                s.landmark_names().join(", ")
-                            ),
-                            None => format!(
-                                "marker `{}`: its name is not in the alias table, the corpus's [markers] or the landmarks file: left off the face",
-                                name(k)
-                            ),
-                        });
-                        OffSkinKind::Unplaced
-                    }
-                };
-                off_skin.push(OffSkinMarker {
-                    name: name(k).to_string(),
-                    columns: layout.columns[i],
-                    site,
-                    kind,
-                    neutral: src[k],
-                    position_m: p,
-                    distance_to_site_m: vertex[k].map(|v| dist3(p, site_pos(v))),
-                });
+    /// The fit's checks: sensors behind the lips land behind them (unless
+    /// the corpus gave the orientation), the anchors within `max_rms_m`
+    /// RMS of their sites (midsagittal data: of the sites' projections). The RMS.
+    fn check_fit(&self, fit: &str, transform: &Similarity, max_rms_m: f64) -> Result<f64, RigError> {
+        if fit != "orientation" && !self.behind.is_empty() {
+            let z = |ks: &[usize]| ks.iter().map(|&k| transform.apply_point(self.src[k])[2]).sum::<f64>() / ks.len() as f64;
+            if z(&self.behind) > z(&self.anchors) {
+                return Err(self.refuse(format!("the {fit} fit on {} puts the tongue and jaw sensors in front of the lips", self.anchor_names())));
             }
         }
+        let dists: Vec<f64> = self.a_src.iter().zip(&self.a_fit).map(|(s, d)| dist3(transform.apply_point(*s), *d)).collect();
+        let rms = (dists.iter().map(|d| d * d).sum::<f64>() / dists.len().max(1) as f64).sqrt();
+        if !(rms <= max_rms_m) {
+            let each: Vec<String> =
+                self.anchors.iter().zip(&dists).map(|(&k, d)| format!("`{}` {:.1} mm", self.names[k], d * 1000.0)).collect();
+            return Err(self.refuse(format!(
+                "after the {fit} fit the anchors are {:.1} mm RMS from their sites (bound {:.1} mm): {}",
+                rms * 1000.0,
+                max_rms_m * 1000.0,
+                each.join(", ")
+            )));
+        }
+        Ok(rms)
     }
-    if markers.is_empty() {
-        return Err(refuse("none of them is a skin marker with a site on this mesh".into()));
+
+    /// Skin markers with a vertex onto the face, the others off it (noting why).
+    #[allow(clippy::too_many_arguments)]
+    fn place(
+        &self,
+        layout: &MarkerLayout,
+        picked: &[usize],
+        vertex: &[Option<usize>],
+        site_of_marker: &[Option<Site>],
+        transform: &Similarity,
+        skin_pos: &[[f32; 3]],
+        notes: &mut Vec<String>,
+    ) -> (Vec<RigMarker>, Vec<OffSkinMarker>) {
+        let mut markers = Vec::new();
+        let mut off_skin = Vec::new();
+        for k in 0..self.names.len() {
+            let (name, columns, neutral) = (self.names[k].to_string(), layout.columns[picked[k]], self.src[k]);
+            let p = transform.apply_point(neutral);
+            let site = site_of_marker[k];
+            let kind = site.map(Site::kind);
+            match (vertex[k], kind) {
+                (Some(v), None | Some(SiteKind::Skin)) => {
+                    let residual_m = dist3(p, skin_pos[v].map(f64::from));
+                    markers.push(RigMarker { name, columns, vertex: v, site_m: skin_pos[v], neutral, residual_m, named_site: true, site });
+                }
+                _ => {
+                    let kind = match kind {
+                        Some(SiteKind::Intraoral) => OffSkinKind::Intraoral,
+                        Some(SiteKind::Reference) => OffSkinKind::Reference,
+                        _ => {
+                            notes.push(unplaced_note(&name, site));
+                            OffSkinKind::Unplaced
+                        }
+                    };
+                    let distance_to_site_m = vertex[k].map(|v| dist3(p, skin_pos[v].map(f64::from)));
+                    off_skin.push(OffSkinMarker { name, columns, site, kind, neutral, position_m: p, distance_to_site_m });
+                }
+            }
+        }
+        (markers, off_skin)
     }
-    let method = RigMethod::Sites {
-        path: lm.path.clone(),
-        fit: fit.to_string(),
-        anchors: anchors.iter().map(|&k| name(k).to_string()).collect(),
-        rms_m: rms,
-    };
-    Ok(Rig { method, mesh_from_markers: transform, skin_primitive: skin, width: layout.width, markers, notes, off_skin })
+}
+
+/// The note of a marker left off the face for want of a site.
+fn unplaced_note(name: &str, site: Option<Site>) -> String {
+    match site {
+        Some(s) => format!("marker `{name}`: this mesh's landmarks have no {s} site (looked for {}): left off the face", s.landmark_names().join(", ")),
+        None => format!("marker `{name}`: its name is not in the alias table, the corpus's [markers] or the landmarks file: left off the face"),
+    }
 }
 
 /// For each vertex, the first vertex at the bit-identical position (the
@@ -1497,6 +1634,43 @@ fn front_vertices(pos: &[[f32; 3]]) -> Vec<usize> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn marker(name: &str, site: Option<Site>) -> RigMarker {
+        RigMarker {
+            name: name.into(),
+            columns: [0, 1, 2],
+            vertex: 0,
+            site_m: [0.0; 3],
+            neutral: [0.0; 3],
+            residual_m: 0.0,
+            named_site: false,
+            site,
+        }
+    }
+
+    /// The jaw test: the site decides when there is one, else the name (any case).
+    #[test]
+    fn a_jaw_marker_is_told_by_its_site_before_its_name() {
+        assert!(marker("JAW", None).is_jaw());
+        assert!(marker("Chin_Lower", None).is_jaw());
+        assert!(!marker("upper_lip", None).is_jaw());
+        assert!(marker("sensor3", Some(Site::JawLeft)).is_jaw());
+        assert!(marker("x", Some(Site::Chin)).is_jaw());
+        assert!(!marker("chin_lip", Some(Site::LowerLip)).is_jaw());
+        assert!(is_jaw_name("jawR") && !is_jaw_name("lip_corner"));
+    }
+
+    /// Two anchors with a site each and a sensor behind them: the anchors
+    /// are the lips, not the jaw; a name-only marker anchors when named.
+    #[test]
+    fn anchors_are_skin_sites_not_the_jaw() {
+        assert!(is_anchor(Some(Site::UpperLip), true, false));
+        assert!(is_anchor(Some(Site::Nose), true, false));
+        assert!(!is_anchor(Some(Site::Chin), true, false));
+        assert!(!is_anchor(Some(Site::UpperLip), false, false));
+        assert!(is_anchor(None, true, true));
+        assert!(!is_anchor(None, true, false));
+    }
 
     #[test]
     fn umeyama_recovers_a_similarity() {

@@ -16,7 +16,7 @@ fn role(rig: &Rig) -> (Vec<usize>, Vec<usize>) {
         keys.iter().any(|k| n.contains(k))
     };
     let idx = |f: &dyn Fn(usize) -> bool| (0..rig.len()).filter(|&j| f(j)).collect::<Vec<_>>();
-    let mut jaw = idx(&|j| rig.markers[j].site.map_or(named(j, &["chin", "jaw"]), Site::is_jaw));
+    let mut jaw = idx(&|j| rig.markers[j].is_jaw());
     if jaw.is_empty() {
         jaw = idx(&|j| rig.markers[j].site.map_or(named(j, &["lower_lip"]), |s| s == Site::LowerLip));
     }
