@@ -277,262 +277,31 @@ impl Deformer {
     /// built on this mesh: its sites are checked against the skin).
     pub fn new(mesh: &CpuMesh, rig: &Rig, opts: &DeformOptions) -> Result<Deformer, DeformError> {
         let t0 = Instant::now();
-        if !(opts.support_radius_m > 0.0 && opts.support_radius_m.is_finite()) {
-            return Err(DeformError::Usage(format!("support radius {} m must be positive", opts.support_radius_m)));
-        }
-        if !(opts.smoothing >= 0.0 && opts.smoothing.is_finite()) {
-            return Err(DeformError::Usage(format!("smoothing {} must be ≥ 0", opts.smoothing)));
-        }
-        if !opts.jaw_support_radius_m.is_finite() {
-            return Err(DeformError::Usage(format!("jaw support radius {} m is not finite", opts.jaw_support_radius_m)));
-        }
-        if !(opts.weight_threshold >= 0.0 && opts.weight_threshold.is_finite()) {
-            return Err(DeformError::Usage(format!("weight threshold {} must be ≥ 0", opts.weight_threshold)));
-        }
-        if rig.is_empty() {
-            return Err(DeformError::Usage("the rig has no markers".into()));
-        }
-        if mesh.primitives.iter().all(|p| p.positions_m.is_empty()) {
-            return Err(DeformError::Mesh("the mesh has no vertices".into()));
-        }
-        mesh.validate().map_err(|e| DeformError::Mesh(e.to_string()))?;
-        for (name, _) in &opts.parts {
-            if mesh.primitive(name).is_none() {
-                let have: Vec<&str> = mesh.primitives.iter().map(|p| p.name.as_str()).collect();
-                return Err(DeformError::Usage(format!("no primitive `{name}` for a part mode (the mesh has: {})", have.join(", "))));
-            }
-        }
+        check_options(opts)?;
+        check_mesh(mesh, rig, opts)?;
         let skin_i = rig.skin_primitive;
-        let skin =
-            mesh.primitives.get(skin_i).ok_or_else(|| DeformError::Mesh(format!("the rig's skin primitive {skin_i} does not exist")))?;
-        let m = rig.len();
-        for mk in &rig.markers {
-            let ok = skin.positions_m.get(mk.vertex).is_some_and(|p| *p == mk.site_m);
-            if !ok {
-                return Err(DeformError::Marker {
-                    name: mk.name.clone(),
-                    msg: format!(
-                        "its site (vertex {} of primitive {skin_i}) is not on this mesh: the rig was built on another mesh",
-                        mk.vertex
-                    ),
-                });
-            }
-        }
-
+        let skin = rig_skin(mesh, rig)?;
         // Skin weights by geodesic RBF interpolation.
         let graph = SurfaceGraph::new(&skin.positions_m, &skin.indices);
-        let radius = opts.support_radius_m;
-        let sites: Vec<u32> = rig.markers.iter().map(|mk| graph.node_of[mk.vertex]).collect();
-        for i in 0..m {
-            if let Some(j) = (0..i).find(|&j| sites[j] == sites[i]) {
-                return Err(DeformError::Marker {
-                    name: rig.markers[i].name.clone(),
-                    msg: format!("it sits on the same vertex as marker `{}`", rig.markers[j].name),
-                });
-            }
-        }
+        let sites = distinct_sites(rig, &graph)?;
         // The jaw: its markers and the mouth line (see PartMode::Jaw).
-        let jaw_ids: Vec<usize> = match &opts.jaw_markers {
-            Some(list) => list
-                .iter()
-                .map(|n| {
-                    rig.marker_index(n)
-                        .ok_or_else(|| DeformError::Marker { name: n.clone(), msg: "is a jaw marker but not in the rig".into() })
-                })
-                .collect::<Result<_, _>>()?,
-            None => (0..m)
-                .filter(|&j| {
-                    let n = semantic_name(&rig.markers[j]);
-                    n.contains("chin") || n.contains("jaw")
-                })
-                .collect(),
-        };
-        // The mouth line: between the upper and lower parts (and below the palate).
-        let split = {
-            let mean_y = |f: &dyn Fn(&str) -> bool| {
-                let ys: Vec<f64> =
-                    rig.markers.iter().filter(|mk| f(&semantic_name(mk))).map(|mk| f64::from(mk.site_m[1])).collect();
-                (!ys.is_empty()).then(|| ys.iter().sum::<f64>() / ys.len() as f64)
-            };
-            let not_jaw = |n: &str| !(n.contains("chin") || n.contains("jaw"));
-            opts
-                .mouth_line_y_m
-                .map(f64::from)
-                .or_else(|| mean_y(&|n| n.contains("corner")))
-                .or_else(|| mean_y(&|n| n.contains("lip")))
-                .or_else(|| mean_y(&not_jaw))
-                .or_else(|| mean_y(&|_| true))
-                .unwrap_or(0.0)
-        };
+        let jaw_ids = jaw_marker_ids(rig, opts)?;
+        let split = mouth_line_y_m(rig, opts);
         let jaw = (!jaw_ids.is_empty()).then(|| (jaw_ids.clone(), split));
         let mouth = tongue::Mouth::new(mesh, rig, split, &opts.tongue)?;
-
-        let radii: Vec<f64> = (0..m).map(|j| if jaw_ids.contains(&j) { radius.max(opts.jaw_support_radius_m) } else { radius }).collect();
-        // Per node: (marker, φ) for the markers whose support holds it.
-        let mut node_phi_start = vec![0u32; graph.nodes + 1];
-        let balls: Vec<Vec<(u32, f64)>> = sites.par_iter().zip(&radii).map(|(&s, &r)| graph.within(s, r)).collect();
-        for ball in &balls {
-            for &(node, _) in ball {
-                node_phi_start[node as usize + 1] += 1;
-            }
-        }
-        for i in 0..graph.nodes {
-            node_phi_start[i + 1] += node_phi_start[i];
-        }
-        let mut fill = node_phi_start.clone();
-        let mut node_phi = vec![(0u32, 0.0f64); node_phi_start[graph.nodes] as usize];
-        for (j, ball) in balls.iter().enumerate() {
-            for &(node, d) in ball {
-                node_phi[fill[node as usize] as usize] = (j as u32, wendland_c2(d, radii[j]));
-                fill[node as usize] += 1;
-            }
-        }
-        let phi_of = |node: u32| &node_phi[node_phi_start[node as usize] as usize..node_phi_start[node as usize + 1] as usize];
-
-        // The (augmented) system, in coordinates centred on the sites and scaled by R.
-        let centre = {
-            let mut c = [0.0; 3];
-            for &s in &sites {
-                for (ck, pk) in c.iter_mut().zip(graph.node_pos[s as usize]) {
-                    *ck += pk / m as f64;
-                }
-            }
-            c
-        };
-        let poly = |node: u32| -> [f64; 4] {
-            let p = graph.node_pos[node as usize];
-            [1.0, (p[0] - centre[0]) / radius, (p[1] - centre[1]) / radius, (p[2] - centre[2]) / radius]
-        };
-        let q = match opts.polynomial {
-            Polynomial::None => 0,
-            Polynomial::Constant => 1,
-            Polynomial::Linear => 4,
-        };
-        let size = m + q;
-        let mut a = DMatrix::<f64>::zeros(size, size);
-        for (i, &s) in sites.iter().enumerate() {
-            for &(j, f) in phi_of(s) {
-                a[(i, j as usize)] = f;
-            }
-            a[(i, i)] += opts.smoothing;
-            let p = poly(s);
-            for k in 0..q {
-                a[(i, m + k)] = p[k];
-                a[(m + k, i)] = p[k];
-            }
-        }
-        let svd = a.clone().svd(true, true);
-        let smax = svd.singular_values.max();
-        let smin = svd.singular_values.min();
-        let condition = smax / smin;
-        if !(condition.is_finite() && condition < 1e12) {
-            let why = if q == 4 { " (a linear part needs 4 or more markers not in one plane)" } else { "" };
-            return Err(DeformError::Solve(format!("the interpolation system is singular (condition {condition:.3e}){why}")));
-        }
-        let inv = svd.pseudo_inverse(0.0).map_err(|e| DeformError::Solve(e.to_string()))?;
-        // G = A⁻¹[:, ..m]: row r holds the coefficient of basis r per marker displacement.
-        let g: Vec<f64> = (0..size).flat_map(|r| (0..m).map(move |c| (r, c))).map(|(r, c)| inv[(r, c)]).collect();
-        let exact_sites = opts.smoothing == 0.0;
-        let thr = opts.weight_threshold;
-        let node_rows: Vec<Vec<(u32, f32)>> = (0..graph.nodes as u32)
-            .into_par_iter()
-            .map(|node| {
-                if let Some(i) = sites.iter().position(|&s| s == node).filter(|_| exact_sites) {
-                    return vec![(i as u32, 1.0)];
-                }
-                let phis = phi_of(node);
-                if phis.is_empty() && q == 0 {
-                    return Vec::new();
-                }
-                let mut w = [0.0f64; 64];
-                let mut wv = Vec::new();
-                let w: &mut [f64] = if m <= 64 {
-                    &mut w[..m]
-                } else {
-                    wv.resize(m, 0.0);
-                    &mut wv
-                };
-                for &(i, f) in phis {
-                    let row = &g[i as usize * m..(i as usize + 1) * m];
-                    for (acc, c) in w.iter_mut().zip(row) {
-                        *acc += f * c;
-                    }
-                }
-                let p = poly(node);
-                for k in 0..q {
-                    let row = &g[(m + k) * m..(m + k + 1) * m];
-                    for (acc, c) in w.iter_mut().zip(row) {
-                        *acc += p[k] * c;
-                    }
-                }
-                w.iter().enumerate().filter(|(_, v)| v.abs() as f32 >= thr && **v != 0.0).map(|(j, v)| (j as u32, *v as f32)).collect()
-            })
-            .collect();
-
-        // Primitives.
-        let skin_tree = KdTree::new(&skin.positions_m, 0..skin.positions_m.len() as u32);
+        let radii = support_radii_m(rig.len(), &jaw_ids, opts);
+        let phi = NodePhi::new(&graph, &sites, &radii);
+        let system = Solved::new(&graph, &sites, &phi, opts)?;
+        let node_rows = system.node_rows(&graph, &sites, &phi, opts);
+        let skin_rows = SkinRows { tree: KdTree::new(&skin.positions_m, 0..skin.positions_m.len() as u32), graph: &graph, rows: &node_rows };
+        let jaw_ref = jaw.as_ref().map(|(i, s)| (i.as_slice(), *s));
         let mut prims = Vec::with_capacity(mesh.primitives.len());
         for (pi, p) in mesh.primitives.iter().enumerate() {
-            let (mode, rows): (Option<PartMode>, Vec<Vec<(u32, f32)>>) = if pi == skin_i {
+            let (mode, rows) = if pi == skin_i {
                 (None, graph.node_of.iter().map(|&n| node_rows[n as usize].clone()).collect())
             } else {
                 let mode = opts.parts.iter().find(|(n, _)| *n == p.name).map(|(_, m)| *m).unwrap_or_else(|| PartMode::default_for(&p.name));
-                let nearest_row = |v: usize| -> &Vec<(u32, f32)> {
-                    let (s, _) = skin_tree.nearest(p.positions_m[v]).unwrap_or((0, 0.0));
-                    &node_rows[graph.node_of[s as usize] as usize]
-                };
-                let rows = match mode {
-                    PartMode::Still => vec![Vec::new(); p.vertex_count()],
-                    PartMode::Follow => (0..p.vertex_count()).map(|v| nearest_row(v).clone()).collect(),
-                    PartMode::Jaw if jaw.is_some() => {
-                        let (ids, split) = jaw.as_ref().map(|(i, s)| (i.as_slice(), *s)).unwrap_or((&[], 0.0));
-                        let comp = components(p);
-                        let ncomp = comp.iter().max().map_or(0, |c| c + 1);
-                        let mut cy = vec![0.0f64; ncomp];
-                        let mut count = vec![0usize; ncomp];
-                        for v in 0..p.vertex_count() {
-                            cy[comp[v]] += f64::from(p.positions_m[v][1]);
-                            count[comp[v]] += 1;
-                        }
-                        for c in 0..ncomp {
-                            cy[c] /= count[c].max(1) as f64;
-                        }
-                        let share = 1.0 / ids.len() as f32;
-                        (0..p.vertex_count())
-                            .map(|v| {
-                                let c = comp[v];
-                                let y = if (cy[c] - split).abs() >= JAW_RAMP_M { cy[c] } else { f64::from(p.positions_m[v][1]) };
-                                let alpha = jaw_fraction(y, split) as f32;
-                                if alpha * share < thr {
-                                    return Vec::new();
-                                }
-                                ids.iter().map(|&j| (j as u32, alpha * share)).collect()
-                            })
-                            .collect()
-                    }
-                    PartMode::Rigid | PartMode::Jaw => {
-                        let comp = components(p);
-                        let ncomp = comp.iter().max().map_or(0, |c| c + 1);
-                        let mut sum = vec![0.0f64; ncomp * m];
-                        let mut count = vec![0usize; ncomp];
-                        for v in 0..p.vertex_count() {
-                            count[comp[v]] += 1;
-                            for &(j, w) in nearest_row(v) {
-                                sum[comp[v] * m + j as usize] += f64::from(w);
-                            }
-                        }
-                        let comp_rows: Vec<Vec<(u32, f32)>> = (0..ncomp)
-                            .map(|c| {
-                                (0..m)
-                                    .map(|j| (j as u32, (sum[c * m + j] / count[c].max(1) as f64) as f32))
-                                    .filter(|(_, w)| w.abs() >= thr && *w != 0.0)
-                                    .collect()
-                            })
-                            .collect();
-                        comp.iter().map(|&c| comp_rows[c].clone()).collect()
-                    }
-                };
-                (Some(mode), rows)
+                (Some(mode), part_rows(p, mode, &skin_rows, jaw_ref, rig.len(), opts.weight_threshold))
             };
             let forced: &[u32] = match &mouth.tongue {
                 Some(t) if t.primitive == pi && !mouth.ties.is_empty() => &t.vertices,
@@ -540,16 +309,7 @@ impl Deformer {
             };
             prims.push(prim_deform(p, mode, rows, forced));
         }
-        let mut stats = DeformStats { condition, ..Default::default() };
-        for p in &prims {
-            stats.nonzeros += p.pairs.len();
-            for v in 0..p.neutral.len() {
-                let k = p.row(v).len();
-                stats.max_per_vertex = stats.max_per_vertex.max(k);
-                stats.moving_vertices += usize::from(k > 0);
-            }
-            stats.normal_vertices += p.dirty.len();
-        }
+        let mut stats = deform_stats(&prims, system.condition);
         stats.precompute_secs = t0.elapsed().as_secs_f64();
         Ok(Deformer { names: rig.markers.iter().map(|mk| mk.name.clone()).collect(), skin: skin_i, prims, stats, mouth })
     }
@@ -840,6 +600,334 @@ fn components(p: &Primitive) -> Vec<usize> {
         .collect()
 }
 
+/// The options' own checks (radii, smoothing, threshold).
+fn check_options(opts: &DeformOptions) -> Result<(), DeformError> {
+    if !(opts.support_radius_m > 0.0 && opts.support_radius_m.is_finite()) {
+        return Err(DeformError::Usage(format!("support radius {} m must be positive", opts.support_radius_m)));
+    }
+    if !(opts.smoothing >= 0.0 && opts.smoothing.is_finite()) {
+        return Err(DeformError::Usage(format!("smoothing {} must be ≥ 0", opts.smoothing)));
+    }
+    if !opts.jaw_support_radius_m.is_finite() {
+        return Err(DeformError::Usage(format!("jaw support radius {} m is not finite", opts.jaw_support_radius_m)));
+    }
+    if !(opts.weight_threshold >= 0.0 && opts.weight_threshold.is_finite()) {
+        return Err(DeformError::Usage(format!("weight threshold {} must be ≥ 0", opts.weight_threshold)));
+    }
+    Ok(())
+}
+
+/// A rig with markers, a valid mesh with vertices, and every part mode naming one of its primitives.
+fn check_mesh(mesh: &CpuMesh, rig: &Rig, opts: &DeformOptions) -> Result<(), DeformError> {
+    if rig.is_empty() {
+        return Err(DeformError::Usage("the rig has no markers".into()));
+    }
+    if mesh.primitives.iter().all(|p| p.positions_m.is_empty()) {
+        return Err(DeformError::Mesh("the mesh has no vertices".into()));
+    }
+    mesh.validate().map_err(|e| DeformError::Mesh(e.to_string()))?;
+    for (name, _) in &opts.parts {
+        if mesh.primitive(name).is_none() {
+            let have: Vec<&str> = mesh.primitives.iter().map(|p| p.name.as_str()).collect();
+            return Err(DeformError::Usage(format!("no primitive `{name}` for a part mode (the mesh has: {})", have.join(", "))));
+        }
+    }
+    Ok(())
+}
+
+/// The rig's skin primitive, once every marker's site is checked to be its vertex.
+fn rig_skin<'m>(mesh: &'m CpuMesh, rig: &Rig) -> Result<&'m Primitive, DeformError> {
+    let skin_i = rig.skin_primitive;
+    let skin = mesh.primitives.get(skin_i).ok_or_else(|| DeformError::Mesh(format!("the rig's skin primitive {skin_i} does not exist")))?;
+    for mk in &rig.markers {
+        let ok = skin.positions_m.get(mk.vertex).is_some_and(|p| *p == mk.site_m);
+        if !ok {
+            return Err(DeformError::Marker {
+                name: mk.name.clone(),
+                msg: format!("its site (vertex {} of primitive {skin_i}) is not on this mesh: the rig was built on another mesh", mk.vertex),
+            });
+        }
+    }
+    Ok(skin)
+}
+
+/// The graph node of each marker's site; two markers on one (welded) vertex are an error.
+fn distinct_sites(rig: &Rig, graph: &SurfaceGraph) -> Result<Vec<u32>, DeformError> {
+    let sites: Vec<u32> = rig.markers.iter().map(|mk| graph.node_of[mk.vertex]).collect();
+    for i in 0..sites.len() {
+        if let Some(j) = (0..i).find(|&j| sites[j] == sites[i]) {
+            return Err(DeformError::Marker {
+                name: rig.markers[i].name.clone(),
+                msg: format!("it sits on the same vertex as marker `{}`", rig.markers[j].name),
+            });
+        }
+    }
+    Ok(sites)
+}
+
+/// The markers [`PartMode::Jaw`] parts follow: the options' list, else
+/// every [`RigMarker::is_jaw`](super::rig::RigMarker::is_jaw) marker.
+fn jaw_marker_ids(rig: &Rig, opts: &DeformOptions) -> Result<Vec<usize>, DeformError> {
+    match &opts.jaw_markers {
+        Some(list) => list
+            .iter()
+            .map(|n| rig.marker_index(n).ok_or_else(|| DeformError::Marker { name: n.clone(), msg: "is a jaw marker but not in the rig".into() }))
+            .collect(),
+        None => Ok((0..rig.len()).filter(|&j| rig.markers[j].is_jaw()).collect()),
+    }
+}
+
+/// The mouth line (mesh y, metres), between the upper and lower parts (and
+/// below the palate): the options' value, else the mean site height of the
+/// lip corners, else of the lips, else of the markers that are not the jaw's, else of all.
+fn mouth_line_y_m(rig: &Rig, opts: &DeformOptions) -> f64 {
+    let mean_y = |f: &dyn Fn(&super::rig::RigMarker) -> bool| {
+        let ys: Vec<f64> = rig.markers.iter().filter(|mk| f(mk)).map(|mk| f64::from(mk.site_m[1])).collect();
+        (!ys.is_empty()).then(|| ys.iter().sum::<f64>() / ys.len() as f64)
+    };
+    opts.mouth_line_y_m
+        .map(f64::from)
+        .or_else(|| mean_y(&|mk| semantic_name(mk).contains("corner")))
+        .or_else(|| mean_y(&|mk| semantic_name(mk).contains("lip")))
+        .or_else(|| mean_y(&|mk| !mk.is_jaw()))
+        .or_else(|| mean_y(&|_| true))
+        .unwrap_or(0.0)
+}
+
+/// Per marker, its Wendland support radius: the jaw markers' is the larger of the two.
+fn support_radii_m(markers: usize, jaw_ids: &[usize], opts: &DeformOptions) -> Vec<f64> {
+    let radius = opts.support_radius_m;
+    (0..markers).map(|j| if jaw_ids.contains(&j) { radius.max(opts.jaw_support_radius_m) } else { radius }).collect()
+}
+
+/// Per graph node, (marker, φ) for the markers whose support holds it (CSR).
+struct NodePhi {
+    start: Vec<u32>,
+    phi: Vec<(u32, f64)>,
+}
+
+impl NodePhi {
+    fn new(graph: &SurfaceGraph, sites: &[u32], radii: &[f64]) -> NodePhi {
+        let mut start = vec![0u32; graph.nodes + 1];
+        let balls: Vec<Vec<(u32, f64)>> = sites.par_iter().zip(radii).map(|(&s, &r)| graph.within(s, r)).collect();
+        for ball in &balls {
+            for &(node, _) in ball {
+                start[node as usize + 1] += 1;
+            }
+        }
+        for i in 0..graph.nodes {
+            start[i + 1] += start[i];
+        }
+        let mut fill = start.clone();
+        let mut phi = vec![(0u32, 0.0f64); start[graph.nodes] as usize];
+        for (j, ball) in balls.iter().enumerate() {
+            for &(node, d) in ball {
+                phi[fill[node as usize] as usize] = (j as u32, wendland_c2(d, radii[j]));
+                fill[node as usize] += 1;
+            }
+        }
+        NodePhi { start, phi }
+    }
+
+    fn of(&self, node: u32) -> &[(u32, f64)] {
+        &self.phi[self.start[node as usize] as usize..self.start[node as usize + 1] as usize]
+    }
+}
+
+/// The solved (augmented) interpolation system, in coordinates centred on
+/// the sites and scaled by R: `g` = A⁻¹[:, ..m], whose row r holds the
+/// coefficient of basis r (m kernels, then q polynomial terms) per marker displacement.
+struct Solved {
+    g: Vec<f64>,
+    m: usize,
+    q: usize,
+    centre: [f64; 3],
+    radius: f64,
+    condition: f64,
+}
+
+impl Solved {
+    fn new(graph: &SurfaceGraph, sites: &[u32], phi: &NodePhi, opts: &DeformOptions) -> Result<Solved, DeformError> {
+        let m = sites.len();
+        let mut centre = [0.0; 3];
+        for &s in sites {
+            for (ck, pk) in centre.iter_mut().zip(graph.node_pos[s as usize]) {
+                *ck += pk / m as f64;
+            }
+        }
+        let q = match opts.polynomial {
+            Polynomial::None => 0,
+            Polynomial::Constant => 1,
+            Polynomial::Linear => 4,
+        };
+        let mut solved = Solved { g: Vec::new(), m, q, centre, radius: opts.support_radius_m, condition: 0.0 };
+        let size = m + q;
+        let mut a = DMatrix::<f64>::zeros(size, size);
+        for (i, &s) in sites.iter().enumerate() {
+            for &(j, f) in phi.of(s) {
+                a[(i, j as usize)] = f;
+            }
+            a[(i, i)] += opts.smoothing;
+            let p = solved.poly(graph, s);
+            for k in 0..q {
+                a[(i, m + k)] = p[k];
+                a[(m + k, i)] = p[k];
+            }
+        }
+        let svd = a.clone().svd(true, true);
+        let condition = svd.singular_values.max() / svd.singular_values.min();
+        if !(condition.is_finite() && condition < 1e12) {
+            let why = if q == 4 { " (a linear part needs 4 or more markers not in one plane)" } else { "" };
+            return Err(DeformError::Solve(format!("the interpolation system is singular (condition {condition:.3e}){why}")));
+        }
+        let inv = svd.pseudo_inverse(0.0).map_err(|e| DeformError::Solve(e.to_string()))?;
+        solved.g = (0..size).flat_map(|r| (0..m).map(move |c| (r, c))).map(|(r, c)| inv[(r, c)]).collect();
+        solved.condition = condition;
+        Ok(solved)
+    }
+
+    /// The polynomial basis `[1, x, y, z]` at a node (centred, scaled by R).
+    fn poly(&self, graph: &SurfaceGraph, node: u32) -> [f64; 4] {
+        let (p, c, r) = (graph.node_pos[node as usize], self.centre, self.radius);
+        [1.0, (p[0] - c[0]) / r, (p[1] - c[1]) / r, (p[2] - c[2]) / r]
+    }
+
+    /// The weights of every node: a site's own row is exactly its marker
+    /// when the interpolation is exact, else `φ(node) G + poly(node) G_poly`.
+    fn node_rows(&self, graph: &SurfaceGraph, sites: &[u32], phi: &NodePhi, opts: &DeformOptions) -> Vec<Vec<(u32, f32)>> {
+        let exact_sites = opts.smoothing == 0.0;
+        (0..graph.nodes as u32)
+            .into_par_iter()
+            .map(|node| match sites.iter().position(|&s| s == node).filter(|_| exact_sites) {
+                Some(i) => vec![(i as u32, 1.0)],
+                None => self.node_row(graph, phi, node, opts.weight_threshold),
+            })
+            .collect()
+    }
+
+    /// One node's weights by the formula, those with |w| under `thr` dropped.
+    fn node_row(&self, graph: &SurfaceGraph, phi: &NodePhi, node: u32, thr: f32) -> Vec<(u32, f32)> {
+        let (m, q) = (self.m, self.q);
+        let phis = phi.of(node);
+        if phis.is_empty() && q == 0 {
+            return Vec::new();
+        }
+        let mut w = [0.0f64; 64];
+        let mut wv = Vec::new();
+        let w: &mut [f64] = if m <= 64 {
+            &mut w[..m]
+        } else {
+            wv.resize(m, 0.0);
+            &mut wv
+        };
+        for &(i, f) in phis {
+            let row = &self.g[i as usize * m..(i as usize + 1) * m];
+            for (acc, c) in w.iter_mut().zip(row) {
+                *acc += f * c;
+            }
+        }
+        let p = self.poly(graph, node);
+        for k in 0..q {
+            let row = &self.g[(m + k) * m..(m + k + 1) * m];
+            for (acc, c) in w.iter_mut().zip(row) {
+                *acc += p[k] * c;
+            }
+        }
+        w.iter().enumerate().filter(|(_, v)| v.abs() as f32 >= thr && **v != 0.0).map(|(j, v)| (j as u32, *v as f32)).collect()
+    }
+}
+
+/// The skin's weights, looked up by nearest skin vertex.
+struct SkinRows<'a> {
+    tree: KdTree,
+    graph: &'a SurfaceGraph,
+    rows: &'a [Vec<(u32, f32)>],
+}
+
+impl SkinRows<'_> {
+    fn nearest(&self, p: [f32; 3]) -> &Vec<(u32, f32)> {
+        let (s, _) = self.tree.nearest(p).unwrap_or((0, 0.0));
+        &self.rows[self.graph.node_of[s as usize] as usize]
+    }
+}
+
+/// The weight rows of a primitive other than the skin, by its mode;
+/// `jaw` is (jaw marker ids, mouth line y) when the rig has jaw markers.
+fn part_rows(p: &Primitive, mode: PartMode, skin: &SkinRows, jaw: Option<(&[usize], f64)>, m: usize, thr: f32) -> Vec<Vec<(u32, f32)>> {
+    match (mode, jaw) {
+        (PartMode::Still, _) => vec![Vec::new(); p.vertex_count()],
+        (PartMode::Follow, _) => p.positions_m.iter().map(|&q| skin.nearest(q).clone()).collect(),
+        (PartMode::Jaw, Some((ids, split))) => jaw_rows(p, ids, split, thr),
+        (PartMode::Rigid | PartMode::Jaw, _) => rigid_rows(p, skin, m, thr),
+    }
+}
+
+/// [`PartMode::Jaw`]: per vertex, an equal share of `jaw_fraction` of its
+/// component's centroid height (of its own height when the centroid is within the ramp).
+fn jaw_rows(p: &Primitive, ids: &[usize], split: f64, thr: f32) -> Vec<Vec<(u32, f32)>> {
+    let comp = components(p);
+    let ncomp = comp.iter().max().map_or(0, |c| c + 1);
+    let mut cy = vec![0.0f64; ncomp];
+    let mut count = vec![0usize; ncomp];
+    for v in 0..p.vertex_count() {
+        cy[comp[v]] += f64::from(p.positions_m[v][1]);
+        count[comp[v]] += 1;
+    }
+    for c in 0..ncomp {
+        cy[c] /= count[c].max(1) as f64;
+    }
+    let share = 1.0 / ids.len() as f32;
+    (0..p.vertex_count())
+        .map(|v| {
+            let c = comp[v];
+            let y = if (cy[c] - split).abs() >= JAW_RAMP_M { cy[c] } else { f64::from(p.positions_m[v][1]) };
+            let alpha = jaw_fraction(y, split) as f32;
+            if alpha * share < thr {
+                return Vec::new();
+            }
+            ids.iter().map(|&j| (j as u32, alpha * share)).collect()
+        })
+        .collect()
+}
+
+/// [`PartMode::Rigid`]: each component takes the mean of its vertices' nearest-skin rows.
+fn rigid_rows(p: &Primitive, skin: &SkinRows, m: usize, thr: f32) -> Vec<Vec<(u32, f32)>> {
+    let comp = components(p);
+    let ncomp = comp.iter().max().map_or(0, |c| c + 1);
+    let mut sum = vec![0.0f64; ncomp * m];
+    let mut count = vec![0usize; ncomp];
+    for v in 0..p.vertex_count() {
+        count[comp[v]] += 1;
+        for &(j, w) in skin.nearest(p.positions_m[v]) {
+            sum[comp[v] * m + j as usize] += f64::from(w);
+        }
+    }
+    let comp_rows: Vec<Vec<(u32, f32)>> = (0..ncomp)
+        .map(|c| {
+            (0..m)
+                .map(|j| (j as u32, (sum[c * m + j] / count[c].max(1) as f64) as f32))
+                .filter(|(_, w)| w.abs() >= thr && *w != 0.0)
+                .collect()
+        })
+        .collect();
+    comp.iter().map(|&c| comp_rows[c].clone()).collect()
+}
+
+/// Nonzeros, influences per vertex, moving and normal vertices of the primitives.
+fn deform_stats(prims: &[PrimDeform], condition: f64) -> DeformStats {
+    let mut stats = DeformStats { condition, ..Default::default() };
+    for p in prims {
+        stats.nonzeros += p.pairs.len();
+        for v in 0..p.neutral.len() {
+            let k = p.row(v).len();
+            stats.max_per_vertex = stats.max_per_vertex.max(k);
+            stats.moving_vertices += usize::from(k > 0);
+        }
+        stats.normal_vertices += p.dirty.len();
+    }
+    stats
+}
+
 /// CSR rows and the normal-update tables of one primitive.
 /// `forced`: vertices whose normals are recomputed whatever their rows (the tongue).
 fn prim_deform(p: &Primitive, mode: Option<PartMode>, rows: Vec<Vec<(u32, f32)>>, forced: &[u32]) -> PrimDeform {
@@ -910,5 +998,87 @@ fn prim_deform(p: &Primitive, mode: Option<PartMode>, rows: Vec<Vec<(u32, f32)>>
         dirty_tri_start,
         dirty_tris,
         dirty_n0,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mesh::default_face;
+    use crate::mesh::rig::{MarkerLayout, RigOptions};
+
+    /// A rig of the synthetic face on the named landmarks-file markers.
+    fn face_rig(names: &[&str]) -> (CpuMesh, Rig) {
+        let (mesh, lm) = default_face::load().unwrap();
+        let names: Vec<String> = names.iter().map(|s| s.to_string()).collect();
+        let neutral: Vec<[f64; 3]> = names.iter().map(|n| lm.marker(n).unwrap().position_m.map(|v| f64::from(v) * 1000.0)).collect();
+        let columns = (0..names.len()).map(|k| [3 * k, 3 * k + 1, 3 * k + 2]).collect();
+        let layout = MarkerLayout::new(names.clone(), columns, 3 * names.len(), Some("mm")).unwrap();
+        let rig = Rig::new(&layout, &neutral, &mesh, Some(&lm), &RigOptions::default()).unwrap();
+        (mesh, rig)
+    }
+
+    const NAMES: [&str; 5] = ["upper_lip_center", "lower_lip_center", "lip_corner_left", "lip_corner_right", "chin_lower"];
+
+    /// The jaw markers are the chin's; the mouth line is the corners' mean
+    /// height unless given; an unknown jaw marker is an error naming it.
+    #[test]
+    fn jaw_markers_and_mouth_line() {
+        let (_, rig) = face_rig(&NAMES);
+        let opts = DeformOptions::default();
+        assert_eq!(jaw_marker_ids(&rig, &opts).unwrap(), vec![4]);
+        let corners = (f64::from(rig.markers[2].site_m[1]) + f64::from(rig.markers[3].site_m[1])) / 2.0;
+        assert!((mouth_line_y_m(&rig, &opts) - corners).abs() < 1e-12);
+        let given = DeformOptions { mouth_line_y_m: Some(0.25), ..Default::default() };
+        assert_eq!(mouth_line_y_m(&rig, &given), 0.25);
+        let (_, lips) = face_rig(&NAMES[..2]);
+        let lip_mean = (f64::from(lips.markers[0].site_m[1]) + f64::from(lips.markers[1].site_m[1])) / 2.0;
+        assert!((mouth_line_y_m(&lips, &opts) - lip_mean).abs() < 1e-12);
+        let unknown = DeformOptions { jaw_markers: Some(vec!["nope".into()]), ..Default::default() };
+        assert!(matches!(jaw_marker_ids(&rig, &unknown), Err(DeformError::Marker { name, .. }) if name == "nope"));
+        let radii = support_radii_m(5, &[4], &opts);
+        assert_eq!(radii, vec![0.035, 0.035, 0.035, 0.035, 0.06]);
+    }
+
+    /// Analytic: the interpolant reproduces the displacements at the sites,
+    /// so the formula's weights at site i are the unit vector e_i; and every
+    /// site holds its own kernel at distance 0 (φ = 1).
+    #[test]
+    fn weights_at_the_sites_are_unit_vectors() {
+        let (mesh, rig) = face_rig(&NAMES);
+        let skin = &mesh.primitives[rig.skin_primitive];
+        let graph = SurfaceGraph::new(&skin.positions_m, &skin.indices);
+        let opts = DeformOptions::default();
+        let sites = distinct_sites(&rig, &graph).unwrap();
+        let phi = NodePhi::new(&graph, &sites, &support_radii_m(rig.len(), &[4], &opts));
+        let solved = Solved::new(&graph, &sites, &phi, &opts).unwrap();
+        for (i, &s) in sites.iter().enumerate() {
+            assert!(phi.of(s).contains(&(i as u32, 1.0)));
+            let row = solved.node_row(&graph, &phi, s, 0.0);
+            for j in 0..rig.len() {
+                let w = row.iter().find(|(k, _)| *k as usize == j).map_or(0.0, |p| p.1);
+                let want = if i == j { 1.0 } else { 0.0 };
+                assert!((w - want).abs() < 1e-4, "site {i}, marker {j}: {w}");
+            }
+        }
+        assert!(solved.condition >= 1.0);
+    }
+
+    /// A part well below the mouth line follows the jaw markers in equal
+    /// shares; one well above stays; one within the ramp goes per vertex.
+    #[test]
+    fn jaw_rows_split_at_the_mouth_line() {
+        let tri = |y: f32| [[0.0, y, 0.0], [0.01, y, 0.0], [0.0, y + 0.001, 0.0]];
+        let mut positions_m: Vec<[f32; 3]> = Vec::new();
+        for y in [-0.02, 0.02] {
+            positions_m.extend(tri(y));
+        }
+        let p = Primitive { positions_m, indices: vec![0, 1, 2, 3, 4, 5], ..Default::default() };
+        let rows = jaw_rows(&p, &[1, 3], 0.0, 1e-4);
+        for v in 0..3 {
+            assert_eq!(rows[v], vec![(1, 0.5), (3, 0.5)]);
+            assert!(rows[v + 3].is_empty());
+        }
+        assert_eq!(jaw_fraction(0.0, 0.0), 0.5);
     }
 }
