@@ -402,13 +402,7 @@ impl Importer<'_> {
 
     fn primitive(&mut self, p: &json::Primitive, world: &Mat4, _label: &str) -> Result<Primitive, String> {
         let mode = p.mode.unwrap_or(4);
-        if mode < 4 {
-            let name = ["points", "lines", "line loop", "line strip"][mode as usize];
-            return Err(format!("mode {mode} ({name}) is not a triangle primitive; only triangle meshes can be read"));
-        }
-        if mode > 6 {
-            return Err(format!("mode {mode} is not a glTF primitive mode"));
-        }
+        check_mode(mode)?;
         let pos_index = *p.attributes.get("POSITION").ok_or("no POSITION attribute")?;
         let pos = self.accessor(pos_index, "POSITION", &["VEC3"])?;
         let n = pos.count();
@@ -416,44 +410,47 @@ impl Importer<'_> {
         if self.vertices > self.limits.max_vertices {
             return Err(format!("more than {} vertices in all", self.limits.max_vertices));
         }
-        let vec3 = |d: &AccessorData| -> Vec<[f64; 3]> { (0..d.count()).map(|i| [d.values[3 * i], d.values[3 * i + 1], d.values[3 * i + 2]]).collect() };
-        let check_count = |d: &AccessorData, what: &str| -> Result<(), String> {
-            if d.count() != n { Err(format!("{what} has {} elements, POSITION has {n}", d.count())) } else { Ok(()) }
-        };
-        let positions = vec3(&pos);
-        let normals = match p.attributes.get("NORMAL") {
-            Some(&i) => {
-                let d = self.accessor(i, "NORMAL", &["VEC3"])?;
-                check_count(&d, "NORMAL")?;
-                Some(vec3(&d))
+        let positions = vec3_elements(&pos);
+        let normals = self.attribute(p, "NORMAL", &["VEC3"], n)?.map(|d| vec3_elements(&d));
+        let uvs = self.attribute(p, "TEXCOORD_0", &["VEC2"], n)?.map(|d| (0..n).map(|i| [d.values[2 * i] as f32, d.values[2 * i + 1] as f32]).collect());
+        let colors = self.attribute(p, "COLOR_0", &["VEC3", "VEC4"], n)?.map(|d| rgba_elements(&d));
+        let mut indices = triangle_list(mode, self.raw_indices(p, n)?)?;
+        self.triangles += indices.len() / 3;
+        if self.triangles > self.limits.max_triangles {
+            return Err(format!("more than {} triangles in all", self.limits.max_triangles));
+        }
+        let targets = self.targets(p, n, normals.is_some())?;
+        // Apply the node transform.
+        let node = NodeTransform::new(world)?;
+        let positions_m: Vec<[f32; 3]> = positions.iter().map(|&v| to_f32(node.point(v))).collect();
+        if let Some(k) = positions_m.iter().position(|v| v.iter().any(|x| !x.is_finite())) {
+            return Err(format!("POSITION {k} is not finite"));
+        }
+        if node.det < 0.0 {
+            for t in indices.chunks_exact_mut(3) {
+                t.swap(1, 2);
             }
-            None => None,
+        }
+        let out_normals = match &normals {
+            Some(ns) => ns.iter().map(|&v| normalize_or(to_f32(node.normal(v)), [0.0, 0.0, 1.0])).collect(),
+            None => smooth_normals(&positions_m, &indices),
         };
-        let uvs = match p.attributes.get("TEXCOORD_0") {
-            Some(&i) => {
-                let d = self.accessor(i, "TEXCOORD_0", &["VEC2"])?;
-                check_count(&d, "TEXCOORD_0")?;
-                Some((0..n).map(|i| [d.values[2 * i] as f32, d.values[2 * i + 1] as f32]).collect::<Vec<_>>())
-            }
-            None => None,
-        };
-        let colors = match p.attributes.get("COLOR_0") {
-            Some(&i) => {
-                let d = self.accessor(i, "COLOR_0", &["VEC3", "VEC4"])?;
-                check_count(&d, "COLOR_0")?;
-                let c = d.components;
-                Some(
-                    (0..n)
-                        .map(|i| {
-                            let e = d.element(i);
-                            [e[0] as f32, e[1] as f32, e[2] as f32, if c == 4 { e[3] as f32 } else { 1.0 }]
-                        })
-                        .collect::<Vec<_>>(),
-                )
-            }
-            None => None,
-        };
-        let raw_indices: Vec<u32> = match p.indices {
+        let targets = targets.into_iter().map(|(dp, dn)| node.target(&dp, dn.as_deref(), normals.as_deref())).collect();
+        let material = self.material(p.material)?;
+        Ok(Primitive { name: String::new(), positions_m, normals: out_normals, uvs, colors, indices, material, targets })
+    }
+
+    /// An optional vertex attribute, checked to have one element per vertex.
+    fn attribute(&self, p: &json::Primitive, what: &str, types: &[&str], n: usize) -> Result<Option<AccessorData>, String> {
+        let Some(&i) = p.attributes.get(what) else { return Ok(None) };
+        let d = self.accessor(i, what, types)?;
+        check_count(&d, what, n)?;
+        Ok(Some(d))
+    }
+
+    /// The primitive's indices (unsigned integers, each below `n`), or 0..n without an accessor.
+    fn raw_indices(&self, p: &json::Primitive, n: usize) -> Result<Vec<u32>, String> {
+        let raw: Vec<u32> = match p.indices {
             Some(i) => {
                 let acc = self.root.accessors.get(i).ok_or_else(|| format!("indices: accessor {i} does not exist"))?;
                 if !matches!(acc.component_type, 5121 | 5123 | 5125) || acc.normalized {
@@ -464,23 +461,14 @@ impl Importer<'_> {
             }
             None => (0..n as u32).collect(),
         };
-        if let Some(k) = raw_indices.iter().position(|&v| v as usize >= n) {
-            return Err(format!("index {k} = {} is out of range ({n} vertices)", raw_indices[k]));
+        if let Some(k) = raw.iter().position(|&v| v as usize >= n) {
+            return Err(format!("index {k} = {} is out of range ({n} vertices)", raw[k]));
         }
-        let mut indices = match mode {
-            4 => {
-                if raw_indices.len() % 3 != 0 {
-                    return Err(format!("{} triangle indices is not a multiple of 3", raw_indices.len()));
-                }
-                raw_indices
-            }
-            5 => strip_to_list(&raw_indices),
-            _ => fan_to_list(&raw_indices),
-        };
-        self.triangles += indices.len() / 3;
-        if self.triangles > self.limits.max_triangles {
-            return Err(format!("more than {} triangles in all", self.limits.max_triangles));
-        }
+        Ok(raw)
+    }
+
+    /// The morph targets' (position, normal) deltas, file space, within the delta budget.
+    fn targets(&mut self, p: &json::Primitive, n: usize, has_normals: bool) -> Result<Vec<RawTarget>, String> {
         self.deltas = self.deltas.saturating_add(n.saturating_mul(p.targets.len()));
         if self.deltas > self.limits.max_morph_deltas {
             return Err(format!(
@@ -491,35 +479,102 @@ impl Importer<'_> {
         }
         let mut targets = Vec::with_capacity(p.targets.len());
         for (ti, t) in p.targets.iter().enumerate() {
+            let read = |i: usize, what: String| -> Result<Vec<[f64; 3]>, String> {
+                let d = self.accessor(i, &what, &["VEC3"])?;
+                check_count(&d, &what, n)?;
+                Ok(vec3_elements(&d))
+            };
             let dp = match t.get("POSITION") {
-                Some(&i) => {
-                    let d = self.accessor(i, &format!("target {ti} POSITION"), &["VEC3"])?;
-                    check_count(&d, &format!("target {ti} POSITION"))?;
-                    vec3(&d)
-                }
+                Some(&i) => read(i, format!("target {ti} POSITION"))?,
                 None => vec![[0.0; 3]; n],
             };
-            let dn = match (t.get("NORMAL"), &normals) {
-                (Some(&i), Some(_)) => {
-                    let d = self.accessor(i, &format!("target {ti} NORMAL"), &["VEC3"])?;
-                    check_count(&d, &format!("target {ti} NORMAL"))?;
-                    Some(vec3(&d))
-                }
-                _ => None,
+            let dn = match t.get("NORMAL").filter(|_| has_normals) {
+                Some(&i) => Some(read(i, format!("target {ti} NORMAL"))?),
+                None => None,
             };
             targets.push((dp, dn));
         }
+        Ok(targets)
+    }
 
-        // Apply the node transform.
-        let identity = *world == IDENTITY;
-        let lin = |v: [f64; 3]| -> [f64; 3] {
-            [0, 1, 2].map(|r| world[r] * v[0] + world[4 + r] * v[1] + world[8 + r] * v[2])
-        };
-        let aff = |v: [f64; 3]| -> [f64; 3] {
-            let l = lin(v);
-            [l[0] + world[12], l[1] + world[13], l[2] + world[14]]
-        };
-        // Normal matrix: cofactor of the linear part (inverse-transpose up to scale).
+    fn material(&self, index: Option<usize>) -> Result<Material, String> {
+        let Some(i) = index else { return Ok(Material { name: "default".into(), ..Material::default() }) };
+        let m = self.root.materials.get(i).ok_or_else(|| format!("material {i} does not exist"))?;
+        let pbr = m.pbr_metallic_roughness.as_ref();
+        Ok(Material {
+            name: m.name.clone().unwrap_or_else(|| format!("material{i}")),
+            base_color: pbr.and_then(|p| p.base_color_factor).unwrap_or([1.0; 4]),
+            roughness: pbr.and_then(|p| p.roughness_factor).unwrap_or(1.0),
+            metallic: pbr.and_then(|p| p.metallic_factor).unwrap_or(1.0),
+            double_sided: m.double_sided,
+        })
+    }
+}
+
+/// A morph target's position and (optional) normal deltas as read.
+type RawTarget = (Vec<[f64; 3]>, Option<Vec<[f64; 3]>>);
+
+/// Only the triangle modes (4 list, 5 strip, 6 fan) can be read.
+fn check_mode(mode: u32) -> Result<(), String> {
+    if mode < 4 {
+        let name = ["points", "lines", "line loop", "line strip"][mode as usize];
+        return Err(format!("mode {mode} ({name}) is not a triangle primitive; only triangle meshes can be read"));
+    }
+    if mode > 6 {
+        return Err(format!("mode {mode} is not a glTF primitive mode"));
+    }
+    Ok(())
+}
+
+fn check_count(d: &AccessorData, what: &str, n: usize) -> Result<(), String> {
+    if d.count() != n { Err(format!("{what} has {} elements, POSITION has {n}", d.count())) } else { Ok(()) }
+}
+
+fn vec3_elements(d: &AccessorData) -> Vec<[f64; 3]> {
+    (0..d.count()).map(|i| [d.values[3 * i], d.values[3 * i + 1], d.values[3 * i + 2]]).collect()
+}
+
+/// RGB or RGBA colours as RGBA (alpha 1 for RGB).
+fn rgba_elements(d: &AccessorData) -> Vec<[f32; 4]> {
+    let c = d.components;
+    (0..d.count())
+        .map(|i| {
+            let e = d.element(i);
+            [e[0] as f32, e[1] as f32, e[2] as f32, if c == 4 { e[3] as f32 } else { 1.0 }]
+        })
+        .collect()
+}
+
+/// A triangle list from the indices of a list (a multiple of 3), strip or fan.
+fn triangle_list(mode: u32, raw: Vec<u32>) -> Result<Vec<u32>, String> {
+    match mode {
+        4 => {
+            if raw.len() % 3 != 0 {
+                return Err(format!("{} triangle indices is not a multiple of 3", raw.len()));
+            }
+            Ok(raw)
+        }
+        5 => Ok(strip_to_list(&raw)),
+        _ => Ok(fan_to_list(&raw)),
+    }
+}
+
+fn to_f32(v: [f64; 3]) -> [f32; 3] {
+    v.map(|x| x as f32)
+}
+
+/// A node's world matrix applied to points, directions and normals (by the
+/// cofactor of its linear part: the inverse-transpose up to scale, its sign
+/// kept so normals stay outward under a mirror).
+struct NodeTransform {
+    world: Mat4,
+    identity: bool,
+    cof: [[f64; 3]; 3],
+    det: f64,
+}
+
+impl NodeTransform {
+    fn new(world: &Mat4) -> Result<NodeTransform, String> {
         let m = |r: usize, c: usize| world[c * 4 + r];
         let cof = [
             [m(1, 1) * m(2, 2) - m(1, 2) * m(2, 1), m(1, 2) * m(2, 0) - m(1, 0) * m(2, 2), m(1, 0) * m(2, 1) - m(1, 1) * m(2, 0)],
@@ -530,71 +585,63 @@ impl Importer<'_> {
         if det.abs() < 1e-30 {
             return Err("node transform is singular (zero scale)".into());
         }
-        let sign = det.signum();
-        let nrm = |v: [f64; 3]| -> [f64; 3] {
-            let r = [0, 1, 2].map(|i| sign * (cof[i][0] * v[0] + cof[i][1] * v[1] + cof[i][2] * v[2]));
-            let l = (r[0] * r[0] + r[1] * r[1] + r[2] * r[2]).sqrt();
-            if l > 0.0 { r.map(|x| x / l) } else { [0.0, 0.0, 1.0] }
-        };
-        let to32 = |v: [f64; 3]| v.map(|x| x as f32);
-        let positions_m: Vec<[f32; 3]> = positions.iter().map(|&v| to32(if identity { v } else { aff(v) })).collect();
-        if let Some(k) = positions_m.iter().position(|v| v.iter().any(|x| !x.is_finite())) {
-            return Err(format!("POSITION {k} is not finite"));
+        Ok(NodeTransform { world: *world, identity: *world == IDENTITY, cof, det })
+    }
+
+    /// The linear part (for directions and position deltas).
+    fn linear(&self, v: [f64; 3]) -> [f64; 3] {
+        if self.identity {
+            return v;
         }
-        if det < 0.0 {
-            for t in indices.chunks_exact_mut(3) {
-                t.swap(1, 2);
-            }
+        let w = &self.world;
+        [0, 1, 2].map(|r| w[r] * v[0] + w[4 + r] * v[1] + w[8 + r] * v[2])
+    }
+
+    fn point(&self, v: [f64; 3]) -> [f64; 3] {
+        if self.identity {
+            return v;
         }
-        let out_normals = match &normals {
-            Some(ns) => ns
-                .iter()
-                .map(|&v| {
-                    let v = if identity { v } else { nrm(v) };
-                    normalize_or(to32(v), [0.0, 0.0, 1.0])
-                })
-                .collect(),
-            None => smooth_normals(&positions_m, &indices),
+        let l = self.linear(v);
+        [l[0] + self.world[12], l[1] + self.world[13], l[2] + self.world[14]]
+    }
+
+    /// A transformed normal, unit length (+z for a zero one); as given for the identity.
+    fn normal(&self, v: [f64; 3]) -> [f64; 3] {
+        if self.identity {
+            return v;
+        }
+        self.unit_normal(v)
+    }
+
+    fn unit_normal(&self, v: [f64; 3]) -> [f64; 3] {
+        let (cof, sign) = (&self.cof, self.det.signum());
+        let r = [0, 1, 2].map(|i| sign * (cof[i][0] * v[0] + cof[i][1] * v[1] + cof[i][2] * v[2]));
+        let l = (r[0] * r[0] + r[1] * r[1] + r[2] * r[2]).sqrt();
+        if l > 0.0 { r.map(|x| x / l) } else { [0.0, 0.0, 1.0] }
+    }
+
+    /// A morph target in world space: position deltas by the linear part,
+    /// normal deltas as the change of the transformed (unit) normal.
+    fn target(&self, dp: &[[f64; 3]], dn: Option<&[[f64; 3]]>, normals: Option<&[[f64; 3]]>) -> MorphTarget {
+        let position_deltas_m = dp.iter().map(|&d| to_f32(self.linear(d))).collect();
+        let normal_deltas = match (dn, normals) {
+            (Some(dn), Some(ns)) => Some(
+                dn.iter()
+                    .zip(ns)
+                    .map(|(&d, &n0)| {
+                        if self.identity {
+                            to_f32(d)
+                        } else {
+                            let a = self.unit_normal(n0);
+                            let b = self.unit_normal([n0[0] + d[0], n0[1] + d[1], n0[2] + d[2]]);
+                            to_f32([b[0] - a[0], b[1] - a[1], b[2] - a[2]])
+                        }
+                    })
+                    .collect(),
+            ),
+            _ => None,
         };
-        let targets = targets
-            .into_iter()
-            .map(|(dp, dn)| {
-                let position_deltas_m = dp.iter().map(|&d| to32(if identity { d } else { lin(d) })).collect();
-                let normal_deltas = match (dn, &normals) {
-                    (Some(dn), Some(ns)) => Some(
-                        dn.iter()
-                            .zip(ns)
-                            .map(|(&d, &n0)| {
-                                if identity {
-                                    to32(d)
-                                } else {
-                                    let a = nrm(n0);
-                                    let b = nrm([n0[0] + d[0], n0[1] + d[1], n0[2] + d[2]]);
-                                    to32([b[0] - a[0], b[1] - a[1], b[2] - a[2]])
-                                }
-                            })
-                            .collect(),
-                    ),
-                    _ => None,
-                };
-                MorphTarget { position_deltas_m, normal_deltas }
-            })
-            .collect();
-        let material = match p.material {
-            Some(i) => {
-                let m = self.root.materials.get(i).ok_or_else(|| format!("material {i} does not exist"))?;
-                let pbr = m.pbr_metallic_roughness.as_ref();
-                Material {
-                    name: m.name.clone().unwrap_or_else(|| format!("material{i}")),
-                    base_color: pbr.and_then(|p| p.base_color_factor).unwrap_or([1.0; 4]),
-                    roughness: pbr.and_then(|p| p.roughness_factor).unwrap_or(1.0),
-                    metallic: pbr.and_then(|p| p.metallic_factor).unwrap_or(1.0),
-                    double_sided: m.double_sided,
-                }
-            }
-            None => Material { name: "default".into(), ..Material::default() },
-        };
-        Ok(Primitive { name: String::new(), positions_m, normals: out_normals, uvs, colors, indices, material, targets })
+        MorphTarget { position_deltas_m, normal_deltas }
     }
 }
 
@@ -656,6 +703,37 @@ pub(crate) fn bin_path_for(gltf: &Path) -> PathBuf {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn close(a: [f64; 3], b: [f64; 3]) -> bool {
+        (0..3).all(|k| (a[k] - b[k]).abs() < 1e-12)
+    }
+
+    /// Analytic: normals go by the inverse transpose (a stretch in x tilts
+    /// a 45° normal towards y), stay outward under a mirror, and a zero scale is refused.
+    #[test]
+    fn node_transform_of_points_and_normals() {
+        let mut m = IDENTITY;
+        m[0] = 2.0;
+        m[12] = 1.0;
+        let t = NodeTransform::new(&m).unwrap();
+        assert!(close(t.point([1.0, 1.0, 1.0]), [3.0, 1.0, 1.0]));
+        assert!(close(t.linear([1.0, 1.0, 1.0]), [2.0, 1.0, 1.0]));
+        let s = 1.0 / 2f64.sqrt();
+        let r5 = 1.0 / 5f64.sqrt();
+        assert!(close(t.normal([s, s, 0.0]), [r5, 2.0 * r5, 0.0]));
+        let mut mirror = IDENTITY;
+        mirror[0] = -1.0;
+        let t = NodeTransform::new(&mirror).unwrap();
+        assert!(t.det < 0.0);
+        assert!(close(t.normal([1.0, 0.0, 0.0]), [-1.0, 0.0, 0.0]));
+        assert!(close(t.normal([0.0, 0.0, 1.0]), [0.0, 0.0, 1.0]));
+        let mut flat = IDENTITY;
+        flat[10] = 0.0;
+        assert!(NodeTransform::new(&flat).is_err());
+        assert_eq!(triangle_list(5, vec![0, 1, 2, 3]).unwrap().len(), 6);
+        assert!(triangle_list(4, vec![0, 1]).is_err());
+        assert!(check_mode(1).unwrap_err().contains("lines"));
+    }
 
     use serde_json::json;
 
