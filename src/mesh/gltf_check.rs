@@ -194,43 +194,10 @@ impl Checker<'_> {
         }
         let elem = json::element_size(&a.type_, a.component_type).unwrap_or(comps * csize);
         if let Some(vi) = a.buffer_view {
-            match root.buffer_views.get(vi) {
-                None => self.error(format!("{what}.bufferView {vi} does not exist")),
-                Some(v) => {
-                    if a.byte_offset % csize as u64 != 0 {
-                        self.error(format!("{what}.byteOffset {} is not a multiple of the component size {csize}", a.byte_offset));
-                    }
-                    if (v.byte_offset + a.byte_offset) % csize as u64 != 0 {
-                        self.error(format!("{what}: data starts at buffer byte {}, not aligned to {csize}", v.byte_offset + a.byte_offset));
-                    }
-                    let stride = v.byte_stride.unwrap_or(elem as u64);
-                    if stride < elem as u64 {
-                        self.error(format!("{what}: bufferView {vi} stride {stride} is smaller than an element ({elem} bytes)"));
-                    }
-                    let end = (a.count - 1).saturating_mul(stride).saturating_add(elem as u64).saturating_add(a.byte_offset);
-                    if end > v.byte_length {
-                        self.error(format!(
-                            "{what}: {} elements end at byte {end} of bufferView {vi}, which has {} bytes",
-                            a.count, v.byte_length
-                        ));
-                    }
-                }
-            }
+            self.accessor_extent(a, &what, vi, csize, elem);
         }
         if let Some(sp) = &a.sparse {
-            if sp.count == 0 || sp.count > a.count {
-                self.error(format!("{what}.sparse.count {} must be in 1..={}", sp.count, a.count));
-            }
-            for (k, vi) in [("indices", sp.indices.buffer_view), ("values", sp.values.buffer_view)] {
-                match root.buffer_views.get(vi) {
-                    None => self.error(format!("{what}.sparse.{k}.bufferView {vi} does not exist")),
-                    Some(v) => {
-                        if v.byte_stride.is_some() || v.target.is_some() {
-                            self.error(format!("{what}.sparse.{k}: bufferView {vi} must have neither byteStride nor target"));
-                        }
-                    }
-                }
-            }
+            self.accessor_sparse(a, sp, &what);
         }
         // Decode to check extents, sparse indices and min/max against the data.
         let Some(decoded) = self.decode(i, &what) else { return };
@@ -243,33 +210,78 @@ impl Checker<'_> {
                     self.error(format!("{what}: cannot be read: {e}"));
                 }
             }
-            Ok(d) => {
-                let f32_tol = |x: f64| 1e-6 * x.abs().max(1e-3);
-                for k in 0..comps {
-                    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-                    for e in 0..d.count() {
-                        let v = d.values[e * comps + k];
-                        if !v.is_finite() {
-                            self.error(format!("{what}: element {e} component {k} is not finite"));
-                            return;
-                        }
-                        lo = lo.min(v);
-                        hi = hi.max(v);
+            Ok(d) => self.accessor_values(a, &d, comps, &what),
+        }
+    }
+
+    /// The accessor's elements lie, aligned, inside its buffer view.
+    fn accessor_extent(&mut self, a: &json::Accessor, what: &str, vi: usize, csize: usize, elem: usize) {
+        let root = self.root;
+        let Some(v) = root.buffer_views.get(vi) else {
+            self.error(format!("{what}.bufferView {vi} does not exist"));
+            return;
+        };
+        if a.byte_offset % csize as u64 != 0 {
+            self.error(format!("{what}.byteOffset {} is not a multiple of the component size {csize}", a.byte_offset));
+        }
+        if (v.byte_offset + a.byte_offset) % csize as u64 != 0 {
+            self.error(format!("{what}: data starts at buffer byte {}, not aligned to {csize}", v.byte_offset + a.byte_offset));
+        }
+        let stride = v.byte_stride.unwrap_or(elem as u64);
+        if stride < elem as u64 {
+            self.error(format!("{what}: bufferView {vi} stride {stride} is smaller than an element ({elem} bytes)"));
+        }
+        let end = (a.count - 1).saturating_mul(stride).saturating_add(elem as u64).saturating_add(a.byte_offset);
+        if end > v.byte_length {
+            self.error(format!("{what}: {} elements end at byte {end} of bufferView {vi}, which has {} bytes", a.count, v.byte_length));
+        }
+    }
+
+    /// A sparse accessor's count and buffer views.
+    fn accessor_sparse(&mut self, a: &json::Accessor, sp: &json::Sparse, what: &str) {
+        let root = self.root;
+        if sp.count == 0 || sp.count > a.count {
+            self.error(format!("{what}.sparse.count {} must be in 1..={}", sp.count, a.count));
+        }
+        for (k, vi) in [("indices", sp.indices.buffer_view), ("values", sp.values.buffer_view)] {
+            match root.buffer_views.get(vi) {
+                None => self.error(format!("{what}.sparse.{k}.bufferView {vi} does not exist")),
+                Some(v) => {
+                    if v.byte_stride.is_some() || v.target.is_some() {
+                        self.error(format!("{what}.sparse.{k}: bufferView {vi} must have neither byteStride nor target"));
                     }
-                    if let Some(m) = a.min.as_ref().and_then(|m| m.get(k)) {
-                        if lo < m - f32_tol(*m) {
-                            self.error(format!("{what}: component {k} has value {lo} below min {m}"));
-                        } else if lo > m + f32_tol(*m) {
-                            self.error(format!("{what}: min[{k}] = {m} but the smallest value is {lo}"));
-                        }
-                    }
-                    if let Some(m) = a.max.as_ref().and_then(|m| m.get(k)) {
-                        if hi > m + f32_tol(*m) {
-                            self.error(format!("{what}: component {k} has value {hi} above max {m}"));
-                        } else if hi < m - f32_tol(*m) {
-                            self.error(format!("{what}: max[{k}] = {m} but the largest value is {hi}"));
-                        }
-                    }
+                }
+            }
+        }
+    }
+
+    /// The decoded values are finite and match the accessor's min and max
+    /// (to f32 precision); stops at the first value that is not finite.
+    fn accessor_values(&mut self, a: &json::Accessor, d: &json::AccessorData, comps: usize, what: &str) {
+        let f32_tol = |x: f64| 1e-6 * x.abs().max(1e-3);
+        for k in 0..comps {
+            let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+            for e in 0..d.count() {
+                let v = d.values[e * comps + k];
+                if !v.is_finite() {
+                    self.error(format!("{what}: element {e} component {k} is not finite"));
+                    return;
+                }
+                lo = lo.min(v);
+                hi = hi.max(v);
+            }
+            if let Some(m) = a.min.as_ref().and_then(|m| m.get(k)) {
+                if lo < m - f32_tol(*m) {
+                    self.error(format!("{what}: component {k} has value {lo} below min {m}"));
+                } else if lo > m + f32_tol(*m) {
+                    self.error(format!("{what}: min[{k}] = {m} but the smallest value is {lo}"));
+                }
+            }
+            if let Some(m) = a.max.as_ref().and_then(|m| m.get(k)) {
+                if hi > m + f32_tol(*m) {
+                    self.error(format!("{what}: component {k} has value {hi} above max {m}"));
+                } else if hi < m - f32_tol(*m) {
+                    self.error(format!("{what}: max[{k}] = {m} but the largest value is {hi}"));
                 }
             }
         }
@@ -317,124 +329,150 @@ impl Checker<'_> {
         let root = self.root;
         self.r.meshes = root.meshes.len();
         for (mi, mesh) in root.meshes.iter().enumerate() {
-            if mesh.primitives.is_empty() {
-                self.error(format!("meshes[{mi}] has no primitives"));
-            }
-            let n_targets = mesh.primitives.first().map_or(0, |p| p.targets.len());
-            if mi == 0 {
-                self.r.targets = n_targets;
-            }
-            if let Some(w) = &mesh.weights {
-                if w.len() != n_targets {
-                    self.error(format!("meshes[{mi}].weights has {} values for {n_targets} morph targets", w.len()));
-                }
-            }
-            match self.value["meshes"][mi].get("extras").and_then(|e| e.get("targetNames")) {
-                None if n_targets > 0 => self.warn(format!("meshes[{mi}] has {n_targets} morph targets but no extras.targetNames")),
-                None => {}
-                Some(Value::Array(names)) => {
-                    if names.len() != n_targets {
-                        self.error(format!("meshes[{mi}].extras.targetNames has {} names for {n_targets} targets", names.len()));
-                    }
-                    if names.iter().any(|n| !n.is_string()) {
-                        self.error(format!("meshes[{mi}].extras.targetNames holds something other than strings"));
-                    }
-                }
-                Some(_) => self.error(format!("meshes[{mi}].extras.targetNames is not an array")),
-            }
+            let n_targets = self.mesh_header(mi, mesh);
             for (pi, p) in mesh.primitives.iter().enumerate() {
                 self.r.primitives += 1;
-                let what = format!("meshes[{mi}].primitives[{pi}]");
-                let mode = p.mode.unwrap_or(4);
-                if mode > 6 {
-                    self.error(format!("{what}.mode {mode} is not valid"));
+                self.primitive(&format!("meshes[{mi}].primitives[{pi}]"), p, n_targets);
+            }
+        }
+    }
+
+    /// A mesh's primitives, weights and target names; its morph target count (primitive 0's).
+    fn mesh_header(&mut self, mi: usize, mesh: &json::Mesh) -> usize {
+        if mesh.primitives.is_empty() {
+            self.error(format!("meshes[{mi}] has no primitives"));
+        }
+        let n_targets = mesh.primitives.first().map_or(0, |p| p.targets.len());
+        if mi == 0 {
+            self.r.targets = n_targets;
+        }
+        if let Some(w) = &mesh.weights {
+            if w.len() != n_targets {
+                self.error(format!("meshes[{mi}].weights has {} values for {n_targets} morph targets", w.len()));
+            }
+        }
+        match self.value["meshes"][mi].get("extras").and_then(|e| e.get("targetNames")) {
+            None if n_targets > 0 => self.warn(format!("meshes[{mi}] has {n_targets} morph targets but no extras.targetNames")),
+            None => {}
+            Some(Value::Array(names)) => {
+                if names.len() != n_targets {
+                    self.error(format!("meshes[{mi}].extras.targetNames has {} names for {n_targets} targets", names.len()));
                 }
-                if let Some(m) = p.material {
-                    if m >= root.materials.len() {
-                        self.error(format!("{what}.material {m} does not exist"));
-                    }
+                if names.iter().any(|n| !n.is_string()) {
+                    self.error(format!("meshes[{mi}].extras.targetNames holds something other than strings"));
                 }
-                if p.targets.len() != n_targets {
-                    self.error(format!("{what} has {} morph targets, primitive 0 has {n_targets}", p.targets.len()));
-                }
-                let Some(&pos) = p.attributes.get("POSITION") else {
-                    self.error(format!("{what} has no POSITION"));
-                    continue;
-                };
-                let Some(count) = self.attribute(&format!("{what}.POSITION"), pos, &["VEC3"], &[5126], Use::Vertex) else {
-                    continue;
-                };
-                self.r.vertices += count as usize;
-                let a = &root.accessors[pos];
-                if a.min.is_none() || a.max.is_none() {
-                    self.error(format!("{what}.POSITION: accessor {pos} must have min and max"));
-                }
-                for (name, &ai) in &p.attributes {
-                    let w = format!("{what}.{name}");
-                    let c = match name.as_str() {
-                        "POSITION" => continue,
-                        "NORMAL" => self.attribute(&w, ai, &["VEC3"], &[5126], Use::Vertex),
-                        "TANGENT" => self.attribute(&w, ai, &["VEC4"], &[5126], Use::Vertex),
-                        n if n.starts_with("TEXCOORD_") => self.attribute(&w, ai, &["VEC2"], &[5126, 5121, 5123], Use::Vertex),
-                        n if n.starts_with("COLOR_") => self.attribute(&w, ai, &["VEC3", "VEC4"], &[5126, 5121, 5123], Use::Vertex),
-                        n if n.starts_with("JOINTS_") => self.attribute(&w, ai, &["VEC4"], &[5121, 5123], Use::Vertex),
-                        n if n.starts_with("WEIGHTS_") => self.attribute(&w, ai, &["VEC4"], &[5126, 5121, 5123], Use::Vertex),
-                        n if n.starts_with('_') => self.attribute(&w, ai, &["SCALAR", "VEC2", "VEC3", "VEC4"], &[5120, 5121, 5122, 5123, 5125, 5126], Use::Vertex),
-                        _ => {
-                            self.error(format!("{w}: unknown attribute semantic (application ones start with `_`)"));
-                            None
-                        }
-                    };
-                    if let Some(c) = c {
-                        if c != count {
-                            self.error(format!("{w} has {c} elements, POSITION has {count}"));
-                        }
-                        let acc = &root.accessors[ai];
-                        if matches!(acc.component_type, 5121 | 5123) && !acc.normalized && (name.starts_with("TEXCOORD_") || name.starts_with("COLOR_")) {
-                            self.error(format!("{w}: integer {} must be normalized", name));
-                        }
-                    }
-                }
-                if let Some(ii) = p.indices {
-                    if let Some(c) = self.attribute(&format!("{what}.indices"), ii, &["SCALAR"], &[5121, 5123, 5125], Use::Index) {
-                        if mode == 4 && c % 3 != 0 {
-                            self.error(format!("{what}.indices: {c} is not a multiple of 3 for triangles"));
-                        }
-                        let ct = root.accessors[ii].component_type;
-                        if let Some(Ok(d)) = self.decode(ii, &format!("{what}.indices")) {
-                            let restart = match ct {
-                                5121 => 255.0,
-                                5123 => 65535.0,
-                                _ => 4294967295.0,
-                            };
-                            if let Some(k) = d.values.iter().position(|&v| v >= count as f64) {
-                                self.error(format!("{what}.indices[{k}] = {} is not below the vertex count {count}", d.values[k]));
-                            }
-                            if d.values.contains(&restart) {
-                                self.error(format!("{what}.indices holds the primitive-restart value {restart}"));
-                            }
-                        }
-                    }
-                } else if mode == 4 && count % 3 != 0 {
-                    self.error(format!("{what}: {count} vertices without indices is not a multiple of 3"));
-                }
-                for (ti, t) in p.targets.iter().enumerate() {
-                    for (name, &ai) in t {
-                        let w = format!("{what}.targets[{ti}].{name}");
-                        let types: &[&str] = if name == "TANGENT" { &["VEC3"] } else { &["VEC3", "VEC2", "VEC4"] };
-                        if let Some(c) = self.attribute(&w, ai, types, &[5126, 5120, 5122], Use::Vertex) {
-                            if c != count {
-                                self.error(format!("{w} has {c} elements, POSITION has {count}"));
-                            }
-                        }
-                        if name == "POSITION" {
-                            let a = &root.accessors[ai.min(root.accessors.len().saturating_sub(1))];
-                            if ai < root.accessors.len() && (a.min.is_none() || a.max.is_none()) {
-                                self.warn(format!("{w}: accessor {ai} has no min/max"));
-                            }
-                        }
-                    }
-                }
+            }
+            Some(_) => self.error(format!("meshes[{mi}].extras.targetNames is not an array")),
+        }
+        n_targets
+    }
+
+    /// One primitive: mode, material, target count, then its accessors.
+    fn primitive(&mut self, what: &str, p: &json::Primitive, n_targets: usize) {
+        let root = self.root;
+        let mode = p.mode.unwrap_or(4);
+        if mode > 6 {
+            self.error(format!("{what}.mode {mode} is not valid"));
+        }
+        if let Some(m) = p.material {
+            if m >= root.materials.len() {
+                self.error(format!("{what}.material {m} does not exist"));
+            }
+        }
+        if p.targets.len() != n_targets {
+            self.error(format!("{what} has {} morph targets, primitive 0 has {n_targets}", p.targets.len()));
+        }
+        let Some(&pos) = p.attributes.get("POSITION") else {
+            self.error(format!("{what} has no POSITION"));
+            return;
+        };
+        let Some(count) = self.attribute(&format!("{what}.POSITION"), pos, &["VEC3"], &[5126], Use::Vertex) else {
+            return;
+        };
+        self.r.vertices += count as usize;
+        let a = &root.accessors[pos];
+        if a.min.is_none() || a.max.is_none() {
+            self.error(format!("{what}.POSITION: accessor {pos} must have min and max"));
+        }
+        for (name, &ai) in &p.attributes {
+            self.vertex_attribute(what, name, ai, count);
+        }
+        match p.indices {
+            Some(ii) => self.indices(what, ii, mode, count),
+            None if mode == 4 && count % 3 != 0 => self.error(format!("{what}: {count} vertices without indices is not a multiple of 3")),
+            None => {}
+        }
+        for (ti, t) in p.targets.iter().enumerate() {
+            for (name, &ai) in t {
+                self.target_attribute(&format!("{what}.targets[{ti}].{name}"), name, ai, count);
+            }
+        }
+    }
+
+    /// A vertex attribute other than POSITION: its types by semantic, its count, normalised integers.
+    fn vertex_attribute(&mut self, what: &str, name: &str, ai: usize, count: u64) {
+        let root = self.root;
+        let w = format!("{what}.{name}");
+        let c = match name {
+            "POSITION" => return,
+            "NORMAL" => self.attribute(&w, ai, &["VEC3"], &[5126], Use::Vertex),
+            "TANGENT" => self.attribute(&w, ai, &["VEC4"], &[5126], Use::Vertex),
+            n if n.starts_with("TEXCOORD_") => self.attribute(&w, ai, &["VEC2"], &[5126, 5121, 5123], Use::Vertex),
+            n if n.starts_with("COLOR_") => self.attribute(&w, ai, &["VEC3", "VEC4"], &[5126, 5121, 5123], Use::Vertex),
+            n if n.starts_with("JOINTS_") => self.attribute(&w, ai, &["VEC4"], &[5121, 5123], Use::Vertex),
+            n if n.starts_with("WEIGHTS_") => self.attribute(&w, ai, &["VEC4"], &[5126, 5121, 5123], Use::Vertex),
+            n if n.starts_with('_') => self.attribute(&w, ai, &["SCALAR", "VEC2", "VEC3", "VEC4"], &[5120, 5121, 5122, 5123, 5125, 5126], Use::Vertex),
+            _ => {
+                self.error(format!("{w}: unknown attribute semantic (application ones start with `_`)"));
+                None
+            }
+        };
+        if let Some(c) = c {
+            if c != count {
+                self.error(format!("{w} has {c} elements, POSITION has {count}"));
+            }
+            let acc = &root.accessors[ai];
+            if matches!(acc.component_type, 5121 | 5123) && !acc.normalized && (name.starts_with("TEXCOORD_") || name.starts_with("COLOR_")) {
+                self.error(format!("{w}: integer {} must be normalized", name));
+            }
+        }
+    }
+
+    /// The indices: a multiple of 3 for triangles, each below the vertex count, no restart value.
+    fn indices(&mut self, what: &str, ii: usize, mode: u32, count: u64) {
+        let Some(c) = self.attribute(&format!("{what}.indices"), ii, &["SCALAR"], &[5121, 5123, 5125], Use::Index) else { return };
+        if mode == 4 && c % 3 != 0 {
+            self.error(format!("{what}.indices: {c} is not a multiple of 3 for triangles"));
+        }
+        let ct = self.root.accessors[ii].component_type;
+        if let Some(Ok(d)) = self.decode(ii, &format!("{what}.indices")) {
+            let restart = match ct {
+                5121 => 255.0,
+                5123 => 65535.0,
+                _ => 4294967295.0,
+            };
+            if let Some(k) = d.values.iter().position(|&v| v >= count as f64) {
+                self.error(format!("{what}.indices[{k}] = {} is not below the vertex count {count}", d.values[k]));
+            }
+            if d.values.contains(&restart) {
+                self.error(format!("{what}.indices holds the primitive-restart value {restart}"));
+            }
+        }
+    }
+
+    /// A morph target attribute (`w` names it): types, count, and min/max on POSITION.
+    fn target_attribute(&mut self, w: &str, name: &str, ai: usize, count: u64) {
+        let root = self.root;
+        let types: &[&str] = if name == "TANGENT" { &["VEC3"] } else { &["VEC3", "VEC2", "VEC4"] };
+        if let Some(c) = self.attribute(w, ai, types, &[5126, 5120, 5122], Use::Vertex) {
+            if c != count {
+                self.error(format!("{w} has {c} elements, POSITION has {count}"));
+            }
+        }
+        if name == "POSITION" {
+            let a = &root.accessors[ai.min(root.accessors.len().saturating_sub(1))];
+            if ai < root.accessors.len() && (a.min.is_none() || a.max.is_none()) {
+                self.warn(format!("{w}: accessor {ai} has no min/max"));
             }
         }
     }

@@ -345,90 +345,103 @@ impl CpuMesh {
     /// arrays as long as `positions_m`, indices a multiple of 3 and in range,
     /// one target per target name, default weights one per name.
     pub fn validate(&self) -> Result<(), MeshError> {
-        let bad = |msg: String| Err(MeshError::Invalid(msg));
+        self.validate_targets_names().map_err(MeshError::Invalid)?;
+        for (pi, p) in self.primitives.iter().enumerate() {
+            let name = format!("primitive {pi} ({})", p.name);
+            validate_vertices(&name, p).map_err(MeshError::Invalid)?;
+            validate_targets(&name, p, &self.target_names).map_err(MeshError::Invalid)?;
+        }
+        Ok(())
+    }
+
+    /// Default weights one per target name, finite; no name twice.
+    fn validate_targets_names(&self) -> Result<(), String> {
         if self.default_weights.len() != self.target_names.len() {
-            return bad(format!(
-                "{} default weights for {} morph targets",
-                self.default_weights.len(),
-                self.target_names.len()
-            ));
+            return Err(format!("{} default weights for {} morph targets", self.default_weights.len(), self.target_names.len()));
         }
         if let Some((i, w)) = self.default_weights.iter().enumerate().find(|(_, w)| !w.is_finite()) {
-            return bad(format!("default weight {i} is {w}"));
+            return Err(format!("default weight {i} is {w}"));
         }
         let mut seen = std::collections::BTreeSet::new();
         for n in &self.target_names {
             if !seen.insert(n) {
-                return bad(format!("morph target name `{n}` appears twice"));
-            }
-        }
-        for (pi, p) in self.primitives.iter().enumerate() {
-            let name = format!("primitive {pi} ({})", p.name);
-            let n = p.positions_m.len();
-            if n == 0 {
-                return bad(format!("{name} has no vertices"));
-            }
-            if n > u32::MAX as usize {
-                return bad(format!("{name} has more than 2^32 vertices"));
-            }
-            if p.normals.len() != n {
-                return bad(format!("{name}: {} normals for {n} vertices", p.normals.len()));
-            }
-            if let Some(uv) = &p.uvs {
-                if uv.len() != n {
-                    return bad(format!("{name}: {} UVs for {n} vertices", uv.len()));
-                }
-                if uv.iter().flatten().any(|v| !v.is_finite()) {
-                    return bad(format!("{name}: a UV is not finite"));
-                }
-            }
-            if let Some(c) = &p.colors {
-                if c.len() != n {
-                    return bad(format!("{name}: {} colours for {n} vertices", c.len()));
-                }
-                if c.iter().flatten().any(|v| !v.is_finite()) {
-                    return bad(format!("{name}: a colour is not finite"));
-                }
-            }
-            if let Some(v) = p.positions_m.iter().position(|q| q.iter().any(|x| !x.is_finite())) {
-                return bad(format!("{name}: position of vertex {v} is not finite"));
-            }
-            if let Some(v) = p.normals.iter().position(|q| q.iter().any(|x| !x.is_finite())) {
-                return bad(format!("{name}: normal of vertex {v} is not finite"));
-            }
-            if p.indices.len() % 3 != 0 {
-                return bad(format!("{name}: {} indices is not a multiple of 3", p.indices.len()));
-            }
-            if let Some(i) = p.indices.iter().position(|&i| i as usize >= n) {
-                return bad(format!("{name}: index {i} = {} is out of range ({n} vertices)", p.indices[i]));
-            }
-            let m = [p.material.roughness, p.material.metallic];
-            if p.material.base_color.iter().chain(&m).any(|v| !v.is_finite()) {
-                return bad(format!("{name}: material factors are not finite"));
-            }
-            if p.targets.len() != self.target_names.len() {
-                return bad(format!("{name}: {} morph targets, the mesh names {}", p.targets.len(), self.target_names.len()));
-            }
-            for (ti, t) in p.targets.iter().enumerate() {
-                let tn = &self.target_names[ti];
-                if t.position_deltas_m.len() != n {
-                    return bad(format!("{name}, target {tn}: {} position deltas for {n} vertices", t.position_deltas_m.len()));
-                }
-                if t.position_deltas_m.iter().flatten().any(|v| !v.is_finite()) {
-                    return bad(format!("{name}, target {tn}: a position delta is not finite"));
-                }
-                if let Some(nd) = &t.normal_deltas {
-                    if nd.len() != n {
-                        return bad(format!("{name}, target {tn}: {} normal deltas for {n} vertices", nd.len()));
-                    }
-                    if nd.iter().flatten().any(|v| !v.is_finite()) {
-                        return bad(format!("{name}, target {tn}: a normal delta is not finite"));
-                    }
-                }
+                return Err(format!("morph target name `{n}` appears twice"));
             }
         }
         Ok(())
     }
+}
+
+/// A primitive's vertex arrays (as many as positions, finite), indices and material factors.
+fn validate_vertices(name: &str, p: &Primitive) -> Result<(), String> {
+    let n = p.positions_m.len();
+    if n == 0 {
+        return Err(format!("{name} has no vertices"));
+    }
+    if n > u32::MAX as usize {
+        return Err(format!("{name} has more than 2^32 vertices"));
+    }
+    if p.normals.len() != n {
+        return Err(format!("{name}: {} normals for {n} vertices", p.normals.len()));
+    }
+    if let Some(uv) = &p.uvs {
+        if uv.len() != n {
+            return Err(format!("{name}: {} UVs for {n} vertices", uv.len()));
+        }
+        if uv.iter().flatten().any(|v| !v.is_finite()) {
+            return Err(format!("{name}: a UV is not finite"));
+        }
+    }
+    if let Some(c) = &p.colors {
+        if c.len() != n {
+            return Err(format!("{name}: {} colours for {n} vertices", c.len()));
+        }
+        if c.iter().flatten().any(|v| !v.is_finite()) {
+            return Err(format!("{name}: a colour is not finite"));
+        }
+    }
+    if let Some(v) = p.positions_m.iter().position(|q| q.iter().any(|x| !x.is_finite())) {
+        return Err(format!("{name}: position of vertex {v} is not finite"));
+    }
+    if let Some(v) = p.normals.iter().position(|q| q.iter().any(|x| !x.is_finite())) {
+        return Err(format!("{name}: normal of vertex {v} is not finite"));
+    }
+    if p.indices.len() % 3 != 0 {
+        return Err(format!("{name}: {} indices is not a multiple of 3", p.indices.len()));
+    }
+    if let Some(i) = p.indices.iter().position(|&i| i as usize >= n) {
+        return Err(format!("{name}: index {i} = {} is out of range ({n} vertices)", p.indices[i]));
+    }
+    let m = [p.material.roughness, p.material.metallic];
+    if p.material.base_color.iter().chain(&m).any(|v| !v.is_finite()) {
+        return Err(format!("{name}: material factors are not finite"));
+    }
+    Ok(())
+}
+
+/// One target per name, each with a finite delta per vertex.
+fn validate_targets(name: &str, p: &Primitive, target_names: &[String]) -> Result<(), String> {
+    let n = p.positions_m.len();
+    if p.targets.len() != target_names.len() {
+        return Err(format!("{name}: {} morph targets, the mesh names {}", p.targets.len(), target_names.len()));
+    }
+    for (t, tn) in p.targets.iter().zip(target_names) {
+        if t.position_deltas_m.len() != n {
+            return Err(format!("{name}, target {tn}: {} position deltas for {n} vertices", t.position_deltas_m.len()));
+        }
+        if t.position_deltas_m.iter().flatten().any(|v| !v.is_finite()) {
+            return Err(format!("{name}, target {tn}: a position delta is not finite"));
+        }
+        if let Some(nd) = &t.normal_deltas {
+            if nd.len() != n {
+                return Err(format!("{name}, target {tn}: {} normal deltas for {n} vertices", nd.len()));
+            }
+            if nd.iter().flatten().any(|v| !v.is_finite()) {
+                return Err(format!("{name}, target {tn}: a normal delta is not finite"));
+            }
+        }
+    }
+    Ok(())
 }
 
 /// Smooth area-weighted normals of a triangle list (see [`Primitive::compute_normals`]).

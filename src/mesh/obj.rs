@@ -92,18 +92,20 @@ fn parse_floats<const N: usize>(words: &[&str], path: &Path, line: usize, what: 
     Ok(out)
 }
 
+/// A face corner as written: v, vt, vn (1-based, negative = relative).
+type RawCorner = (i64, Option<i64>, Option<i64>);
+/// (line, corners as written, material, counts of v / vt / vn so far)
+type RawFace = (usize, Vec<RawCorner>, usize, [usize; 3]);
+
 /// Parses OBJ text; `path` names it in errors.
 pub fn parse_obj(text: &str, path: &Path) -> Result<ObjData, MeshError> {
     let mut d = ObjData::default();
     let mut material = 0usize;
     let mut colors_ok = true;
-    // (line, corners as written, material, counts of v / vt / vn so far)
-    type RawFace = (usize, Vec<(i64, Option<i64>, Option<i64>)>, usize, [usize; 3]);
     let mut raw_faces: Vec<RawFace> = Vec::new();
     let mut material_index: HashMap<String, usize> = HashMap::new();
     for (i, raw_line) in text.lines().enumerate() {
         let line = i + 1;
-        let bad = |msg: String| MeshError::Obj { path: path.to_path_buf(), line, msg };
         let content = raw_line.split('#').next().unwrap_or("").trim();
         if content.is_empty() {
             continue;
@@ -113,64 +115,20 @@ pub fn parse_obj(text: &str, path: &Path) -> Result<ObjData, MeshError> {
         let rest: Vec<&str> = words.collect();
         match key {
             "v" => {
-                let p = parse_floats::<3>(&rest, path, line, "v", true)?;
-                d.positions.push(p);
+                d.positions.push(parse_floats::<3>(&rest, path, line, "v", true)?);
                 if rest.len() >= 6 {
-                    let c = parse_floats::<3>(&rest[3..], path, line, "v colour", true)?;
-                    d.colors.push(c);
+                    d.colors.push(parse_floats::<3>(&rest[3..], path, line, "v colour", true)?);
                 } else {
                     colors_ok = false;
                 }
             }
-            "vt" => {
-                let t = parse_floats::<2>(&rest, path, line, "vt", true)?;
-                d.uvs.push(t);
-            }
+            "vt" => d.uvs.push(parse_floats::<2>(&rest, path, line, "vt", true)?),
             "vn" => d.normals.push(parse_floats::<3>(&rest, path, line, "vn", false)?),
             "f" => {
-                if rest.len() < 3 {
-                    return Err(bad(format!("a face needs at least 3 corners, found {}", rest.len())));
-                }
-                let mut corners = Vec::with_capacity(rest.len());
-                for w in &rest {
-                    let parts: Vec<&str> = w.split('/').collect();
-                    if parts.len() > 3 {
-                        return Err(bad(format!("face corner `{w}` has more than v/vt/vn")));
-                    }
-                    let num = |s: &str, what: &str| -> Result<Option<i64>, MeshError> {
-                        if s.is_empty() {
-                            return Ok(None);
-                        }
-                        let v: i64 = s.parse().map_err(|_| bad(format!("face corner `{w}`: {what} index `{s}` is not an integer")))?;
-                        if v == 0 {
-                            return Err(bad(format!("face corner `{w}`: {what} index 0 (OBJ indices start at 1)")));
-                        }
-                        Ok(Some(v))
-                    };
-                    let v = num(parts[0], "vertex")?.ok_or_else(|| bad(format!("face corner `{w}` has no vertex index")))?;
-                    let vt = match parts.get(1) {
-                        Some(s) => num(s, "texture")?,
-                        None => None,
-                    };
-                    let vn = match parts.get(2) {
-                        Some(s) => num(s, "normal")?,
-                        None => None,
-                    };
-                    corners.push((v, vt, vn));
-                }
+                let corners = parse_face(&rest, &|msg| MeshError::Obj { path: path.to_path_buf(), line, msg })?;
                 raw_faces.push((line, corners, material, [d.positions.len(), d.uvs.len(), d.normals.len()]));
             }
-            "usemtl" => {
-                let name = rest.join(" ");
-                material = match material_index.get(&name) {
-                    Some(&i) => i,
-                    None => {
-                        material_index.insert(name.clone(), d.materials.len());
-                        d.materials.push(name);
-                        d.materials.len() - 1
-                    }
-                };
-            }
+            "usemtl" => material = material_id(&mut material_index, &mut d.materials, rest.join(" ")),
             _ => {}
         }
     }
@@ -182,25 +140,79 @@ pub fn parse_obj(text: &str, path: &Path) -> Result<ObjData, MeshError> {
     }
     let totals = [d.positions.len(), d.uvs.len(), d.normals.len()];
     for (line, corners, mat, counts) in raw_faces {
-        let bad = |msg: String| MeshError::Obj { path: path.to_path_buf(), line, msg };
-        let resolve = |i: i64, k: usize, what: &str| -> Result<usize, MeshError> {
-            let idx = if i > 0 { i - 1 } else { counts[k] as i64 + i };
-            if idx < 0 || idx as usize >= totals[k] {
-                return Err(bad(format!("{what} index {i} is out of range ({} defined)", if i > 0 { totals[k] } else { counts[k] })));
-            }
-            Ok(idx as usize)
-        };
-        let mut cs = Vec::with_capacity(corners.len());
-        for (v, vt, vn) in corners {
-            cs.push(Corner {
-                v: resolve(v, 0, "vertex")?,
-                vt: vt.map(|t| resolve(t, 1, "texture")).transpose()?,
-                vn: vn.map(|n| resolve(n, 2, "normal")).transpose()?,
-            });
-        }
+        let cs = resolve_face(corners, counts, totals, &|msg| MeshError::Obj { path: path.to_path_buf(), line, msg })?;
         d.faces.push((line, cs, mat));
     }
     Ok(d)
+}
+
+/// The index of material `name`, added to `materials` when new.
+fn material_id(index: &mut HashMap<String, usize>, materials: &mut Vec<String>, name: String) -> usize {
+    match index.get(&name) {
+        Some(&i) => i,
+        None => {
+            index.insert(name.clone(), materials.len());
+            materials.push(name);
+            materials.len() - 1
+        }
+    }
+}
+
+/// The corners of an `f` line (3 or more `v`, `v/vt`, `v//vn` or `v/vt/vn`).
+fn parse_face(words: &[&str], bad: &dyn Fn(String) -> MeshError) -> Result<Vec<RawCorner>, MeshError> {
+    if words.len() < 3 {
+        return Err(bad(format!("a face needs at least 3 corners, found {}", words.len())));
+    }
+    let mut corners = Vec::with_capacity(words.len());
+    for w in words {
+        let parts: Vec<&str> = w.split('/').collect();
+        if parts.len() > 3 {
+            return Err(bad(format!("face corner `{w}` has more than v/vt/vn")));
+        }
+        let num = |s: &str, what: &str| -> Result<Option<i64>, MeshError> {
+            if s.is_empty() {
+                return Ok(None);
+            }
+            let v: i64 = s.parse().map_err(|_| bad(format!("face corner `{w}`: {what} index `{s}` is not an integer")))?;
+            if v == 0 {
+                return Err(bad(format!("face corner `{w}`: {what} index 0 (OBJ indices start at 1)")));
+            }
+            Ok(Some(v))
+        };
+        let v = num(parts[0], "vertex")?.ok_or_else(|| bad(format!("face corner `{w}` has no vertex index")))?;
+        let vt = match parts.get(1) {
+            Some(s) => num(s, "texture")?,
+            None => None,
+        };
+        let vn = match parts.get(2) {
+            Some(s) => num(s, "normal")?,
+            None => None,
+        };
+        corners.push((v, vt, vn));
+    }
+    Ok(corners)
+}
+
+/// 0-based corners: positive indices count from the file's start, negative
+/// ones back from `counts` (the v / vt / vn defined before the face); each
+/// must be below `totals`.
+fn resolve_face(corners: Vec<RawCorner>, counts: [usize; 3], totals: [usize; 3], bad: &dyn Fn(String) -> MeshError) -> Result<Vec<Corner>, MeshError> {
+    let resolve = |i: i64, k: usize, what: &str| -> Result<usize, MeshError> {
+        let idx = if i > 0 { i - 1 } else { counts[k] as i64 + i };
+        if idx < 0 || idx as usize >= totals[k] {
+            return Err(bad(format!("{what} index {i} is out of range ({} defined)", if i > 0 { totals[k] } else { counts[k] })));
+        }
+        Ok(idx as usize)
+    };
+    let mut cs = Vec::with_capacity(corners.len());
+    for (v, vt, vn) in corners {
+        cs.push(Corner {
+            v: resolve(v, 0, "vertex")?,
+            vt: vt.map(|t| resolve(t, 1, "texture")).transpose()?,
+            vn: vn.map(|n| resolve(n, 2, "normal")).transpose()?,
+        });
+    }
+    Ok(cs)
 }
 
 /// Reads and parses an OBJ file.
@@ -258,13 +270,15 @@ fn build_mesh(base: &ObjData, shapes: &[ObjData], target_names: Vec<String>, sca
         .flat_map(|(_, c, _)| (1..c.len() - 1).flat_map(move |i| [c[0].v as u32, c[i].v as u32, c[i + 1].v as u32]))
         .collect();
     let neutral32: Vec<[f32; 3]> = base.positions.iter().map(|&p| to32(p)).collect();
-    let smooth_neutral = smooth_normals(&neutral32, &tris_by_v);
     let shape32: Vec<Vec<[f32; 3]>> = shapes.iter().map(|s| s.positions.iter().map(|&p| to32(p)).collect()).collect();
-    let smooth_shapes: Vec<Vec<[f32; 3]>> = shape32.iter().map(|p| smooth_normals(p, &tris_by_v)).collect();
-    let file_normals = base.faces.iter().all(|(_, c, _)| c.iter().all(|k| k.vn.is_some()));
-    let has_uv = base.faces.iter().all(|(_, c, _)| c.iter().all(|k| k.vt.is_some()));
-    let has_colors = !base.colors.is_empty();
-
+    let v = VertexData {
+        smooth_neutral: smooth_normals(&neutral32, &tris_by_v),
+        smooth_shapes: shape32.iter().map(|p| smooth_normals(p, &tris_by_v)).collect(),
+        neutral32,
+        shape32,
+        file_normals: base.faces.iter().all(|(_, c, _)| c.iter().all(|k| k.vn.is_some())),
+        has_uv: base.faces.iter().all(|(_, c, _)| c.iter().all(|k| k.vt.is_some())),
+    };
     let mut mesh = CpuMesh { name: name.to_string(), default_weights: vec![0.0; target_names.len()], target_names, ..Default::default() };
     // The faces of each material, in file order (one pass, whatever the number of materials).
     let mut faces_of: Vec<Vec<&Vec<Corner>>> = vec![Vec::new(); base.materials.len()];
@@ -275,33 +289,61 @@ fn build_mesh(base: &ObjData, shapes: &[ObjData], target_names: Vec<String>, sca
         if faces.is_empty() {
             continue;
         }
-        let mut map: HashMap<Corner, u32> = HashMap::new();
-        let mut corners: Vec<Corner> = Vec::new();
-        let mut indices = Vec::new();
-        for f in &faces {
-            let ids: Vec<u32> = f
-                .iter()
-                .map(|c| {
-                    let key = Corner { v: c.v, vt: if has_uv { c.vt } else { None }, vn: if file_normals { c.vn } else { None } };
-                    *map.entry(key).or_insert_with(|| {
-                        corners.push(key);
-                        (corners.len() - 1) as u32
-                    })
+        let pname = if mat_name.is_empty() { name.to_string() } else { mat_name.clone() };
+        mesh.primitives.push(v.primitive(base, &faces, pname));
+    }
+    mesh.validate().map_err(|e| e.to_string())?;
+    Ok(mesh)
+}
+
+/// Per file vertex: neutral and shape positions (metres) and their smooth
+/// normals; whether every corner has a normal and a texture coordinate.
+struct VertexData {
+    neutral32: Vec<[f32; 3]>,
+    smooth_neutral: Vec<[f32; 3]>,
+    shape32: Vec<Vec<[f32; 3]>>,
+    smooth_shapes: Vec<Vec<[f32; 3]>>,
+    file_normals: bool,
+    has_uv: bool,
+}
+
+/// The distinct corners of `faces` (v, and vt / vn where every corner has
+/// them) in order of first use, and the fan triangulation over them.
+fn weld_corners(faces: &[&Vec<Corner>], has_uv: bool, file_normals: bool) -> (Vec<Corner>, Vec<u32>) {
+    let mut map: HashMap<Corner, u32> = HashMap::new();
+    let mut corners: Vec<Corner> = Vec::new();
+    let mut indices = Vec::new();
+    for f in faces {
+        let ids: Vec<u32> = f
+            .iter()
+            .map(|c| {
+                let key = Corner { v: c.v, vt: if has_uv { c.vt } else { None }, vn: if file_normals { c.vn } else { None } };
+                *map.entry(key).or_insert_with(|| {
+                    corners.push(key);
+                    (corners.len() - 1) as u32
                 })
-                .collect();
-            for i in 1..ids.len() - 1 {
-                indices.extend_from_slice(&[ids[0], ids[i], ids[i + 1]]);
-            }
+            })
+            .collect();
+        for i in 1..ids.len() - 1 {
+            indices.extend_from_slice(&[ids[0], ids[i], ids[i + 1]]);
         }
-        let positions_m: Vec<[f32; 3]> = corners.iter().map(|c| neutral32[c.v]).collect();
+    }
+    (corners, indices)
+}
+
+impl VertexData {
+    /// The primitive of one material's faces.
+    fn primitive(&self, base: &ObjData, faces: &[&Vec<Corner>], pname: String) -> Primitive {
+        let (corners, indices) = weld_corners(faces, self.has_uv, self.file_normals);
+        let positions_m: Vec<[f32; 3]> = corners.iter().map(|c| self.neutral32[c.v]).collect();
         let normals: Vec<[f32; 3]> = corners
             .iter()
             .map(|c| match c.vn {
-                Some(n) => super::normalize_or(base.normals[n].map(|x| x as f32), smooth_neutral[c.v]),
-                None => smooth_neutral[c.v],
+                Some(n) => super::normalize_or(base.normals[n].map(|x| x as f32), self.smooth_neutral[c.v]),
+                None => self.smooth_neutral[c.v],
             })
             .collect();
-        let uvs = has_uv.then(|| {
+        let uvs = self.has_uv.then(|| {
             corners
                 .iter()
                 .map(|c| {
@@ -310,53 +352,66 @@ fn build_mesh(base: &ObjData, shapes: &[ObjData], target_names: Vec<String>, sca
                 })
                 .collect()
         });
-        let colors = has_colors.then(|| {
+        let colors = (!base.colors.is_empty()).then(|| {
             corners.iter().map(|c| {
                 let k = base.colors[c.v];
                 [k[0] as f32, k[1] as f32, k[2] as f32, 1.0]
             }).collect()
         });
-        let targets = shape32
-            .iter()
-            .zip(&smooth_shapes)
-            .map(|(sp, sn)| MorphTarget {
-                position_deltas_m: corners.iter().map(|c| super::sub3(sp[c.v], neutral32[c.v])).collect(),
-                normal_deltas: Some(
-                    corners
-                        .iter()
-                        .map(|c| {
-                            let d = super::sub3(sn[c.v], smooth_neutral[c.v]);
-                            if d.iter().all(|x| x.abs() < 1e-5) { [0.0; 3] } else { d }
-                        })
-                        .collect(),
-                ),
-            })
-            .collect();
-        let pname = if mat_name.is_empty() { name.to_string() } else { mat_name.clone() };
-        mesh.primitives.push(Primitive {
-            name: pname.clone(),
-            positions_m,
-            normals,
-            uvs,
-            colors,
-            indices,
-            material: Material {
-                name: pname,
-                base_color: [0.8, 0.6, 0.5, 1.0],
-                roughness: 0.6,
-                metallic: 0.0,
-                double_sided: false,
-            },
-            targets,
-        });
+        let targets = self.shape32.iter().zip(&self.smooth_shapes).map(|(sp, sn)| self.target(&corners, sp, sn)).collect();
+        let material = Material { name: pname.clone(), base_color: [0.8, 0.6, 0.5, 1.0], roughness: 0.6, metallic: 0.0, double_sided: false };
+        Primitive { name: pname, positions_m, normals, uvs, colors, indices, material, targets }
     }
-    mesh.validate().map_err(|e| e.to_string())?;
-    Ok(mesh)
+
+    /// A blendshape as deltas at the corners (normal deltas under 1e-5 are zero).
+    fn target(&self, corners: &[Corner], sp: &[[f32; 3]], sn: &[[f32; 3]]) -> MorphTarget {
+        MorphTarget {
+            position_deltas_m: corners.iter().map(|c| super::sub3(sp[c.v], self.neutral32[c.v])).collect(),
+            normal_deltas: Some(
+                corners
+                    .iter()
+                    .map(|c| {
+                        let d = super::sub3(sn[c.v], self.smooth_neutral[c.v]);
+                        if d.iter().all(|x| x.abs() < 1e-5) { [0.0; 3] } else { d }
+                    })
+                    .collect(),
+            ),
+        }
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Negative indices count back from the elements defined before the
+    /// face; out of range is an error saying how many there are.
+    #[test]
+    fn face_indices_resolve_relative_and_absolute() {
+        let bad = |msg: String| MeshError::Usage(msg);
+        let cs = resolve_face(vec![(1, None, None), (-1, Some(-2), None), (3, None, Some(1))], [2, 2, 1], [4, 2, 1], &bad).unwrap();
+        assert_eq!(cs[0], Corner { v: 0, vt: None, vn: None });
+        assert_eq!(cs[1], Corner { v: 1, vt: Some(0), vn: None });
+        assert_eq!(cs[2], Corner { v: 2, vt: None, vn: Some(0) });
+        let e = resolve_face(vec![(5, None, None)], [2, 0, 0], [4, 0, 0], &bad).unwrap_err();
+        assert_eq!(e.to_string(), "vertex index 5 is out of range (4 defined)");
+        assert_eq!(parse_face(&["1/2/3", "2//1", "3"], &bad).unwrap(), vec![(1, Some(2), Some(3)), (2, None, Some(1)), (3, None, None)]);
+        assert!(parse_face(&["1", "2"], &bad).is_err());
+        let mut index = HashMap::new();
+        let mut names = Vec::new();
+        assert_eq!([material_id(&mut index, &mut names, "a".into()), material_id(&mut index, &mut names, "b".into()), material_id(&mut index, &mut names, "a".into())], [0, 1, 0]);
+    }
+
+    /// Corners shared between faces are one vertex; a quad is two triangles (a fan).
+    #[test]
+    fn welded_corners_and_fan() {
+        let c = |v| Corner { v, vt: None, vn: None };
+        let quad = vec![c(0), c(1), c(2), c(3)];
+        let tri = vec![c(2), c(1), c(4)];
+        let (corners, indices) = weld_corners(&[&quad, &tri], false, false);
+        assert_eq!(corners.len(), 5);
+        assert_eq!(indices, vec![0, 1, 2, 0, 2, 3, 2, 1, 4]);
+    }
 
     /// Found by review, confirmed by timing: 50,000 `usemtl` names (a 1 MB
     /// file) took 7.6 s to import, each name searched among all the earlier

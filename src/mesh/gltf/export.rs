@@ -141,57 +141,10 @@ pub fn to_gltf_parts(mesh: &CpuMesh, opts: &ExportOptions) -> Result<(Value, Vec
     let mut prims = Vec::new();
     let mut materials = Vec::new();
     for p in &mesh.primitives {
-        let n = p.positions_m.len();
-        let mut attrs = serde_json::Map::new();
-        attrs.insert("POSITION".into(), json!(b.vec3(&p.positions_m, true)));
-        attrs.insert("NORMAL".into(), json!(b.vec3(&p.normals, false)));
-        if let Some(uv) = &p.uvs {
-            let bytes: Vec<u8> = uv.iter().flatten().flat_map(|v| v.to_le_bytes()).collect();
-            let view = b.view(&bytes, Some(34962));
-            let a = b.push_accessor(json!({ "bufferView": view, "componentType": 5126, "count": n, "type": "VEC2" }));
-            attrs.insert("TEXCOORD_0".into(), json!(a));
-        }
-        if let Some(c) = &p.colors {
-            let a = if opts.colors_u8 {
-                let bytes: Vec<u8> =
-                    c.iter().flatten().map(|v| (v.clamp(0.0, 1.0) * 255.0 + 0.5).floor() as u8).collect();
-                let view = b.view(&bytes, Some(34962));
-                b.push_accessor(json!({ "bufferView": view, "componentType": 5121, "normalized": true, "count": n, "type": "VEC4" }))
-            } else {
-                let bytes: Vec<u8> = c.iter().flatten().flat_map(|v| v.to_le_bytes()).collect();
-                let view = b.view(&bytes, Some(34962));
-                b.push_accessor(json!({ "bufferView": view, "componentType": 5126, "count": n, "type": "VEC4" }))
-            };
-            attrs.insert("COLOR_0".into(), json!(a));
-        }
-        let indices = if n <= 65535 {
-            let bytes: Vec<u8> = p.indices.iter().flat_map(|&i| (i as u16).to_le_bytes()).collect();
-            let view = b.view(&bytes, Some(34963));
-            b.push_accessor(json!({ "bufferView": view, "componentType": 5123, "count": p.indices.len(), "type": "SCALAR" }))
-        } else {
-            let bytes: Vec<u8> = p.indices.iter().flat_map(|&i| i.to_le_bytes()).collect();
-            let view = b.view(&bytes, Some(34963));
-            b.push_accessor(json!({ "bufferView": view, "componentType": 5125, "count": p.indices.len(), "type": "SCALAR" }))
-        };
-        let mut targets = Vec::new();
-        for t in &p.targets {
-            let mut tj = serde_json::Map::new();
-            tj.insert("POSITION".into(), json!(b.deltas(&t.position_deltas_m, opts.sparse_targets, true)));
-            if let (Some(nd), true) = (&t.normal_deltas, opts.target_normals) {
-                tj.insert("NORMAL".into(), json!(b.deltas(nd, opts.sparse_targets, false)));
-            }
-            targets.push(Value::Object(tj));
-        }
-        let m = &p.material;
-        materials.push(json!({
-            "name": if m.name.is_empty() { p.name.clone() } else { m.name.clone() },
-            "pbrMetallicRoughness": {
-                "baseColorFactor": m.base_color.iter().map(|&v| jf(v)).collect::<Vec<_>>(),
-                "metallicFactor": jf(m.metallic),
-                "roughnessFactor": jf(m.roughness),
-            },
-            "doubleSided": m.double_sided,
-        }));
+        let attrs = b.attributes(p, opts);
+        let indices = b.indices(p);
+        let targets: Vec<Value> = p.targets.iter().map(|t| b.target(t, opts)).collect();
+        materials.push(material_json(p));
         let mut pj = json!({
             "attributes": Value::Object(attrs),
             "indices": indices,
@@ -226,6 +179,74 @@ pub fn to_gltf_parts(mesh: &CpuMesh, opts: &ExportOptions) -> Result<(Value, Vec
         "buffers": [{ "byteLength": b.bin.len() }],
     });
     Ok((root, b.bin))
+}
+
+/// A primitive's material: PBR factors, named after the primitive when it has no name.
+fn material_json(p: &crate::mesh::Primitive) -> Value {
+    let m = &p.material;
+    json!({
+        "name": if m.name.is_empty() { p.name.clone() } else { m.name.clone() },
+        "pbrMetallicRoughness": {
+            "baseColorFactor": m.base_color.iter().map(|&v| jf(v)).collect::<Vec<_>>(),
+            "metallicFactor": jf(m.metallic),
+            "roughnessFactor": jf(m.roughness),
+        },
+        "doubleSided": m.double_sided,
+    })
+}
+
+impl Builder {
+    /// POSITION (with bounds), NORMAL, TEXCOORD_0 and COLOR_0 (floats, or
+    /// normalised bytes with `colors_u8`), written in that order.
+    fn attributes(&mut self, p: &crate::mesh::Primitive, opts: &ExportOptions) -> serde_json::Map<String, Value> {
+        let n = p.positions_m.len();
+        let mut attrs = serde_json::Map::new();
+        attrs.insert("POSITION".into(), json!(self.vec3(&p.positions_m, true)));
+        attrs.insert("NORMAL".into(), json!(self.vec3(&p.normals, false)));
+        if let Some(uv) = &p.uvs {
+            let bytes: Vec<u8> = uv.iter().flatten().flat_map(|v| v.to_le_bytes()).collect();
+            let view = self.view(&bytes, Some(34962));
+            let a = self.push_accessor(json!({ "bufferView": view, "componentType": 5126, "count": n, "type": "VEC2" }));
+            attrs.insert("TEXCOORD_0".into(), json!(a));
+        }
+        if let Some(c) = &p.colors {
+            let a = if opts.colors_u8 {
+                let bytes: Vec<u8> = c.iter().flatten().map(|v| (v.clamp(0.0, 1.0) * 255.0 + 0.5).floor() as u8).collect();
+                let view = self.view(&bytes, Some(34962));
+                self.push_accessor(json!({ "bufferView": view, "componentType": 5121, "normalized": true, "count": n, "type": "VEC4" }))
+            } else {
+                let bytes: Vec<u8> = c.iter().flatten().flat_map(|v| v.to_le_bytes()).collect();
+                let view = self.view(&bytes, Some(34962));
+                self.push_accessor(json!({ "bufferView": view, "componentType": 5126, "count": n, "type": "VEC4" }))
+            };
+            attrs.insert("COLOR_0".into(), json!(a));
+        }
+        attrs
+    }
+
+    /// The index accessor: u16 when every vertex fits, else u32.
+    fn indices(&mut self, p: &crate::mesh::Primitive) -> usize {
+        let count = p.indices.len();
+        if p.positions_m.len() <= 65535 {
+            let bytes: Vec<u8> = p.indices.iter().flat_map(|&i| (i as u16).to_le_bytes()).collect();
+            let view = self.view(&bytes, Some(34963));
+            self.push_accessor(json!({ "bufferView": view, "componentType": 5123, "count": count, "type": "SCALAR" }))
+        } else {
+            let bytes: Vec<u8> = p.indices.iter().flat_map(|&i| i.to_le_bytes()).collect();
+            let view = self.view(&bytes, Some(34963));
+            self.push_accessor(json!({ "bufferView": view, "componentType": 5125, "count": count, "type": "SCALAR" }))
+        }
+    }
+
+    /// One morph target: POSITION deltas, and NORMAL deltas when it has them and `target_normals`.
+    fn target(&mut self, t: &crate::mesh::MorphTarget, opts: &ExportOptions) -> Value {
+        let mut tj = serde_json::Map::new();
+        tj.insert("POSITION".into(), json!(self.deltas(&t.position_deltas_m, opts.sparse_targets, true)));
+        if let (Some(nd), true) = (&t.normal_deltas, opts.target_normals) {
+            tj.insert("NORMAL".into(), json!(self.deltas(nd, opts.sparse_targets, false)));
+        }
+        Value::Object(tj)
+    }
 }
 
 /// The mesh as GLB bytes (JSON chunk padded with spaces, BIN chunk with zeros).

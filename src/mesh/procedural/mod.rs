@@ -105,63 +105,9 @@ pub fn generate() -> Head {
     let slit_pos: Vec<(V3, V3)> = skin.slit.iter().map(|&(u, l)| (skin.verts[u as usize].p, skin.verts[l as usize].p)).collect();
     let centre = slit_pos[slit_pos.len() / 2];
     let lips_mid = centre.0.lerp(centre.1, 0.5);
-
-    // Skin.
-    let skin_pos: Vec<V3> = skin.verts.iter().map(|v| v.p).collect();
-    let mut skin_prim = primitive(
-        "skin",
-        &skin_pos,
-        vec![[1.0; 4]; skin_pos.len()],
-        &skin.tris,
-        material("skin", [0.74, 0.50, 0.39], 0.55, false),
-    );
-    let colors: Vec<[f32; 4]> = skin
-        .verts
-        .iter()
-        .zip(&skin_prim.normals)
-        .map(|(v, n)| {
-            let c = parts::skin_color(v.p, v.s_from_lips, v.mouth_column);
-            let ao = ambient_occlusion(v.p, v3(n[0] as f64, n[1] as f64, n[2] as f64)) as f32;
-            [c[0] * ao, c[1] * ao, c[2] * ao, 1.0]
-        })
-        .collect();
-    skin_prim.colors = Some(colors);
-    let skin_info = skin.verts.iter().map(|v| (v.p, v.side, Kind::Skin)).collect();
-
-    let eyes = parts::eyes();
-    let eyes_prim = primitive("eyes", &eyes.positions, eyes.colors.clone(), &eyes.tris, material("eyes", [1.0; 3], 0.12, false));
-    let eyes_info = eyes.positions.iter().map(|&p| (p, Side::Upper, Kind::Fixed)).collect();
-
-    let cav = parts::cavity(&slit_pos);
-    let cav_prim = primitive("mouth", &cav.positions, cav.colors.clone(), &cav.tris, material("mouth", [1.0; 3], 0.45, true));
-    let cav_info = (0..cav.positions.len())
-        .map(|i| (cav.positions[i], cav.side[i], Kind::Cavity { jaw: cav.jaw[i], rim: cav.rim[i] }))
-        .collect();
-
-    let teeth = parts::teeth(lips_mid);
-    let teeth_prim = primitive("teeth", &teeth.positions, teeth.colors.clone(), &teeth.tris, material("teeth", [1.0; 3], 0.3, false));
-    let teeth_info = (0..teeth.positions.len()).map(|i| (teeth.positions[i], teeth.side[i], Kind::Teeth { jaw: teeth.jaw[i] })).collect();
-
-    let mut parts_list = vec![
-        Assembled { prim: skin_prim, info: skin_info },
-        Assembled { prim: eyes_prim, info: eyes_info },
-        Assembled { prim: cav_prim, info: cav_info },
-        Assembled { prim: teeth_prim, info: teeth_info },
-    ];
+    let mut parts_list = vec![skin_part(&skin), eyes_part(), cavity_part(&slit_pos), teeth_part(lips_mid)];
     for a in &mut parts_list {
-        a.prim.targets = (0..TARGETS.len())
-            .map(|t| MorphTarget {
-                position_deltas_m: a
-                    .info
-                    .iter()
-                    .map(|&(p, side, kind)| {
-                        let d = morphs::displacement(t, p, side, kind);
-                        if d.len() < DELTA_FLOOR_M { [0.0; 3] } else { d.to_f32() }
-                    })
-                    .collect(),
-                normal_deltas: None,
-            })
-            .collect();
+        add_targets(a);
     }
     let mut mesh = CpuMesh {
         name: "talkface_head".into(),
@@ -170,48 +116,113 @@ pub fn generate() -> Head {
         default_weights: vec![0.0; TARGETS.len()],
     };
     mesh.compute_target_normal_deltas();
+    let landmarks = head_landmarks(&mesh.primitives[0].positions_m);
+    Head { mesh, landmarks }
+}
 
-    let skin_p = &mesh.primitives[0];
-    let snap = |target: [f32; 3]| -> (usize, [f32; 3]) {
-        let mut best = (0usize, f32::INFINITY);
-        for (i, q) in skin_p.positions_m.iter().enumerate() {
-            let d = (q[0] - target[0]).powi(2) + (q[1] - target[1]).powi(2) + (q[2] - target[2]).powi(2);
-            if d < best.1 {
-                best = (i, d);
-            }
+/// The skin, coloured per vertex and darkened by its ambient occlusion.
+fn skin_part(skin: &skin::Skin) -> Assembled {
+    let skin_pos: Vec<V3> = skin.verts.iter().map(|v| v.p).collect();
+    let mut prim =
+        primitive("skin", &skin_pos, vec![[1.0; 4]; skin_pos.len()], &skin.tris, material("skin", [0.74, 0.50, 0.39], 0.55, false));
+    let colors: Vec<[f32; 4]> = skin
+        .verts
+        .iter()
+        .zip(&prim.normals)
+        .map(|(v, n)| {
+            let c = parts::skin_color(v.p, v.s_from_lips, v.mouth_column);
+            let ao = ambient_occlusion(v.p, v3(n[0] as f64, n[1] as f64, n[2] as f64)) as f32;
+            [c[0] * ao, c[1] * ao, c[2] * ao, 1.0]
+        })
+        .collect();
+    prim.colors = Some(colors);
+    Assembled { prim, info: skin.verts.iter().map(|v| (v.p, v.side, Kind::Skin)).collect() }
+}
+
+fn eyes_part() -> Assembled {
+    let eyes = parts::eyes();
+    let prim = primitive("eyes", &eyes.positions, eyes.colors.clone(), &eyes.tris, material("eyes", [1.0; 3], 0.12, false));
+    Assembled { prim, info: eyes.positions.iter().map(|&p| (p, Side::Upper, Kind::Fixed)).collect() }
+}
+
+/// The mouth cavity behind the lip slit.
+fn cavity_part(slit_pos: &[(V3, V3)]) -> Assembled {
+    let cav = parts::cavity(slit_pos);
+    let prim = primitive("mouth", &cav.positions, cav.colors.clone(), &cav.tris, material("mouth", [1.0; 3], 0.45, true));
+    let info = (0..cav.positions.len()).map(|i| (cav.positions[i], cav.side[i], Kind::Cavity { jaw: cav.jaw[i], rim: cav.rim[i] })).collect();
+    Assembled { prim, info }
+}
+
+fn teeth_part(lips_mid: V3) -> Assembled {
+    let teeth = parts::teeth(lips_mid);
+    let prim = primitive("teeth", &teeth.positions, teeth.colors.clone(), &teeth.tris, material("teeth", [1.0; 3], 0.3, false));
+    let info = (0..teeth.positions.len()).map(|i| (teeth.positions[i], teeth.side[i], Kind::Teeth { jaw: teeth.jaw[i] })).collect();
+    Assembled { prim, info }
+}
+
+/// The morph targets of a part from the morph fields (deltas under [`DELTA_FLOOR_M`] are zero).
+fn add_targets(a: &mut Assembled) {
+    a.prim.targets = (0..TARGETS.len())
+        .map(|t| MorphTarget {
+            position_deltas_m: a
+                .info
+                .iter()
+                .map(|&(p, side, kind)| {
+                    let d = morphs::displacement(t, p, side, kind);
+                    if d.len() < DELTA_FLOOR_M { [0.0; 3] } else { d.to_f32() }
+                })
+                .collect(),
+            normal_deltas: None,
+        })
+        .collect();
+}
+
+/// The skin vertex nearest to `target` (the first of equals) and its position.
+fn snap_to_skin(skin_m: &[[f32; 3]], target: [f32; 3]) -> (usize, [f32; 3]) {
+    let mut best = (0usize, f32::INFINITY);
+    for (i, q) in skin_m.iter().enumerate() {
+        let d = (q[0] - target[0]).powi(2) + (q[1] - target[1]).powi(2) + (q[2] - target[2]).powi(2);
+        if d < best.1 {
+            best = (i, d);
         }
-        (best.0, skin_p.positions_m[best.0])
-    };
+    }
+    (best.0, skin_m[best.0])
+}
+
+/// The named points of the landmarks file besides the markers (subject's left = +X).
+const LANDMARK_SITES: [(&str, [f32; 3]); 11] = [
+    ("nose_tip", [0.0, 0.004, 0.135]),
+    ("subnasale", [0.0, -0.0125, 0.118]),
+    ("mouth_right_corner", [-0.0254, -0.0352, 0.1019]),
+    ("mouth_left_corner", [0.0254, -0.0352, 0.1019]),
+    ("eye_right_inner_corner", [-0.0186, 0.0327, 0.093]),
+    ("eye_right_outer_corner", [-0.0444, 0.0345, 0.087]),
+    ("eye_left_inner_corner", [0.0186, 0.0327, 0.093]),
+    ("eye_left_outer_corner", [0.0444, 0.0345, 0.087]),
+    ("menton_chin", [0.0, -0.0757, 0.1043]),
+    // The mandible's sides below the canines: the ICT face's iBUG 10 and 6
+    // (`jaw_10_left`, `jaw_06_right`), for EMA's JAWL/JAWR sensors.
+    ("jaw_left", [0.03051, -0.06912, 0.08771]),
+    ("jaw_right", [-0.03051, -0.06912, 0.08771]),
+];
+
+/// The head's landmarks file: [`MARKER_SITES`] and [`LANDMARK_SITES`] snapped to the skin.
+fn head_landmarks(skin_m: &[[f32; 3]]) -> Landmarks {
     let markers = MARKER_SITES
         .iter()
         .map(|&(name, region, target)| {
-            let (vertex, position_m) = snap(target);
+            let (vertex, position_m) = snap_to_skin(skin_m, target);
             Marker { name: name.into(), region: region.into(), primitive: 0, vertex, position_m, aliases: Vec::new() }
         })
         .collect();
-    let landmark_sites: [(&str, [f32; 3]); 11] = [
-        ("nose_tip", [0.0, 0.004, 0.135]),
-        ("subnasale", [0.0, -0.0125, 0.118]),
-        ("mouth_right_corner", [-0.0254, -0.0352, 0.1019]),
-        ("mouth_left_corner", [0.0254, -0.0352, 0.1019]),
-        ("eye_right_inner_corner", [-0.0186, 0.0327, 0.093]),
-        ("eye_right_outer_corner", [-0.0444, 0.0345, 0.087]),
-        ("eye_left_inner_corner", [0.0186, 0.0327, 0.093]),
-        ("eye_left_outer_corner", [0.0444, 0.0345, 0.087]),
-        ("menton_chin", [0.0, -0.0757, 0.1043]),
-        // The mandible's sides below the canines: the ICT face's iBUG 10 and 6
-        // (`jaw_10_left`, `jaw_06_right`), for EMA's JAWL/JAWR sensors.
-        ("jaw_left", [0.03051, -0.06912, 0.08771]),
-        ("jaw_right", [-0.03051, -0.06912, 0.08771]),
-    ];
-    let landmarks = landmark_sites
+    let landmarks = LANDMARK_SITES
         .iter()
         .map(|&(name, target)| {
-            let (vertex, position_m) = snap(target);
+            let (vertex, position_m) = snap_to_skin(skin_m, target);
             Landmark { name: name.into(), ibug: None, primitive: 0, vertex, position_m, aliases: Vec::new() }
         })
         .collect();
-    let landmarks = Landmarks {
+    Landmarks {
         path: "default_face.landmarks.toml".into(),
         glb: Some("default_face.glb".into()),
         mesh: 0,
@@ -220,8 +231,7 @@ pub fn generate() -> Head {
         units: "m".into(),
         markers,
         landmarks,
-    };
-    Head { mesh, landmarks }
+    }
 }
 
 /// The comment at the top of the landmarks file.
@@ -264,4 +274,18 @@ pub fn glb_bytes() -> Result<Vec<u8>, MeshError> {
         ..Default::default()
     };
     super::gltf::to_glb(&head.mesh, &opts)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The nearest vertex wins, the first of two equally near.
+    #[test]
+    fn snap_to_the_nearest_skin_vertex() {
+        let skin = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0]];
+        assert_eq!(snap_to_skin(&skin, [0.9, 0.1, 0.0]), (1, [1.0, 0.0, 0.0]));
+        assert_eq!(snap_to_skin(&skin, [0.5, 0.5, 0.0]).0, 1);
+        assert_eq!(snap_to_skin(&skin, [-1.0, 0.0, 0.0]).0, 0);
+    }
 }

@@ -246,94 +246,113 @@ fn zip(a: &[u32], ua: &[f64], b: &[u32], ub: &[f64], pos: &[V3], tris: &mut Vec<
     }
 }
 
-/// Builds the skin mesh.
-pub fn build() -> Skin {
+/// One traced column of the skin, split at its anchor (the lip line).
+struct Col {
+    below: Vec<V3>,
+    above: Vec<V3>,
+}
+
+/// The traced, resampled columns and the indices of the right and left lip corners.
+fn columns() -> (Vec<Col>, usize, usize) {
     let (cols, rc, lc) = column_angles();
     let corner = cols[lc];
-    let nc = cols.len();
     // Trace every column, split at the anchor.
-    struct Col {
-        below: Vec<V3>,
-        above: Vec<V3>,
-    }
     let traced: Vec<(Vec<V3>, usize)> = cols.iter().map(|&t| trace_column(t, anchor_elevation(t, corner))).collect();
     // Row counts: per column from its own length and spacing.
     let per_m = |total: f64| -> usize { crate::mesh::procedural::detmath::round(total).max(2.0) as usize };
-    let columns: Vec<Col> = traced
+    let columns = traced
         .iter()
         .map(|(pts, anchor)| {
             let a = (*anchor).clamp(1, pts.len() - 2);
             Col { below: resample(pts, 0, a, &per_m), above: resample(pts, a, pts.len() - 1, &per_m) }
         })
         .collect();
+    (columns, rc, lc)
+}
 
+/// Cumulative arc length along a polyline, from 0.
+fn arc_lengths(pts: &[V3]) -> Vec<f64> {
+    let mut s = vec![0.0];
+    for w in pts.windows(2) {
+        s.push(s.last().copied().unwrap_or(0.0) + (w[1] - w[0]).len());
+    }
+    s
+}
+
+fn push_vertex(verts: &mut Vec<SkinVertex>, p: V3, side: Side, s: f64, mouth_column: bool) -> u32 {
+    verts.push(SkinVertex { p, side, s_from_lips: s, mouth_column });
+    (verts.len() - 1) as u32
+}
+
+/// One column's vertex ids and arc parameters (0..1), below and above the slit.
+struct Laid {
+    below_ids: Vec<u32>,
+    above_ids: Vec<u32>,
+    below_u: Vec<f64>,
+    above_u: Vec<f64>,
+}
+
+/// Adds a column's vertices: below the lips, then above (a mouth column
+/// gets its own upper-lip vertex, recorded in `slit`; others share the
+/// lowest one), its top being the crown.
+fn lay_column(verts: &mut Vec<SkinVertex>, c: &Col, in_mouth: bool, crown_id: u32, slit: &mut Vec<(u32, u32)>) -> Laid {
+    let sb = arc_lengths(&c.below);
+    let sa = arc_lengths(&c.above);
+    let lb = *sb.last().unwrap_or(&1.0);
+    let la = *sa.last().unwrap_or(&1.0);
+    let mut bid = Vec::new();
+    for (i, p) in c.below.iter().enumerate() {
+        let s = sb[i] - lb; // negative below the lips
+        bid.push(push_vertex(verts, *p, Side::Lower, s, in_mouth));
+    }
+    let mut aid = Vec::new();
+    for (i, p) in c.above.iter().enumerate() {
+        if i == 0 {
+            if in_mouth {
+                aid.push(push_vertex(verts, *p, Side::Upper, 0.0, true));
+                slit.push((aid[0], *bid.last().expect("below")));
+            } else {
+                aid.push(*bid.last().expect("below"));
+            }
+            continue;
+        }
+        if i + 1 == c.above.len() {
+            aid.push(crown_id);
+            continue;
+        }
+        aid.push(push_vertex(verts, *p, Side::Upper, sa[i], in_mouth));
+    }
+    Laid {
+        below_u: sb.iter().map(|s| s / lb.max(1e-12)).collect(),
+        above_u: sa.iter().map(|s| s / la.max(1e-12)).collect(),
+        below_ids: bid,
+        above_ids: aid,
+    }
+}
+
+/// Builds the skin mesh.
+pub fn build() -> Skin {
+    let (columns, rc, lc) = columns();
+    let nc = columns.len();
     let mut verts: Vec<SkinVertex> = Vec::new();
-    let push = |verts: &mut Vec<SkinVertex>, p: V3, side: Side, s: f64, mouth_column: bool| -> u32 {
-        verts.push(SkinVertex { p, side, s_from_lips: s, mouth_column });
-        (verts.len() - 1) as u32
-    };
     // The crown: one vertex for all columns.
     let crown = columns.iter().map(|c| *c.above.last().expect("column")).fold(v3(0.0, 0.0, 0.0), |a, b| a + b) * (1.0 / nc as f64);
-    let crown = v3(0.0, crown.y, crown.z);
-    let crown_id = push(&mut verts, crown, Side::Upper, 1.0, false);
-    let in_mouth = |j: usize| j > rc && j < lc;
+    let crown_id = push_vertex(&mut verts, v3(0.0, crown.y, crown.z), Side::Upper, 1.0, false);
     // Per column: vertex ids and parameters of the part below and above the slit.
-    let mut below_ids: Vec<Vec<u32>> = Vec::with_capacity(nc);
-    let mut above_ids: Vec<Vec<u32>> = Vec::with_capacity(nc);
-    let mut below_u: Vec<Vec<f64>> = Vec::with_capacity(nc);
-    let mut above_u: Vec<Vec<f64>> = Vec::with_capacity(nc);
     let mut slit = Vec::new();
-    for (j, c) in columns.iter().enumerate() {
-        let arc = |pts: &[V3]| -> Vec<f64> {
-            let mut s = vec![0.0];
-            for w in pts.windows(2) {
-                s.push(s.last().copied().unwrap_or(0.0) + (w[1] - w[0]).len());
-            }
-            s
-        };
-        let sb = arc(&c.below);
-        let sa = arc(&c.above);
-        let lb = *sb.last().unwrap_or(&1.0);
-        let la = *sa.last().unwrap_or(&1.0);
-        let mut bid = Vec::new();
-        for (i, p) in c.below.iter().enumerate() {
-            let s = sb[i] - lb; // negative below the lips
-            bid.push(push(&mut verts, *p, Side::Lower, s, in_mouth(j)));
-        }
-        let mut aid = Vec::new();
-        for (i, p) in c.above.iter().enumerate() {
-            if i == 0 {
-                if in_mouth(j) {
-                    aid.push(push(&mut verts, *p, Side::Upper, 0.0, true));
-                    slit.push((aid[0], *bid.last().expect("below")));
-                } else {
-                    aid.push(*bid.last().expect("below"));
-                }
-                continue;
-            }
-            if i + 1 == c.above.len() {
-                aid.push(crown_id);
-                continue;
-            }
-            aid.push(push(&mut verts, *p, Side::Upper, sa[i], in_mouth(j)));
-        }
-        below_u.push(sb.iter().map(|s| s / lb.max(1e-12)).collect());
-        above_u.push(sa.iter().map(|s| s / la.max(1e-12)).collect());
-        below_ids.push(bid);
-        above_ids.push(aid);
-    }
+    let laid: Vec<Laid> = columns.iter().enumerate().map(|(j, c)| lay_column(&mut verts, c, j > rc && j < lc, crown_id, &mut slit)).collect();
     // The corners bound the slit: record them as (same, same) at both ends.
-    let rid = *below_ids[rc].last().expect("corner");
-    let lid = *below_ids[lc].last().expect("corner");
+    let rid = *laid[rc].below_ids.last().expect("corner");
+    let lid = *laid[lc].below_ids.last().expect("corner");
     slit.insert(0, (rid, rid));
     slit.push((lid, lid));
 
     let pos: Vec<V3> = verts.iter().map(|v| v.p).collect();
     let mut tris = Vec::new();
     for j in 0..nc {
-        let k = (j + 1) % nc;
-        zip(&below_ids[j], &below_u[j], &below_ids[k], &below_u[k], &pos, &mut tris);
-        zip(&above_ids[j], &above_u[j], &above_ids[k], &above_u[k], &pos, &mut tris);
+        let (a, b) = (&laid[j], &laid[(j + 1) % nc]);
+        zip(&a.below_ids, &a.below_u, &b.below_ids, &b.below_u, &pos, &mut tris);
+        zip(&a.above_ids, &a.above_u, &b.above_ids, &b.above_u, &pos, &mut tris);
     }
     tris.retain(|t| t[0] != t[1] && t[1] != t[2] && t[0] != t[2]);
 
@@ -364,5 +383,37 @@ fn roll_lips(skin: &mut Skin) {
         let gap = 0.0004 * open * gauss(s / 0.0012);
         let sign = if v.side == Side::Upper { 1.0 } else { -1.0 };
         v.p = v.p + v3(0.0, sign * gap, -depth);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Arc length along a right angle of unit legs: 0, 1, 2.
+    #[test]
+    fn arc_lengths_add_up() {
+        let pts = [v3(0.0, 0.0, 0.0), v3(1.0, 0.0, 0.0), v3(1.0, 1.0, 0.0)];
+        assert_eq!(arc_lengths(&pts), vec![0.0, 1.0, 2.0]);
+        assert_eq!(arc_lengths(&pts[..1]), vec![0.0]);
+    }
+
+    /// A mouth column gets its own upper-lip vertex and a slit pair; any
+    /// column ends at the crown, and its parameters run from 0 to 1.
+    #[test]
+    fn a_mouth_column_opens_the_slit() {
+        let col = Col { below: vec![v3(0.0, -2.0, 0.0), v3(0.0, -1.0, 0.0), v3(0.0, 0.0, 0.0)], above: vec![v3(0.0, 0.0, 0.0), v3(0.0, 1.0, 0.0), v3(0.0, 2.0, 0.0)] };
+        let mut verts = Vec::new();
+        let crown = push_vertex(&mut verts, v3(0.0, 2.0, 0.0), Side::Upper, 1.0, false);
+        let mut slit = Vec::new();
+        let open = lay_column(&mut verts, &col, true, crown, &mut slit);
+        assert_eq!(open.below_ids, vec![1, 2, 3]);
+        assert_eq!(open.above_ids, vec![4, 5, crown]);
+        assert_eq!(slit, vec![(4, 3)]);
+        assert_eq!(open.below_u, vec![0.0, 0.5, 1.0]);
+        assert_eq!(verts[1].s_from_lips, -2.0);
+        let closed = lay_column(&mut verts, &col, false, crown, &mut slit);
+        assert_eq!(closed.above_ids[0], *closed.below_ids.last().unwrap());
+        assert_eq!(slit.len(), 1);
     }
 }
