@@ -7,7 +7,7 @@ use wgpu::util::DeviceExt;
 
 use super::pipelines::{MaterialUniforms, Pipelines};
 use super::{GpuContext, RenderError};
-use crate::mesh::CpuMesh;
+use crate::mesh::{CpuMesh, Primitive};
 
 /// One pane's buffers of one primitive.
 pub(crate) struct Slot {
@@ -80,83 +80,22 @@ impl GpuMesh {
             storage("talkface marker displacements", panes * markers_per_pane * 16, wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST)
         });
         let dummy = pipelines.vertex_storage.then(|| storage("talkface no influences", 16, wgpu::BufferUsages::STORAGE));
+        let storage_pair = dummy.as_ref().zip(displacement.as_ref());
         let mut primitives = Vec::new();
         let mut neutral = Vec::new();
         for (pi, p) in mesh.primitives.iter().enumerate() {
-            let n = p.vertex_count();
-            let colors: Vec<[f32; 4]> = p.colors.clone().unwrap_or_else(|| vec![[1.0; 4]; n]);
-            let colors = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                label: Some(&format!("talkface colours {}", p.name)),
-                contents: bytemuck::cast_slice(&colors),
-                usage: wgpu::BufferUsages::VERTEX,
-            });
-            let index_data = if p.indices.is_empty() { vec![0u32; 3] } else { p.indices.clone() };
-            let indices = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                label: Some(&format!("talkface indices {}", p.name)),
-                contents: bytemuck::cast_slice(&index_data),
-                usage: wgpu::BufferUsages::INDEX,
-            });
-            let edge_data = edges(&p.indices);
-            let edge_count = edge_data.len() as u32;
-            let edges = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                label: Some(&format!("talkface edges {}", p.name)),
-                contents: bytemuck::cast_slice(if edge_data.is_empty() { &[0u32, 0] } else { &edge_data[..] }),
-                usage: wgpu::BufferUsages::INDEX,
-            });
-            let influence = match influences {
-                Some(inf) => {
-                    let pairs = inf.pairs.get(pi).ok_or_else(|| RenderError::Mesh("influence table has fewer primitives than the mesh".into()))?;
-                    if pairs.len() != n * inf.per_vertex {
-                        return Err(RenderError::Mesh(format!("influence table of primitive {} has the wrong size", p.name)));
-                    }
-                    let flat: Vec<[f32; 2]> = pairs.iter().map(|&(m, w)| [m as f32, w]).collect();
-                    Some(device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                        label: Some(&format!("talkface influences {}", p.name)),
-                        contents: bytemuck::cast_slice(if flat.is_empty() { &[[0.0f32; 2]][..] } else { &flat[..] }),
-                        usage: wgpu::BufferUsages::STORAGE,
-                    }))
-                }
-                None => None,
-            };
+            let (colors, indices, edges, edge_count) = topology_buffers(device, p);
+            let influence = influence_buffer(device, influences, pi, p)?;
             let m = &p.material;
             let material = MaterialUniforms {
                 base_color: m.base_color,
                 params: [m.roughness, 0.25 * (1.0 - m.roughness) + 0.05, if p.colors.is_some() { 1.0 } else { 0.0 }, 0.0],
                 deform: [markers_per_pane as u32, influences.map(|i| i.per_vertex as u32).unwrap_or(0), 0, 0],
             };
-            let mut slots = Vec::new();
-            for pane in 0..panes {
-                let vbuf = |label: &str, data: &[[f32; 3]]| {
-                    device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                        label: Some(&format!("talkface {label} {} pane {pane}", p.name)),
-                        contents: bytemuck::cast_slice(if data.is_empty() { &[[0.0f32; 3]][..] } else { data }),
-                        usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::COPY_DST,
-                    })
-                };
-                let positions = vbuf("positions", &p.positions_m);
-                let normals = vbuf("normals", &p.normals);
-                let mut mat = material;
-                mat.deform[2] = pane as u32;
-                let material_buf = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                    label: Some(&format!("talkface material {} pane {pane}", p.name)),
-                    contents: bytemuck::bytes_of(&mat),
-                    usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
-                });
-                let mut entries = vec![wgpu::BindGroupEntry { binding: 0, resource: material_buf.as_entire_binding() }];
-                if let (Some(dummy), Some(displacement)) = (&dummy, &displacement) {
-                    entries.push(wgpu::BindGroupEntry { binding: 1, resource: influence.as_ref().unwrap_or(dummy).as_entire_binding() });
-                    entries.push(wgpu::BindGroupEntry { binding: 2, resource: displacement.as_entire_binding() });
-                }
-                let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
-                    label: Some(&format!("talkface material bind group {} pane {pane}", p.name)),
-                    layout: &pipelines.material_layout,
-                    entries: &entries,
-                });
-                slots.push(Slot { positions, normals, material: material_buf, bind_group });
-            }
+            let slots = (0..panes).map(|pane| pane_slot(device, pipelines, p, pane, material, influence.as_ref(), storage_pair)).collect();
             neutral.push((p.positions_m.clone(), p.normals.clone()));
             primitives.push(GpuPrimitive {
-                vertex_count: n,
+                vertex_count: p.vertex_count(),
                 colors,
                 indices,
                 index_count: p.indices.len() as u32,
@@ -173,4 +112,83 @@ impl GpuMesh {
     pub fn has_gpu_deformation(&self) -> bool {
         self.primitives.iter().any(|p| p.influence.is_some())
     }
+}
+
+/// A primitive's colour, index and edge buffers (never empty: a placeholder
+/// stands in for no data) and its edge index count.
+fn topology_buffers(device: &wgpu::Device, p: &Primitive) -> (wgpu::Buffer, wgpu::Buffer, wgpu::Buffer, u32) {
+    let colors: Vec<[f32; 4]> = p.colors.clone().unwrap_or_else(|| vec![[1.0; 4]; p.vertex_count()]);
+    let colors = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+        label: Some(&format!("talkface colours {}", p.name)),
+        contents: bytemuck::cast_slice(&colors),
+        usage: wgpu::BufferUsages::VERTEX,
+    });
+    let index_data = if p.indices.is_empty() { vec![0u32; 3] } else { p.indices.clone() };
+    let indices = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+        label: Some(&format!("talkface indices {}", p.name)),
+        contents: bytemuck::cast_slice(&index_data),
+        usage: wgpu::BufferUsages::INDEX,
+    });
+    let edge_data = edges(&p.indices);
+    let edges = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+        label: Some(&format!("talkface edges {}", p.name)),
+        contents: bytemuck::cast_slice(if edge_data.is_empty() { &[0u32, 0] } else { &edge_data[..] }),
+        usage: wgpu::BufferUsages::INDEX,
+    });
+    (colors, indices, edges, edge_data.len() as u32)
+}
+
+/// Primitive `pi`'s (marker, weight) table as a storage buffer, checked to have `per_vertex` pairs per vertex.
+fn influence_buffer(device: &wgpu::Device, influences: Option<&GpuInfluences>, pi: usize, p: &Primitive) -> Result<Option<wgpu::Buffer>, RenderError> {
+    let Some(inf) = influences else { return Ok(None) };
+    let pairs = inf.pairs.get(pi).ok_or_else(|| RenderError::Mesh("influence table has fewer primitives than the mesh".into()))?;
+    if pairs.len() != p.vertex_count() * inf.per_vertex {
+        return Err(RenderError::Mesh(format!("influence table of primitive {} has the wrong size", p.name)));
+    }
+    let flat: Vec<[f32; 2]> = pairs.iter().map(|&(m, w)| [m as f32, w]).collect();
+    Ok(Some(device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+        label: Some(&format!("talkface influences {}", p.name)),
+        contents: bytemuck::cast_slice(if flat.is_empty() { &[[0.0f32; 2]][..] } else { &flat[..] }),
+        usage: wgpu::BufferUsages::STORAGE,
+    })))
+}
+
+/// One pane's pose buffers, material uniform and bind group of a primitive;
+/// `storage` is (placeholder influences, displacements) when the vertex shader deforms.
+fn pane_slot(
+    device: &wgpu::Device,
+    pipelines: &Pipelines,
+    p: &Primitive,
+    pane: usize,
+    material: MaterialUniforms,
+    influence: Option<&wgpu::Buffer>,
+    storage: Option<(&wgpu::Buffer, &wgpu::Buffer)>,
+) -> Slot {
+    let vbuf = |label: &str, data: &[[f32; 3]]| {
+        device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some(&format!("talkface {label} {} pane {pane}", p.name)),
+            contents: bytemuck::cast_slice(if data.is_empty() { &[[0.0f32; 3]][..] } else { data }),
+            usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::COPY_DST,
+        })
+    };
+    let positions = vbuf("positions", &p.positions_m);
+    let normals = vbuf("normals", &p.normals);
+    let mut mat = material;
+    mat.deform[2] = pane as u32;
+    let material_buf = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+        label: Some(&format!("talkface material {} pane {pane}", p.name)),
+        contents: bytemuck::bytes_of(&mat),
+        usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+    });
+    let mut entries = vec![wgpu::BindGroupEntry { binding: 0, resource: material_buf.as_entire_binding() }];
+    if let Some((dummy, displacement)) = storage {
+        entries.push(wgpu::BindGroupEntry { binding: 1, resource: influence.unwrap_or(dummy).as_entire_binding() });
+        entries.push(wgpu::BindGroupEntry { binding: 2, resource: displacement.as_entire_binding() });
+    }
+    let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+        label: Some(&format!("talkface material bind group {} pane {pane}", p.name)),
+        layout: &pipelines.material_layout,
+        entries: &entries,
+    });
+    Slot { positions, normals, material: material_buf, bind_group }
 }

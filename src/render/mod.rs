@@ -383,41 +383,10 @@ impl Renderer {
             self.write_poses(m, scene)?;
         }
         let pane_w = target.width as f32 / panes as f32;
-        let aspect = pane_w / target.height as f32;
-        let eye = scene.camera.eye();
-        let uniforms = FrameUniforms {
-            view_proj: scene.camera.view_proj(aspect).to_cols_array_2d(),
-            camera_pos: [eye.x, eye.y, eye.z, 1.0],
-            key_dir: [-0.5, 0.6, 0.8, 0.0],
-            key_color: [0.85, 0.82, 0.78, 0.0],
-            fill_dir: [0.7, 0.1, 0.5, 0.0],
-            fill_color: [0.30, 0.33, 0.38, 0.0],
-            ambient: [0.16, 0.16, 0.18, 0.0],
-            params: [2e-5, 0.001, if self.pipelines.color == ColorPath::ShaderEncoded { 1.0 } else { 0.0 }, 0.0],
-            cut: CutAway::uniform(scene.cutaway, eye),
-        };
+        let uniforms = self.frame_uniforms(scene, pane_w / target.height as f32);
         self.ctx.queue.write_buffer(&self.frame_buf, 0, bytemuck::bytes_of(&uniforms));
         // Marker instances of every pane, with each pane's range.
-        let mut instances = Vec::new();
-        let mut ranges = Vec::new();
-        for pane in &scene.panes {
-            let start = instances.len() as u32;
-            if scene.show_markers {
-                for cloud in &pane.markers {
-                    for p in &cloud.positions_m {
-                        if p.iter().all(|v| v.is_finite()) {
-                            instances.push(MarkerInstance {
-                                center: *p,
-                                radius: cloud.style.radius_m,
-                                color: cloud.style.color,
-                                style: [if cloud.style.ring { 1.0 } else { 0.0 }, 0.0, 0.0, 0.0],
-                            });
-                        }
-                    }
-                }
-            }
-            ranges.push(start..instances.len() as u32);
-        }
+        let (instances, ranges) = marker_instances(scene);
         let instance_buf = (!instances.is_empty()).then(|| {
             self.ctx.device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
                 label: Some("talkface marker instances"),
@@ -443,26 +412,7 @@ impl Renderer {
             for (i, pane) in scene.panes.iter().enumerate() {
                 pass.set_viewport(i as f32 * pane_w, 0.0, pane_w, target.height as f32, 0.0, 1.0);
                 if let (Some(m), true) = (mesh, pane.pose != MeshPose::Hidden) {
-                    for prim in &m.primitives {
-                        if prim.index_count == 0 {
-                            continue;
-                        }
-                        let slot = &prim.slots[i];
-                        pass.set_bind_group(1, &slot.bind_group, &[]);
-                        pass.set_vertex_buffer(0, slot.positions.slice(..));
-                        pass.set_vertex_buffer(1, slot.normals.slice(..));
-                        pass.set_vertex_buffer(2, prim.colors.slice(..));
-                        if scene.show_mesh {
-                            pass.set_pipeline(&self.pipelines.face);
-                            pass.set_index_buffer(prim.indices.slice(..), wgpu::IndexFormat::Uint32);
-                            pass.draw_indexed(0..prim.index_count, 0, 0..1);
-                        }
-                        if scene.show_wireframe && prim.edge_count > 0 {
-                            pass.set_pipeline(&self.pipelines.lines);
-                            pass.set_index_buffer(prim.edges.slice(..), wgpu::IndexFormat::Uint32);
-                            pass.draw_indexed(0..prim.edge_count, 0, 0..1);
-                        }
-                    }
+                    self.draw_mesh(&mut pass, m, i, scene);
                 }
                 if let Some(buf) = &instance_buf {
                     let r = ranges[i].clone();
@@ -478,9 +428,103 @@ impl Renderer {
         Ok(())
     }
 
+    /// The frame's camera, lights and cut-away for panes of `aspect` (width / height).
+    fn frame_uniforms(&self, scene: &Scene, aspect: f32) -> FrameUniforms {
+        let eye = scene.camera.eye();
+        FrameUniforms {
+            view_proj: scene.camera.view_proj(aspect).to_cols_array_2d(),
+            camera_pos: [eye.x, eye.y, eye.z, 1.0],
+            key_dir: [-0.5, 0.6, 0.8, 0.0],
+            key_color: [0.85, 0.82, 0.78, 0.0],
+            fill_dir: [0.7, 0.1, 0.5, 0.0],
+            fill_color: [0.30, 0.33, 0.38, 0.0],
+            ambient: [0.16, 0.16, 0.18, 0.0],
+            params: [2e-5, 0.001, if self.pipelines.color == ColorPath::ShaderEncoded { 1.0 } else { 0.0 }, 0.0],
+            cut: CutAway::uniform(scene.cutaway, eye),
+        }
+    }
+
+    /// Pane `i`'s pose of every primitive: faces and/or wireframe as the scene shows them.
+    fn draw_mesh(&self, pass: &mut wgpu::RenderPass<'_>, m: &GpuMesh, i: usize, scene: &Scene) {
+        for prim in &m.primitives {
+            if prim.index_count == 0 {
+                continue;
+            }
+            let slot = &prim.slots[i];
+            pass.set_bind_group(1, &slot.bind_group, &[]);
+            pass.set_vertex_buffer(0, slot.positions.slice(..));
+            pass.set_vertex_buffer(1, slot.normals.slice(..));
+            pass.set_vertex_buffer(2, prim.colors.slice(..));
+            if scene.show_mesh {
+                pass.set_pipeline(&self.pipelines.face);
+                pass.set_index_buffer(prim.indices.slice(..), wgpu::IndexFormat::Uint32);
+                pass.draw_indexed(0..prim.index_count, 0, 0..1);
+            }
+            if scene.show_wireframe && prim.edge_count > 0 {
+                pass.set_pipeline(&self.pipelines.lines);
+                pass.set_index_buffer(prim.edges.slice(..), wgpu::IndexFormat::Uint32);
+                pass.draw_indexed(0..prim.edge_count, 0, 0..1);
+            }
+        }
+    }
+
     /// [`Renderer::render`] then read the pixels back.
     pub fn render_image(&self, mesh: Option<&GpuMesh>, scene: &Scene, target: &OffscreenTarget) -> Result<Image, RenderError> {
         self.render(mesh, scene, target)?;
         target.read_rgba(&self.ctx)
+    }
+}
+
+/// The marker instances of every pane (finite positions only; none when
+/// the scene hides markers) and each pane's range of them.
+fn marker_instances(scene: &Scene) -> (Vec<MarkerInstance>, Vec<std::ops::Range<u32>>) {
+    let mut instances = Vec::new();
+    let mut ranges = Vec::new();
+    for pane in &scene.panes {
+        let start = instances.len() as u32;
+        if scene.show_markers {
+            for cloud in &pane.markers {
+                for p in cloud.positions_m.iter().filter(|p| p.iter().all(|v| v.is_finite())) {
+                    instances.push(MarkerInstance {
+                        center: *p,
+                        radius: cloud.style.radius_m,
+                        color: cloud.style.color,
+                        style: [if cloud.style.ring { 1.0 } else { 0.0 }, 0.0, 0.0, 0.0],
+                    });
+                }
+            }
+        }
+        ranges.push(start..instances.len() as u32);
+    }
+    (instances, ranges)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn cloud(positions_m: Vec<[f32; 3]>, ring: bool) -> MarkerCloud {
+        MarkerCloud { positions_m, style: MarkerStyle { color: [1.0, 0.0, 0.0, 1.0], radius_m: 0.002, ring } }
+    }
+
+    fn scene(show_markers: bool) -> Scene {
+        let camera = Camera { target_m: [0.0; 3], distance_m: 0.5, yaw: 0.0, pitch: 0.0, fov_y: 0.5 };
+        let panes = vec![
+            Pane { pose: MeshPose::Hidden, markers: vec![cloud(vec![[0.0; 3], [f32::NAN, 0.0, 0.0]], false)] },
+            Pane { pose: MeshPose::Hidden, markers: vec![cloud(vec![[1.0, 0.0, 0.0]], true), cloud(vec![[2.0, 0.0, 0.0]], false)] },
+        ];
+        Scene { panes, camera, show_mesh: true, show_wireframe: false, show_markers, background: [0.0; 3], cutaway: None }
+    }
+
+    /// Each pane's range covers its own finite markers, in order; hidden markers give empty ranges.
+    #[test]
+    fn marker_instances_per_pane() {
+        let (inst, ranges) = marker_instances(&scene(true));
+        assert_eq!(ranges, vec![0..1, 1..3]);
+        assert_eq!(inst.iter().map(|i| i.center[0]).collect::<Vec<_>>(), vec![0.0, 1.0, 2.0]);
+        assert_eq!(inst.iter().map(|i| i.style[0]).collect::<Vec<_>>(), vec![0.0, 1.0, 0.0]);
+        let (inst, ranges) = marker_instances(&scene(false));
+        assert!(inst.is_empty());
+        assert_eq!(ranges, vec![0..0, 0..0]);
     }
 }

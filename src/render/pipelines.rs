@@ -96,31 +96,7 @@ impl Pipelines {
             label: Some("talkface markers.wgsl"),
             source: wgpu::ShaderSource::Wgsl(format!("{FRAME_WGSL}\n{}", include_str!("../../shaders/markers.wgsl")).into()),
         });
-        let uniform = |binding, visibility| wgpu::BindGroupLayoutEntry {
-            binding,
-            visibility,
-            ty: wgpu::BindingType::Buffer { ty: wgpu::BufferBindingType::Uniform, has_dynamic_offset: false, min_binding_size: None },
-            count: None,
-        };
-        let storage = |binding| wgpu::BindGroupLayoutEntry {
-            binding,
-            visibility: wgpu::ShaderStages::VERTEX,
-            ty: wgpu::BindingType::Buffer {
-                ty: wgpu::BufferBindingType::Storage { read_only: true },
-                has_dynamic_offset: false,
-                min_binding_size: None,
-            },
-            count: None,
-        };
-        let frame_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("talkface frame layout"),
-            entries: &[uniform(0, wgpu::ShaderStages::VERTEX_FRAGMENT)],
-        });
-        let material_entries = [uniform(0, wgpu::ShaderStages::VERTEX_FRAGMENT), storage(1), storage(2)];
-        let material_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("talkface material layout"),
-            entries: if vertex_storage { &material_entries[..] } else { &material_entries[..1] },
-        });
+        let (frame_layout, material_layout) = bind_group_layouts(device, vertex_storage);
         let face_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: Some("talkface face pipeline layout"),
             bind_group_layouts: &[Some(&frame_layout), Some(&material_layout)],
@@ -131,72 +107,99 @@ impl Pipelines {
             bind_group_layouts: &[Some(&frame_layout)],
             immediate_size: 0,
         });
-        let depth = |write| wgpu::DepthStencilState {
-            format: DEPTH_FORMAT,
-            depth_write_enabled: Some(write),
-            depth_compare: Some(wgpu::CompareFunction::LessEqual),
-            stencil: Default::default(),
-            bias: Default::default(),
+        let out = Output {
+            multisample: wgpu::MultisampleState { count: samples, mask: !0, alpha_to_coverage_enabled: false },
+            color: [Some(wgpu::ColorTargetState { format: caps.color.format(), blend: None, write_mask: wgpu::ColorWrites::ALL })],
         };
-        let multisample = wgpu::MultisampleState { count: samples, mask: !0, alpha_to_coverage_enabled: false };
-        let color = [Some(wgpu::ColorTargetState {
-            format: caps.color.format(),
-            blend: None,
-            write_mask: wgpu::ColorWrites::ALL,
-        })];
         let buffers = vertex_buffers();
-        let mesh_pipeline = |label: &str, vs: &str, fs: &str, topology| {
-            device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-                label: Some(label),
-                layout: Some(&face_layout),
-                vertex: wgpu::VertexState {
-                    module: &face_module,
-                    entry_point: Some(vs),
-                    compilation_options: Default::default(),
-                    buffers: &buffers,
-                },
-                primitive: wgpu::PrimitiveState { topology, cull_mode: None, ..Default::default() },
-                depth_stencil: Some(depth(true)),
-                multisample,
-                fragment: Some(wgpu::FragmentState {
-                    module: &face_module,
-                    entry_point: Some(fs),
-                    compilation_options: Default::default(),
-                    targets: &color,
-                }),
-                multiview_mask: None,
-                cache: None,
-            })
+        let mesh = |label: &str, vs: &str, fs: &str, topology| {
+            let stage = Stage { module: &face_module, vs, fs, buffers: &buffers, topology };
+            out.pipeline(device, label, &face_layout, &stage)
         };
-        let face = mesh_pipeline("talkface face pipeline", "vs_main", "fs_main", wgpu::PrimitiveTopology::TriangleList);
-        let lines = mesh_pipeline("talkface wireframe pipeline", "vs_lines", "fs_lines", wgpu::PrimitiveTopology::LineList);
-        const INST: [wgpu::VertexAttribute; 4] =
-            wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32, 2 => Float32x4, 3 => Float32x4];
-        let markers = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-            label: Some("talkface marker pipeline"),
-            layout: Some(&marker_layout),
+        let face = mesh("talkface face pipeline", "vs_main", "fs_main", wgpu::PrimitiveTopology::TriangleList);
+        let lines = mesh("talkface wireframe pipeline", "vs_lines", "fs_lines", wgpu::PrimitiveTopology::LineList);
+        const INST: [wgpu::VertexAttribute; 4] = wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32, 2 => Float32x4, 3 => Float32x4];
+        let instances = [Some(wgpu::VertexBufferLayout {
+            array_stride: std::mem::size_of::<MarkerInstance>() as u64,
+            step_mode: wgpu::VertexStepMode::Instance,
+            attributes: &INST,
+        })];
+        let stage = Stage { module: &marker_module, vs: "vs_main", fs: "fs_main", buffers: &instances, topology: wgpu::PrimitiveTopology::TriangleList };
+        let markers = out.pipeline(device, "talkface marker pipeline", &marker_layout, &stage);
+        Self { samples, vertex_storage, color: caps.color, frame_layout, material_layout, face, lines, markers }
+    }
+}
+
+/// The frame layout (one uniform) and the material layout (a uniform, plus
+/// the influence and displacement storage buffers when the vertex shader deforms).
+fn bind_group_layouts(device: &wgpu::Device, vertex_storage: bool) -> (wgpu::BindGroupLayout, wgpu::BindGroupLayout) {
+    let uniform = |binding, visibility| wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility,
+        ty: wgpu::BindingType::Buffer { ty: wgpu::BufferBindingType::Uniform, has_dynamic_offset: false, min_binding_size: None },
+        count: None,
+    };
+    let storage = |binding| wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility: wgpu::ShaderStages::VERTEX,
+        ty: wgpu::BindingType::Buffer { ty: wgpu::BufferBindingType::Storage { read_only: true }, has_dynamic_offset: false, min_binding_size: None },
+        count: None,
+    };
+    let frame_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+        label: Some("talkface frame layout"),
+        entries: &[uniform(0, wgpu::ShaderStages::VERTEX_FRAGMENT)],
+    });
+    let material_entries = [uniform(0, wgpu::ShaderStages::VERTEX_FRAGMENT), storage(1), storage(2)];
+    let material_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+        label: Some("talkface material layout"),
+        entries: if vertex_storage { &material_entries[..] } else { &material_entries[..1] },
+    });
+    (frame_layout, material_layout)
+}
+
+/// A pipeline's shader stages, vertex buffers and topology.
+struct Stage<'a> {
+    module: &'a wgpu::ShaderModule,
+    vs: &'a str,
+    fs: &'a str,
+    buffers: &'a [Option<wgpu::VertexBufferLayout<'a>>],
+    topology: wgpu::PrimitiveTopology,
+}
+
+/// What every pipeline draws into: the multisampled colour target, depth tested and written.
+struct Output {
+    multisample: wgpu::MultisampleState,
+    color: [Option<wgpu::ColorTargetState>; 1],
+}
+
+impl Output {
+    fn pipeline(&self, device: &wgpu::Device, label: &str, layout: &wgpu::PipelineLayout, stage: &Stage) -> wgpu::RenderPipeline {
+        device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+            label: Some(label),
+            layout: Some(layout),
             vertex: wgpu::VertexState {
-                module: &marker_module,
-                entry_point: Some("vs_main"),
+                module: stage.module,
+                entry_point: Some(stage.vs),
                 compilation_options: Default::default(),
-                buffers: &[Some(wgpu::VertexBufferLayout {
-                    array_stride: std::mem::size_of::<MarkerInstance>() as u64,
-                    step_mode: wgpu::VertexStepMode::Instance,
-                    attributes: &INST,
-                })],
+                buffers: stage.buffers,
             },
-            primitive: wgpu::PrimitiveState { topology: wgpu::PrimitiveTopology::TriangleList, cull_mode: None, ..Default::default() },
-            depth_stencil: Some(depth(true)),
-            multisample,
+            primitive: wgpu::PrimitiveState { topology: stage.topology, cull_mode: None, ..Default::default() },
+            depth_stencil: Some(wgpu::DepthStencilState {
+                format: DEPTH_FORMAT,
+                depth_write_enabled: Some(true),
+                depth_compare: Some(wgpu::CompareFunction::LessEqual),
+                stencil: Default::default(),
+                bias: Default::default(),
+            }),
+            multisample: self.multisample,
             fragment: Some(wgpu::FragmentState {
-                module: &marker_module,
-                entry_point: Some("fs_main"),
+                module: stage.module,
+                entry_point: Some(stage.fs),
                 compilation_options: Default::default(),
-                targets: &color,
+                targets: &self.color,
             }),
             multiview_mask: None,
             cache: None,
-        });
-        Self { samples, vertex_storage, color: caps.color, frame_layout, material_layout, face, lines, markers }
+        })
     }
 }
