@@ -285,7 +285,8 @@ mod tests {
     fn snap_to_the_nearest_skin_vertex() {
         let skin = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0]];
         assert_eq!(snap_to_skin(&skin, [0.9, 0.1, 0.0]), (1, [1.0, 0.0, 0.0]));
-        assert_eq!(snap_to_skin(&skin, [0.5, 0.5, 0.0]).0, 1);
+        // Equally near vertices 0, 1 and 2 (and 3, a copy of 1): the first.
+        assert_eq!(snap_to_skin(&skin, [0.5, 0.5, 0.0]).0, 0);
         assert_eq!(snap_to_skin(&skin, [-1.0, 0.0, 0.0]).0, 0);
     }
 }
