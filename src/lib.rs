@@ -24,6 +24,7 @@ pub mod model;
 pub mod pipeline;
 #[cfg(feature = "viewer")]
 pub mod render;
+pub mod rng;
 pub mod smooth;
 pub mod stats;
 pub mod study;

@@ -24,7 +24,7 @@ use crate::audio::Signal;
 use crate::corpus::{Corpus, CorpusError, Folds, HoldOut, Role, Track, Utterance};
 use crate::eval::{self, EstimatorResult, FoldDetail, Report, UtteranceScore};
 use crate::features::{self, FeatureConfig, FeatureError, Features, FrameTimes};
-use crate::model::{Estimator, FaceModel, ModelError, Progress, RegionInfo, Sequence, Smoothing, SourceInfo, Step, TakeFrames, TrainParams, TrainSet};
+use crate::model::{DataMeta, Estimator, FaceModel, ModelError, Progress, RegionInfo, Sequence, Smoothing, SourceInfo, Step, TakeFrames, TrainParams, TrainSet};
 use crate::smooth::{SmoothError, ZeroPhaseLowpass};
 
 #[derive(Debug, thiserror::Error)]
@@ -58,13 +58,8 @@ pub struct UtteranceData {
 /// A speaker's utterances, restricted to the columns that speaker has.
 #[derive(Debug, Clone)]
 pub struct SpeakerData {
-    pub corpus: String,
-    pub speaker: String,
-    pub features: FeatureConfig,
-    pub units: String,
-    pub columns: Vec<String>,
-    pub sources: Vec<SourceInfo>,
-    pub regions: Vec<RegionInfo>,
+    /// Corpus, speaker, features and the face-vector layout.
+    pub meta: DataMeta,
     pub utterances: Vec<UtteranceData>,
     /// Dropped columns and the like, for the user.
     pub warnings: Vec<String>,
@@ -211,13 +206,15 @@ impl SpeakerData {
             })
             .collect();
         Ok(Self {
-            corpus: corpus.name.clone(),
-            speaker: speaker.to_string(),
-            features: config.clone(),
-            units: corpus.units.clone(),
-            columns: kept_columns,
-            sources,
-            regions,
+            meta: DataMeta {
+                corpus: corpus.name.clone(),
+                speaker: speaker.to_string(),
+                features: config.clone(),
+                units: corpus.units.clone(),
+                columns: kept_columns,
+                sources,
+                regions,
+            },
             utterances,
             warnings,
         })
@@ -231,10 +228,10 @@ impl SpeakerData {
     pub fn train_set(&self) -> Result<TrainSet, PipelineError> {
         let train: Vec<&UtteranceData> = self.utterances.iter().filter(|u| u.role == Role::Train).collect();
         if train.is_empty() {
-            return Err(PipelineError::Data(format!("speaker {} has no training takes", self.speaker)));
+            return Err(PipelineError::Data(format!("speaker {} has no training takes", self.meta.speaker)));
         }
-        let d = self.features.dims();
-        let c = self.columns.len();
+        let d = self.meta.features.dims();
+        let c = self.meta.columns.len();
         let mut rows_in = Vec::new();
         let mut rows_out = Vec::new();
         let mut takes = Vec::new();
@@ -254,17 +251,11 @@ impl SpeakerData {
         if n == 0 {
             return Err(PipelineError::Data(format!(
                 "speaker {}: no training frame has every column measured",
-                self.speaker
+                self.meta.speaker
             )));
         }
         Ok(TrainSet {
-            corpus: self.corpus.clone(),
-            speaker: self.speaker.clone(),
-            features: self.features.clone(),
-            units: self.units.clone(),
-            columns: self.columns.clone(),
-            sources: self.sources.clone(),
-            regions: self.regions.clone(),
+            meta: self.meta.clone(),
             inputs: DMatrix::from_row_slice(n, d, &rows_in),
             targets: DMatrix::from_row_slice(n, c, &rows_out),
             utterances: train.iter().map(|u| u.id.clone()).collect(),
@@ -280,7 +271,7 @@ impl SpeakerData {
 /// Recovered and smoothed trajectories (frames × the model's columns).
 pub fn estimate(model: &FaceModel, inputs: &DMatrix<f64>, estimator: Estimator) -> Result<DMatrix<f64>, PipelineError> {
     let mut x = model.recover(inputs, estimator)?;
-    smooth(&mut x, &model.params.smoothing, model.features.frame_rate_hz)?;
+    smooth(&mut x, &model.params.smoothing, model.meta.features.frame_rate_hz)?;
     Ok(x)
 }
 
@@ -306,9 +297,9 @@ pub fn score(model: &FaceModel, data: &SpeakerData) -> Result<Vec<EstimatorResul
         let mut scores = Vec::new();
         for u in data.test_utterances() {
             let x = estimate(model, &u.inputs, est)?;
-            scores.push(eval::score_utterance(&u.id, &u.measured, &x, &data.regions));
+            scores.push(eval::score_utterance(&u.id, &u.measured, &x, &data.meta.regions));
         }
-        results.push(EstimatorResult::new(&data.speaker, est, model.pca.k, model.pca.variance_explained, &data.regions, scores));
+        results.push(EstimatorResult::new(&data.meta.speaker, est, model.pca.k, model.pca.variance_explained, &data.meta.regions, scores));
     }
     Ok(results)
 }
@@ -443,33 +434,33 @@ fn pool_folds(speaker: &str, folds: &[FoldDetail]) -> Vec<EstimatorResult> {
 
 /// Scores a trained model on the corpus's test takes of its speaker.
 pub fn evaluate_model(model: &FaceModel, model_path: &Path, corpus: &Corpus, hold_out: HoldOut) -> Result<(Report, Vec<String>), PipelineError> {
-    let data = SpeakerData::load(corpus, &model.speaker, &model.features, hold_out)?;
+    let data = SpeakerData::load(corpus, &model.meta.speaker, &model.meta.features, hold_out)?;
     // The model's columns must all be in the corpus for this speaker.
-    let missing: Vec<&String> = model.columns.iter().filter(|c| !data.columns.contains(c)).collect();
+    let missing: Vec<&String> = model.meta.columns.iter().filter(|c| !data.meta.columns.contains(c)).collect();
     if !missing.is_empty() {
         return Err(PipelineError::Data(format!(
             "{}: the model's columns {} are not in corpus {} for speaker {}",
             model_path.display(),
             missing.iter().map(|s| format!("`{s}`")).collect::<Vec<_>>().join(", "),
             corpus.name,
-            model.speaker
+            model.meta.speaker
         )));
     }
     if data.test_utterances().next().is_none() {
         return Err(PipelineError::Data(format!(
             "{}: speaker {} has no held-out take to score",
             corpus.manifest_path.display(),
-            model.speaker
+            model.meta.speaker
         )));
     }
     // Re-index the measured columns to the model's order and regions.
-    let index: Vec<usize> = model.columns.iter().map(|c| data.columns.iter().position(|d| d == c).unwrap()).collect();
+    let index: Vec<usize> = model.meta.columns.iter().map(|c| data.meta.columns.iter().position(|d| d == c).unwrap()).collect();
     let mut data = data;
     for u in &mut data.utterances {
         u.measured = DMatrix::from_fn(u.measured.nrows(), index.len(), |r, j| u.measured[(r, index[j])]);
     }
-    data.columns = model.columns.clone();
-    data.regions = model.regions.clone();
+    data.meta.columns = model.meta.columns.clone();
+    data.meta.regions = model.meta.regions.clone();
     let results = score(model, &data)?;
     Ok((Report::new(&corpus.name, results), data.warnings))
 }

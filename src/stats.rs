@@ -23,7 +23,7 @@
 
 use serde::Serialize;
 
-use crate::model::neural::SplitMix64;
+use crate::rng::SplitMix64;
 
 /// Resamples of the bootstrap interval.
 pub const BOOTSTRAP_RESAMPLES: usize = 10_000;

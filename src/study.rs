@@ -132,14 +132,14 @@ pub fn run(
                 progress.stage(&format!("speaker {speaker}, {label}: {} ±{k}", est.name()), ci, combos.len());
                 let p = TrainParams { context: k, ..params.clone() };
                 let t0 = Instant::now();
-                let context = if est == Estimator::Tcn { (p.tcn_params().receptive_field() - 1) / 2 } else { k };
+                let context = est.context_frames(&p);
                 let fitted = match p.fit_estimator(est, &set, &pca, &split, progress) {
                     Ok(f) => f,
                     // Too little data for this estimator: a row without
                     // scores, and the grid goes on.
                     Err(ModelError::Data(why)) => {
                         warnings.push(format!("speaker {speaker}: {label} {} ±{context} not fitted: {why}", est.name()));
-                        let result = EstimatorResult::new(&speaker, est, pca.k, pca.variance_explained, &data.regions, Vec::new());
+                        let result = EstimatorResult::new(&speaker, est, pca.k, pca.variance_explained, &data.meta.regions, Vec::new());
                         let row = StudyRow { features: label.clone(), context, train_secs: 0.0, result, skipped: Some(why) };
                         on_row(&row);
                         rows.push(row);
@@ -155,13 +155,13 @@ pub fn run(
                         .map_err(|e| PipelineError::Data(format!("speaker {speaker}, held-out take {}: {e}", u.id)))?;
                     let mut x = pca.reconstruct(&coefs);
                     pipeline::smooth(&mut x, &params.smoothing, config.frame_rate_hz)?;
-                    scores.push(eval::score_utterance(&u.id, &u.measured, &x, &data.regions));
+                    scores.push(eval::score_utterance(&u.id, &u.measured, &x, &data.meta.regions));
                 }
                 let row = StudyRow {
                     features: label.clone(),
                     context,
                     train_secs,
-                    result: EstimatorResult::new(&speaker, est, pca.k, pca.variance_explained, &data.regions, scores),
+                    result: EstimatorResult::new(&speaker, est, pca.k, pca.variance_explained, &data.meta.regions, scores),
                     skipped: None,
                 };
                 on_row(&row);
@@ -228,10 +228,11 @@ impl Study {
         let mut rows = vec![header];
         for r in &self.rows {
             let e = &r.result;
-            let context = match e.estimator {
-                Estimator::Tcn => format!("±{}*", r.context),
-                _ if e.estimator.uses_context() => format!("±{}", r.context),
-                _ => "0".into(),
+            // `*`: the receptive half-width of an estimator without stacked context.
+            let context = match e.estimator.uses_context() {
+                true => format!("±{}", r.context),
+                false if r.context > 0 => format!("±{}*", r.context),
+                false => "0".into(),
             };
             let mut row = vec![
                 e.speaker.clone(),

@@ -220,7 +220,7 @@ pub fn paper_size_set(frames: usize) -> anyhow::Result<talkface::model::TrainSet
     let f = features::features_of(&signal, &config, &FrameTimes::Given(config.fixed_times(secs)))?;
     let n = f.frames();
     let inputs = DMatrix::from_row_slice(n, f.dims(), &f.data);
-    let mut rng = talkface::model::neural::SplitMix64::new(7);
+    let mut rng = talkface::rng::SplitMix64::new(7);
     let hidden: Vec<(Vec<f64>, f64)> =
         (0..6).map(|_| ((0..f.dims()).map(|_| 2.0 * rng.uniform_pm1()).collect(), rng.uniform_pm1())).collect();
     let mix: Vec<f64> = (0..18 * 6).map(|_| 3.0 * rng.uniform_pm1()).collect();
@@ -234,13 +234,15 @@ pub fn paper_size_set(frames: usize) -> anyhow::Result<talkface::model::TrainSet
     });
     let columns: Vec<String> = (0..6).flat_map(|m| ["x", "y", "z"].map(|a| format!("M{m}_{a}"))).collect();
     Ok(talkface::model::TrainSet {
-        corpus: "bench".into(),
-        speaker: "bench".into(),
-        features: config,
-        units: "mm".into(),
-        sources: (0..6).map(|m| talkface::model::SourceInfo { name: format!("M{m}"), columns: vec![3 * m, 3 * m + 1, 3 * m + 2] }).collect(),
-        regions: vec![talkface::model::RegionInfo { name: "all".into(), columns: (0..18).collect() }],
-        columns,
+        meta: talkface::model::DataMeta {
+            corpus: "bench".into(),
+            speaker: "bench".into(),
+            features: config,
+            units: "mm".into(),
+            sources: (0..6).map(|m| talkface::model::SourceInfo { name: format!("M{m}"), columns: vec![3 * m, 3 * m + 1, 3 * m + 2] }).collect(),
+            regions: vec![talkface::model::RegionInfo { name: "all".into(), columns: (0..18).collect() }],
+            columns,
+        },
         sequences: vec![talkface::model::Sequence { id: "bench".into(), inputs: inputs.clone(), targets: targets.clone() }],
         inputs,
         targets,
@@ -268,7 +270,7 @@ fn bench_model(frames: usize, epochs: usize, repeat: usize, no_reference: bool) 
         Ok((best, model.unwrap()))
     };
     let (secs, model) = time_fit(&paper)?;
-    let epochs_run: Vec<usize> = model.neural.nets.iter().map(|n| n.report.epochs).collect();
+    let epochs_run: Vec<usize> = model.neural().nets.iter().map(|n| n.report.epochs).collect();
     println!(
         "train, paper defaults (early stopping): {:7.1} ms  (epochs per net {:?}); target < 1000 ms: {}",
         secs * 1e3,
@@ -281,7 +283,7 @@ fn bench_model(frames: usize, epochs: usize, repeat: usize, no_reference: bool) 
     matched.neural.epochs = epochs;
     matched.neural.min_grad = 0.0;
     let (matched_secs, matched_model) = time_fit(&matched)?;
-    let matched_epochs: Vec<usize> = matched_model.neural.nets.iter().map(|n| n.report.epochs).collect();
+    let matched_epochs: Vec<usize> = matched_model.neural().nets.iter().map(|n| n.report.epochs).collect();
     println!("train, {epochs} epochs per net, no validation: {:7.1} ms  (epochs {:?})", matched_secs * 1e3, matched_epochs);
 
     // Prediction of 60 s of 16 kHz audio: features, nets, smoothing.
@@ -289,7 +291,7 @@ fn bench_model(frames: usize, epochs: usize, repeat: usize, no_reference: bool) 
     let mut best = f64::INFINITY;
     for _ in 0..repeat.max(5) {
         let t0 = Instant::now();
-        let f = talkface::pipeline::signal_features(&signal, &model.features)?;
+        let f = talkface::pipeline::signal_features(&signal, &model.meta.features)?;
         let inputs = nalgebra::DMatrix::from_row_slice(f.frames(), f.dims(), &f.data);
         let x = talkface::pipeline::estimate(&model, &inputs, talkface::model::Estimator::Neural)?;
         std::hint::black_box(&x);

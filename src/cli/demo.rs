@@ -89,7 +89,7 @@ pub fn run(args: DemoArgs) -> anyhow::Result<ExitCode> {
     let models_dir = dir.join("models");
     std::fs::create_dir_all(&models_dir)?;
     for m in &models {
-        m.save(&models_dir.join(format!("{}.tfmodel", m.speaker)))?;
+        m.save(&models_dir.join(format!("{}.tfmodel", m.meta.speaker)))?;
     }
     // The first held-out take.
     let roles = corpus.split(HoldOut::Largest);
@@ -111,7 +111,7 @@ pub fn run(args: DemoArgs) -> anyhow::Result<ExitCode> {
             let options = talkface::ui::ViewerOptions {
                 corpus: Some(corpus.root.clone()),
                 utterance: Some(u.id.clone()),
-                models: models.iter().map(|m| models_dir.join(format!("{}.tfmodel", m.speaker))).collect(),
+                models: models.iter().map(|m| models_dir.join(format!("{}.tfmodel", m.meta.speaker))).collect(),
                 audio: None,
                 mesh: None,
                 muted: args.muted,
@@ -136,14 +136,14 @@ pub fn run(args: DemoArgs) -> anyhow::Result<ExitCode> {
     json.push('\n');
     talkface::io::write_bytes_atomic(&out.join("table3.json"), json.as_bytes())?;
     // Estimates of the take as tracks.
-    let model = models.iter().find(|m| m.speaker == u.speaker).context("no model for the held-out take")?;
+    let model = models.iter().find(|m| m.meta.speaker == u.speaker).context("no model for the held-out take")?;
     let signal = corpus.load_audio(u, 0)?;
-    let f = talkface::pipeline::signal_features(&signal, &model.features)?;
+    let f = talkface::pipeline::signal_features(&signal, &model.meta.features)?;
     let inputs = nalgebra::DMatrix::from_row_slice(f.frames(), f.dims(), &f.data);
     for est in model.estimators() {
         let x = talkface::pipeline::estimate(model, &inputs, est)?;
         let path = out.join(format!("{}.{}.csv", u.id, est.name()));
-        talkface::corpus::tracks::write_matrix_csv(&path, &f.times_s, &model.columns, &x)?;
+        talkface::corpus::tracks::write_matrix_csv(&path, &f.times_s, &model.meta.columns, &x)?;
     }
     let written = format!("models in {}; Table 3 and the estimates of held-out take {} in {}", models_dir.display(), u.id, out.display());
     #[cfg(feature = "viewer")]

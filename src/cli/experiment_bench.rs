@@ -79,7 +79,7 @@ fn talkface_run(corpus: &Corpus, rate: f64) -> anyhow::Result<Run> {
         let results = pipeline::score(&model, &data)?;
         run.score_s += t0.elapsed().as_secs_f64();
         let g = |e: Estimator| results.iter().find(|r| r.estimator == e).and_then(|r| r.global).map(|s| s.mean).unwrap_or(f64::NAN);
-        run.epochs.push(model.neural.nets.iter().map(|n| n.report.epochs).collect());
+        run.epochs.push(model.neural().nets.iter().map(|n| n.report.epochs).collect());
         run.rows.push((speaker, set.inputs.nrows(), model.pca.k, g(Estimator::Neural), g(Estimator::Linear)));
     }
     run.total_s = t_all.elapsed().as_secs_f64();

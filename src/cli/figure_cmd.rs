@@ -86,11 +86,11 @@ pub fn run(args: FigureArgs) -> anyhow::Result<ExitCode> {
         .with_context(|| format!("{}: no utterance `{}`", corpus.manifest_path.display(), args.utterance))?;
     let model_file = model_path(&args.model, &speaker)?;
     let model = FaceModel::load(&model_file)?;
-    if model.speaker != speaker {
+    if model.meta.speaker != speaker {
         eprintln!(
             "talkface: note: {} was trained on speaker `{}`, the utterance is speaker `{speaker}`'s",
             model_file.display(),
-            model.speaker
+            model.meta.speaker
         );
     }
     let view = UtteranceView::from_corpus(&corpus, &args.utterance, Some(&model), args.test_take)?;

@@ -127,13 +127,13 @@ pub fn bench_long(minutes: f64, keep: Option<&Path>) -> anyhow::Result<ExitCode>
         mib(p_rss),
         p_rss as f64 / b_rss as f64
     );
-    let frames = (secs * model.features.frame_rate_hz).ceil();
+    let frames = (secs * model.meta.features.frame_rate_hz).ceil();
     println!(
         "predict holds the features and one estimator's trajectories: {:.0} frames x ({} + {}) values = {:.1} MiB",
         frames,
-        model.features.dims(),
-        model.columns.len(),
-        frames * (model.features.dims() + model.columns.len()) as f64 * 8.0 / (1u64 << 20) as f64
+        model.meta.features.dims(),
+        model.meta.columns.len(),
+        frames * (model.meta.features.dims() + model.meta.columns.len()) as f64 * 8.0 / (1u64 << 20) as f64
     );
     Ok(ExitCode::SUCCESS)
 }

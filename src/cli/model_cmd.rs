@@ -12,7 +12,7 @@ use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 use talkface::corpus::{Corpus, Folds, HoldOut};
 use talkface::features::{FeatureConfig, FrameTimes};
 use talkface::model::neural::TrainReport;
-use talkface::model::{Estimator, FaceModel, LinearParams, NeuralParams, PcaParams, Progress, Smoothing, SplitParams, TrainParams, ValSplit};
+use talkface::model::{Estimator, ExtraSettings, FaceModel, LinearParams, NeuralParams, PcaParams, Progress, Smoothing, SplitParams, TrainParams, ValSplit};
 use talkface::pipeline::{self, SpeakerData};
 
 /// Default context ±k of the ridge map and the MLP (frames).
@@ -20,6 +20,46 @@ pub const DEFAULT_CONTEXT: usize = 5;
 
 /// The paper's settings, the one source of the defaults below
 /// ([`TrainParams::default`], which the viewer trains with too).
+/// `--estimators` / `--grid-estimators` / `--estimator` values: the names
+/// of the model's estimator registry, each with its line of help.
+pub fn estimator_parser() -> impl clap::builder::TypedValueParser<Value = Estimator> {
+    use clap::builder::{PossibleValue, PossibleValuesParser, TypedValueParser};
+    PossibleValuesParser::new(Estimator::ALL.iter().map(|e| PossibleValue::new(e.name()).help(e.about())))
+        .map(|name| Estimator::parse(&name).expect("a name of the registry"))
+}
+
+/// `--val-split`: which training frames validate (the core's [`ValSplit`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum ValSplitArg {
+    /// Evenly spaced blocks within every training take.
+    Blocks,
+    /// One training take of each sentence that has 3 or more (blocks where
+    /// none has).
+    Takes,
+    /// The last frames, contiguous (before this setting existed).
+    Tail,
+}
+
+impl From<ValSplitArg> for ValSplit {
+    fn from(a: ValSplitArg) -> ValSplit {
+        match a {
+            ValSplitArg::Blocks => ValSplit::Blocks,
+            ValSplitArg::Takes => ValSplit::Takes,
+            ValSplitArg::Tail => ValSplit::Tail,
+        }
+    }
+}
+
+impl From<ValSplit> for ValSplitArg {
+    fn from(v: ValSplit) -> ValSplitArg {
+        match v {
+            ValSplit::Blocks => ValSplitArg::Blocks,
+            ValSplit::Takes => ValSplitArg::Takes,
+            ValSplit::Tail => ValSplitArg::Tail,
+        }
+    }
+}
+
 fn paper() -> TrainParams {
     TrainParams::default()
 }
@@ -66,8 +106,8 @@ pub struct TrainArgs {
     /// sentence with 3 or more; blocks where none has), blocks (evenly
     /// spaced blocks within every training take) or tail (the last frames,
     /// contiguous: the old way).
-    #[arg(long, value_enum, default_value_t = paper().split.method, value_name = "METHOD")]
-    pub val_split: ValSplit,
+    #[arg(long, value_enum, default_value_t = paper().split.method.into(), value_name = "METHOD")]
+    pub val_split: ValSplitArg,
     /// Length of a validation block of `--val-split blocks` (seconds).
     #[arg(long, default_value_t = paper().split.block_secs, value_name = "SECS")]
     pub val_block_secs: f64,
@@ -89,7 +129,7 @@ pub struct TrainArgs {
     /// Estimators to train: the paper's neural and linear (always), and
     /// beyond it ridge (ridge map on ±k frames), mlp (2×64 tanh MLP on ±k
     /// frames, Adam) and tcn (temporal convolution network over the utterance).
-    #[arg(long, value_enum, value_delimiter = ',', default_value = "neural,linear", value_name = "LIST")]
+    #[arg(long, value_parser = estimator_parser(), value_delimiter = ',', default_value = "neural,linear", value_name = "LIST")]
     pub estimators: Vec<Estimator>,
     /// Context ±K frames of ridge and mlp (K frames of look-ahead: K / rate seconds).
     #[arg(long, default_value_t = DEFAULT_CONTEXT, value_name = "K")]
@@ -142,7 +182,7 @@ impl TrainArgs {
                 seed: self.seed,
             },
             smoothing: Smoothing { cutoff_hz: (!self.no_smooth).then_some(self.smooth_hz), order: self.smooth_order },
-            split: SplitParams { method: self.val_split, fraction: self.val_fraction, block_secs: self.val_block_secs },
+            split: SplitParams { method: self.val_split.into(), fraction: self.val_fraction, block_secs: self.val_block_secs },
             extra: {
                 let mut e: Vec<Estimator> = self.estimators.iter().copied().filter(|e| !Estimator::PAPER.contains(e)).collect();
                 e.sort();
@@ -150,21 +190,23 @@ impl TrainArgs {
                 e
             },
             context: if self.estimators.iter().any(|e| e.uses_context()) { self.context } else { 0 },
-            ridge: None,
-            mlp: self.estimators.contains(&Estimator::Mlp).then(|| talkface::model::mlp::MlpParams {
-                layers: self.mlp_layers,
-                width: self.mlp_width,
-                seed: self.seed,
-                val_fraction: self.val_fraction,
-                ..Default::default()
-            }),
-            tcn: self.estimators.contains(&Estimator::Tcn).then(|| talkface::model::tcn::TcnParams {
-                channels: self.tcn_channels,
-                blocks: self.tcn_blocks,
-                seed: self.seed,
-                val_fraction: self.val_fraction,
-                ..Default::default()
-            }),
+            settings: ExtraSettings {
+                ridge: None,
+                mlp: self.estimators.contains(&Estimator::Mlp).then(|| talkface::model::mlp::MlpParams {
+                    layers: self.mlp_layers,
+                    width: self.mlp_width,
+                    seed: self.seed,
+                    val_fraction: self.val_fraction,
+                    ..Default::default()
+                }),
+                tcn: self.estimators.contains(&Estimator::Tcn).then(|| talkface::model::tcn::TcnParams {
+                    channels: self.tcn_channels,
+                    blocks: self.tcn_blocks,
+                    seed: self.seed,
+                    val_fraction: self.val_fraction,
+                    ..Default::default()
+                }),
+            },
         }
     }
 }
@@ -320,7 +362,7 @@ pub fn train(args: TrainCmd) -> anyhow::Result<ExitCode> {
             model.training.utterances.len(),
             model.pca.k,
             100.0 * model.pca.variance_explained,
-            model.columns.len()
+            model.meta.columns.len()
         );
     }
     Ok(ExitCode::SUCCESS)
@@ -363,15 +405,15 @@ pub fn eval(args: EvalCmd) -> anyhow::Result<ExitCode> {
             if args.train.features != FeatureConfig::default() || args.train.rate_given {
                 let mut asked = args.train.features_for(&corpus);
                 if !args.train.rate_given {
-                    asked.frame_rate_hz = model.features.frame_rate_hz;
+                    asked.frame_rate_hz = model.meta.features.frame_rate_hz;
                 }
-                if asked != model.features {
+                if asked != model.meta.features {
                     anyhow::bail!(
                         "{}: the model was trained on {} features at {} Hz, but {} at {} Hz were asked for: \
                          drop the feature flags or train a model on those features",
                         path.display(),
-                        model.features.label(),
-                        model.features.frame_rate_hz,
+                        model.meta.features.label(),
+                        model.meta.features.frame_rate_hz,
                         asked.label(),
                         asked.frame_rate_hz
                     );
@@ -457,10 +499,10 @@ pub fn predict(args: PredictCmd) -> anyhow::Result<ExitCode> {
     }
     // The audio streams through the front end in blocks; only the features
     // (P values a frame) and one estimator's trajectories are held.
-    let dims = model.features.dims();
+    let dims = model.meta.features.dims();
     let mut times = Vec::new();
     let mut data = Vec::new();
-    talkface::features::stream_wav_features::<anyhow::Error, _>(&args.audio, args.channel, &model.features, &FrameTimes::Fixed, |t, row| {
+    talkface::features::stream_wav_features::<anyhow::Error, _>(&args.audio, args.channel, &model.meta.features, &FrameTimes::Fixed, |t, row| {
         times.push(t);
         data.extend_from_slice(row);
         Ok(())
@@ -469,7 +511,7 @@ pub fn predict(args: PredictCmd) -> anyhow::Result<ExitCode> {
     drop(data);
     for (est, path) in outputs {
         let x = pipeline::estimate(&model, &inputs, est)?;
-        talkface::corpus::tracks::write_matrix_csv(&path, &times, &model.columns, &x).with_context(|| format!("{}: cannot write", path.display()))?;
+        talkface::corpus::tracks::write_matrix_csv(&path, &times, &model.meta.columns, &x).with_context(|| format!("{}: cannot write", path.display()))?;
         println!("{}: {} frames x {} columns ({} estimator)", path.display(), x.nrows(), x.ncols(), est.name());
     }
     Ok(ExitCode::SUCCESS)

@@ -23,7 +23,7 @@ use super::render_cmd::{frame_times, select_columns, to_track, Layout, RenderArg
 /// manifest) the tracks hold scalar channels and no 3D marker.
 pub(crate) fn applies(model: Option<&FaceModel>, measured: Option<&Track>, corpus: Option<&Corpus>) -> bool {
     match (model, corpus, measured) {
-        (Some(m), _, _) => is_weight_units(&m.units),
+        (Some(m), _, _) => is_weight_units(&m.meta.units),
         (None, Some(c), _) => is_weight_units(&c.units),
         (None, None, Some(t)) => !t.sources.is_empty() && t.sources.iter().all(|s| !s.is_marker()),
         (None, None, None) => false,
@@ -39,7 +39,7 @@ pub(crate) fn run(
 ) -> anyhow::Result<ExitCode> {
     let (width, height) = super::parse_size(&args.size, 16)?;
     let columns = match (model, measured) {
-        (Some(m), _) => m.columns.clone(),
+        (Some(m), _) => m.meta.columns.clone(),
         (None, Some(t)) => t.columns.clone(),
         (None, None) => anyhow::bail!("nothing to draw: give --tracks and/or --model with --audio"),
     };
@@ -56,7 +56,7 @@ pub(crate) fn run(
     }
     let mut timeline: Vec<f64> = measured.map(|t| t.times_s.clone()).unwrap_or_default();
     if let (Some(m), Some(audio)) = (model, &args.audio) {
-        let f = talkface::features::features_of_wav(audio, 0, &m.features, &FrameTimes::Fixed)?;
+        let f = talkface::features::features_of_wav(audio, 0, &m.meta.features, &FrameTimes::Fixed)?;
         let inputs = DMatrix::from_row_slice(f.frames(), f.dims(), &f.data);
         for est in m.estimators() {
             let x = talkface::pipeline::estimate(m, &inputs, est)?;

@@ -175,7 +175,7 @@ pub fn run(args: RenderArgs) -> anyhow::Result<ExitCode> {
     let mesh_name = args.mesh.as_ref().map(|p| p.display().to_string()).unwrap_or_else(|| default_face::NAME.into());
     let rig_options = corpus.as_ref().map(RigOptions::for_corpus).unwrap_or_default().with_rig_file(&mesh, &mesh_name, !args.no_rig_file)?;
     let (columns, layout, neutral) = match (&model, &measured) {
-        (Some(m), _) => (m.columns.clone(), MarkerLayout::from_model(m)?, MarkerLayout::from_model(m)?.model_mean(m)?),
+        (Some(m), _) => (m.meta.columns.clone(), MarkerLayout::from_model(m)?, MarkerLayout::from_model(m)?.model_mean(m)?),
         (None, Some(t)) => {
             let full = MarkerLayout::from_track(t, corpus.as_ref().map(|c| c.units.as_str()))?;
             // A sensor absent from the take (all-NaN columns) is left out of the face.
@@ -194,7 +194,7 @@ pub fn run(args: RenderArgs) -> anyhow::Result<ExitCode> {
     }
     let mut timeline: Vec<f64> = measured.as_ref().map(|t| t.times_s.clone()).unwrap_or_default();
     if let (Some(m), Some(audio)) = (&model, &args.audio) {
-        let f = talkface::features::features_of_wav(audio, 0, &m.features, &FrameTimes::Fixed)?;
+        let f = talkface::features::features_of_wav(audio, 0, &m.meta.features, &FrameTimes::Fixed)?;
         let inputs = DMatrix::from_row_slice(f.frames(), f.dims(), &f.data);
         for est in m.estimators() {
             let x = talkface::pipeline::estimate(m, &inputs, est)?;

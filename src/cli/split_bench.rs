@@ -26,9 +26,9 @@ pub struct SplitBenchArgs {
     pub folds: usize,
     /// Methods compared.
     #[arg(long, value_enum, value_delimiter = ',', default_value = "tail,blocks,takes")]
-    pub methods: Vec<ValSplit>,
+    pub methods: Vec<super::model_cmd::ValSplitArg>,
     /// The estimator whose early stopping is compared (neural: the paper's nets).
-    #[arg(long, value_enum, default_value_t = Estimator::Neural)]
+    #[arg(long, value_parser = super::model_cmd::estimator_parser(), default_value = "neural")]
     pub estimator: Estimator,
     #[command(flatten)]
     pub train: super::model_cmd::TrainArgs,
@@ -62,7 +62,7 @@ pub fn run(args: SplitBenchArgs) -> anyhow::Result<ExitCode> {
         let inner = training_takes(&corpus, args.train.test_take);
         let config = args.train.features_for(&corpus);
         let mut by_method: Vec<(ValSplit, Vec<EstimatorResult>)> = Vec::new();
-        for &method in &args.methods {
+        for method in args.methods.iter().map(|&m| ValSplit::from(m)) {
             let mut p = params.clone();
             p.split.method = method;
             let t0 = std::time::Instant::now();

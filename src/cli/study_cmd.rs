@@ -29,7 +29,7 @@ pub struct StudyArgs {
     pub feature_sets: Vec<String>,
     /// Estimators of the grid: linear and neural (the paper's, frame by
     /// frame), ridge and mlp (at each context size), tcn.
-    #[arg(long = "grid-estimators", value_enum, value_delimiter = ',', default_value = DEFAULT_ESTIMATORS, value_name = "LIST")]
+    #[arg(long = "grid-estimators", value_parser = super::model_cmd::estimator_parser(), value_delimiter = ',', default_value = DEFAULT_ESTIMATORS, value_name = "LIST")]
     pub grid_estimators: Vec<Estimator>,
     /// Context sizes ±k (frames) of ridge and mlp.
     #[arg(long, value_delimiter = ',', default_value = DEFAULT_CONTEXTS, value_name = "LIST")]

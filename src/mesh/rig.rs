@@ -226,11 +226,11 @@ impl MarkerLayout {
     pub fn from_model(model: &FaceModel) -> Result<MarkerLayout, RigError> {
         let xy = |s: &&crate::model::SourceInfo| {
             s.columns.len() != 2
-                || (model.columns.get(s.columns[0]) == Some(&format!("{}_x", s.name))
-                    && model.columns.get(s.columns[1]) == Some(&format!("{}_y", s.name)))
+                || (model.meta.columns.get(s.columns[0]) == Some(&format!("{}_x", s.name))
+                    && model.meta.columns.get(s.columns[1]) == Some(&format!("{}_y", s.name)))
         };
-        let (names, cols) = marker_columns(model.sources.iter().filter(xy).map(|s| (s.name.as_str(), s.columns.as_slice())));
-        Self::new(names, cols, model.columns.len(), Some(&model.units))
+        let (names, cols) = marker_columns(model.meta.sources.iter().filter(xy).map(|s| (s.name.as_str(), s.columns.as_slice())));
+        Self::new(names, cols, model.meta.columns.len(), Some(&model.meta.units))
     }
 
     /// True when every marker is 2D (x, y in the midsagittal plane).

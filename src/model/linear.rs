@@ -5,7 +5,7 @@
 use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
 
-use super::ModelError;
+use super::{EstimatorKind, FitData, ModelError, Progress, Shape, TrainParams};
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct LinearParams {
@@ -104,6 +104,33 @@ impl Linear {
             return Err("linear map arrays do not match its dimensions".into());
         }
         Ok(())
+    }
+}
+
+/// The paper's affine least-squares map on one frame.
+pub struct LinearEstimator;
+
+impl EstimatorKind for LinearEstimator {
+    const NAME: &'static str = "linear";
+    const ABOUT: &'static str = "The paper's affine least-squares map on one frame";
+    type Params = LinearParams;
+    type Fitted = Linear;
+
+    fn params(params: &TrainParams) -> LinearParams {
+        params.linear.clone()
+    }
+    fn check(params: &TrainParams) -> Result<(), ModelError> {
+        params.linear.check()
+    }
+    fn fit(params: &TrainParams, data: &FitData, _: &dyn Progress) -> Result<Linear, ModelError> {
+        params.linear.fit(&data.set.inputs, data.coefs)
+    }
+    fn predict(fitted: &Linear, inputs: &DMatrix<f64>, _: usize) -> Result<DMatrix<f64>, ModelError> {
+        Ok(fitted.predict(inputs))
+    }
+    fn check_shapes(fitted: &Linear, shape: &Shape) -> Result<(), String> {
+        shape.expect("linear map", fitted.inputs, fitted.outputs, shape.dims)?;
+        fitted.check_shapes()
     }
 }
 

@@ -36,409 +36,18 @@
 //!   weights whatever the thread count (tested).
 //!
 //! The building blocks shared with [`super::tcn`] ([`Standardizer`],
-//! [`AdamConfig`], the Adam/early-stopping epoch loop `EpochLoop`, the GEMM
-//! wrapper) live here.
+//! [`AdamConfig`], the Adam/early-stopping epoch loop, the GEMM wrapper)
+//! live in [`super::kit`].
 
 use nalgebra::DMatrix;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use super::ModelError;
-use super::neural::{SplitMix64, tanh};
-
-/// Frames per gradient chunk: the unit of parallel work. Fixed, so that the
-/// result does not depend on the thread count.
-pub const CHUNK: usize = 64;
-
-/// Adam's settings (shared with [`super::tcn`]).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
-pub struct AdamConfig {
-    /// Step size.
-    pub learning_rate: f64,
-    /// Decay of the first-moment estimate.
-    pub beta1: f64,
-    /// Decay of the second-moment estimate.
-    pub beta2: f64,
-    /// Added to √v̂.
-    pub epsilon: f64,
-    /// Decoupled weight decay λ (AdamW), on weights only; 0 = off.
-    pub weight_decay: f64,
-}
-
-impl Default for AdamConfig {
-    fn default() -> Self {
-        Self { learning_rate: 1e-3, beta1: 0.9, beta2: 0.999, epsilon: 1e-8, weight_decay: 0.0 }
-    }
-}
-
-impl AdamConfig {
-    /// Checks the settings.
-    pub fn check(&self) -> Result<(), ModelError> {
-        let bad = |m: String| Err(ModelError::Params(m));
-        if !(self.learning_rate.is_finite() && self.learning_rate > 0.0) {
-            return bad(format!("learning rate {} must be positive", self.learning_rate));
-        }
-        if !((0.0..1.0).contains(&self.beta1) && (0.0..1.0).contains(&self.beta2)) {
-            return bad(format!("Adam betas {} / {} outside [0, 1)", self.beta1, self.beta2));
-        }
-        if !(self.epsilon.is_finite() && self.epsilon > 0.0) {
-            return bad(format!("Adam epsilon {} must be positive", self.epsilon));
-        }
-        if !(self.weight_decay.is_finite() && self.weight_decay >= 0.0) {
-            return bad(format!("weight decay {} must be >= 0", self.weight_decay));
-        }
-        Ok(())
-    }
-}
-
-/// Adam's state over a flat parameter vector.
-pub(crate) struct Adam {
-    config: AdamConfig,
-    m: Vec<f64>,
-    v: Vec<f64>,
-    t: i32,
-}
-
-impl Adam {
-    pub(crate) fn new(config: &AdamConfig, n: usize) -> Self {
-        Self { config: config.clone(), m: vec![0.0; n], v: vec![0.0; n], t: 0 }
-    }
-
-    /// One step on `params` with gradient `grad`; `decay[i]` marks the
-    /// parameters weight decay applies to.
-    pub(crate) fn step(&mut self, params: &mut [f64], grad: &[f64], decay: &[bool]) {
-        let c = &self.config;
-        self.t += 1;
-        let bc1 = 1.0 - c.beta1.powi(self.t);
-        let bc2 = 1.0 - c.beta2.powi(self.t);
-        for i in 0..params.len() {
-            let g = grad[i];
-            self.m[i] = c.beta1 * self.m[i] + (1.0 - c.beta1) * g;
-            self.v[i] = c.beta2 * self.v[i] + (1.0 - c.beta2) * g * g;
-            let mhat = self.m[i] / bc1;
-            let vhat = self.v[i] / bc2;
-            params[i] -= c.learning_rate * mhat / (vhat.sqrt() + c.epsilon);
-            if decay[i] && c.weight_decay > 0.0 {
-                params[i] -= c.learning_rate * c.weight_decay * params[i];
-            }
-        }
-    }
-}
-
-/// Per-column affine scaling y = (x − mean) / scale, stored in a model.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Standardizer {
-    /// Column means of the training data.
-    pub mean: Vec<f64>,
-    /// Column scales (> 0).
-    pub scale: Vec<f64>,
-}
-
-fn column_stats(mats: &[&DMatrix<f64>]) -> (Vec<f64>, Vec<f64>) {
-    let dims = mats.first().map_or(0, |m| m.ncols());
-    let n: usize = mats.iter().map(|m| m.nrows()).sum();
-    let mut mean = vec![0.0; dims];
-    let mut var = vec![0.0; dims];
-    if n == 0 {
-        return (mean, var);
-    }
-    for m in mats {
-        for (c, col) in m.column_iter().enumerate() {
-            mean[c] += col.sum();
-        }
-    }
-    for v in &mut mean {
-        *v /= n as f64;
-    }
-    for m in mats {
-        for (c, col) in m.column_iter().enumerate() {
-            var[c] += col.iter().map(|x| (x - mean[c]).powi(2)).sum::<f64>();
-        }
-    }
-    for v in &mut var {
-        *v /= n as f64;
-    }
-    (mean, var)
-}
-
-fn usable_scale(sd: f64, mean: f64) -> f64 {
-    if sd.is_finite() && sd > 1e-12 * (1.0 + mean.abs()) { sd } else { 1.0 }
-}
-
-impl Standardizer {
-    /// Mean and population standard deviation of each column over the rows
-    /// of all `mats` (a constant column gets scale 1).
-    pub fn fit(mats: &[&DMatrix<f64>]) -> Self {
-        let (mean, var) = column_stats(mats);
-        let scale = var.iter().zip(&mean).map(|(v, m)| usable_scale(v.sqrt(), *m)).collect();
-        Self { mean, scale }
-    }
-
-    /// Column means, and one scale for all columns: √(mean of the column
-    /// variances) (1 if that is 0).
-    pub fn fit_common(mats: &[&DMatrix<f64>]) -> Self {
-        let (mean, var) = column_stats(mats);
-        let avg = if var.is_empty() { 0.0 } else { var.iter().sum::<f64>() / var.len() as f64 };
-        let mean_abs = mean.iter().fold(0.0f64, |a, m| a.max(m.abs()));
-        let s = usable_scale(avg.sqrt(), mean_abs);
-        Self { scale: vec![s; mean.len()], mean }
-    }
-
-    /// Number of columns.
-    pub fn dims(&self) -> usize {
-        self.mean.len()
-    }
-
-    /// Scaled copy of `x` (rows × dims) in row-major order.
-    pub fn apply_row_major(&self, x: &DMatrix<f64>) -> Vec<f64> {
-        let (rows, dims) = x.shape();
-        let mut out = vec![0.0; rows * dims];
-        for c in 0..dims {
-            let (m, s) = (self.mean[c], self.scale[c]);
-            for r in 0..rows {
-                out[r * dims + c] = (x[(r, c)] - m) / s;
-            }
-        }
-        out
-    }
-
-    /// The unscaled rows × dims matrix of row-major scaled values `y`.
-    pub fn invert_row_major(&self, y: &[f64], rows: usize) -> DMatrix<f64> {
-        let dims = self.dims();
-        DMatrix::from_fn(rows, dims, |r, c| y[r * dims + c] * self.scale[c] + self.mean[c])
-    }
-
-    pub(crate) fn check(&self, dims: usize, what: &str) -> Result<(), String> {
-        if self.mean.len() != dims || self.scale.len() != dims {
-            return Err(format!("{what} scaling has {} / {} values for {dims} dims", self.mean.len(), self.scale.len()));
-        }
-        if self.mean.iter().any(|v| !v.is_finite()) || self.scale.iter().any(|v| !(v.is_finite() && *v > 0.0)) {
-            return Err(format!("{what} scaling is not finite and positive"));
-        }
-        Ok(())
-    }
-}
-
-/// C (m × n) ← α A (m × k) B (k × n) + β C, matrices given by slices and
-/// (row, column) strides in elements (matrixmultiply's dgemm). With β = 0, C
-/// need not be initialised.
-///
-/// # Panics
-/// If a matrix does not fit in its slice or C's strides are 0.
-#[allow(clippy::too_many_arguments)]
-pub(crate) fn gemm(
-    m: usize,
-    k: usize,
-    n: usize,
-    alpha: f64,
-    a: &[f64],
-    (rsa, csa): (usize, usize),
-    b: &[f64],
-    (rsb, csb): (usize, usize),
-    beta: f64,
-    c: &mut [f64],
-    (rsc, csc): (usize, usize),
-) {
-    if m == 0 || n == 0 {
-        return;
-    }
-    let fits = |len: usize, rows: usize, cols: usize, rs: usize, cs: usize| {
-        rows == 0 || cols == 0 || (rows - 1) * rs + (cols - 1) * cs < len
-    };
-    assert!(fits(a.len(), m, k, rsa, csa) && fits(b.len(), k, n, rsb, csb) && fits(c.len(), m, n, rsc, csc), "gemm operand out of bounds");
-    assert!((m == 1 || rsc != 0) && (n == 1 || csc != 0), "C strides make its elements alias");
-    // SAFETY: the asserts above keep every element the strides reach inside
-    // its slice; C is borrowed mutably and cannot alias A or B.
-    unsafe {
-        matrixmultiply::dgemm(
-            m,
-            k,
-            n,
-            alpha,
-            a.as_ptr(),
-            rsa as isize,
-            csa as isize,
-            b.as_ptr(),
-            rsb as isize,
-            csb as isize,
-            beta,
-            c.as_mut_ptr(),
-            rsc as isize,
-            csc as isize,
-        );
-    }
-}
-
-/// Glorot-uniform weights: U(±√(6 / (fan_in + fan_out))).
-pub(crate) fn glorot(rng: &mut SplitMix64, fan_in: usize, fan_out: usize, out: &mut [f64]) {
-    let a = (6.0 / (fan_in + fan_out) as f64).sqrt();
-    for v in out {
-        *v = a * rng.uniform_pm1();
-    }
-}
-
-/// Fisher–Yates shuffle.
-pub(crate) fn shuffle(rng: &mut SplitMix64, v: &mut [usize]) {
-    for i in (1..v.len()).rev() {
-        let j = (rng.next_u64() % (i as u64 + 1)) as usize;
-        v.swap(i, j);
-    }
-}
-
-/// Second SplitMix64 stream (minibatch order) derived from the seed.
-pub(crate) fn order_seed(seed: u64) -> u64 {
-    seed ^ 0xD1B5_4A32_D192_ED03
-}
-
-/// Why training ended.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum AdamStop {
-    /// The epoch cap.
-    EpochCap,
-    /// `patience` epochs without a better validation MSE.
-    EarlyStop,
-}
-
-/// How training went.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct AdamReport {
-    /// Epochs run.
-    pub epochs: usize,
-    /// Epoch whose weights were kept (0 = initial weights).
-    pub best_epoch: usize,
-    /// Why it stopped.
-    pub stop: AdamStop,
-    /// Mean minibatch loss (scaled targets) during the kept epoch (the
-    /// initial weights' loss on the training frames for epoch 0).
-    pub train_mse: f64,
-    /// Validation MSE (scaled targets) of the kept weights.
-    pub val_mse: Option<f64>,
-}
-
-/// The epoch loop the MLP and the TCN share: every epoch shuffles the
-/// training items (frames or segments), takes one Adam step per minibatch
-/// of `batch` items, then scores the validation block; it keeps the best
-/// epoch's parameters and stops at the epoch cap or after `patience`
-/// epochs in a row without a new best. Without validation
-/// (`val_values` = 0) it runs every epoch and keeps the last parameters.
-pub(crate) struct EpochLoop<'a> {
-    /// Adam's settings.
-    pub adam: &'a AdamConfig,
-    /// Seed of the minibatch order (through [`order_seed`]).
-    pub seed: u64,
-    /// Epoch cap.
-    pub epochs: usize,
-    /// Epochs without a better validation MSE before stopping.
-    pub patience: usize,
-    /// Training items (frames or segments) to shuffle.
-    pub train_items: usize,
-    /// Items per minibatch (>= 1; the last one may be shorter).
-    pub batch: usize,
-    /// Scaled target values on the training side (frames × K): the
-    /// divisor that turns a sum of squared errors into the training MSE.
-    pub train_values: usize,
-    /// The same for the validation block; 0 = no validation.
-    pub val_values: usize,
-}
-
-impl EpochLoop<'_> {
-    /// Trains `params` and returns the kept parameters and the report.
-    /// `batch_grad(p, items, grad)` writes the gradient at `p` of the
-    /// minibatch `items` (its loss a mean over the batch) into `grad` and
-    /// returns the batch's sum of squared errors; `train_sse(p)` and
-    /// `val_sse(p)` score the whole training side and the validation block.
-    #[cfg(test)]
-    pub(crate) fn run(
-        &self,
-        params: Vec<f64>,
-        decay: &[bool],
-        batch_grad: impl FnMut(&[f64], &[usize], &mut [f64]) -> f64,
-        train_sse: impl Fn(&[f64]) -> f64,
-        val_sse: impl Fn(&[f64]) -> f64,
-    ) -> (Vec<f64>, AdamReport) {
-        self.run_with(params, decay, batch_grad, train_sse, val_sse, |_, _, _| {})
-    }
-
-    /// [`EpochLoop::run`], telling `on_epoch` (epoch, training MSE,
-    /// validation MSE) after every epoch.
-    pub(crate) fn run_with(
-        &self,
-        mut params: Vec<f64>,
-        decay: &[bool],
-        mut batch_grad: impl FnMut(&[f64], &[usize], &mut [f64]) -> f64,
-        train_sse: impl Fn(&[f64]) -> f64,
-        val_sse: impl Fn(&[f64]) -> f64,
-        mut on_epoch: impl FnMut(usize, f64, Option<f64>),
-    ) -> (Vec<f64>, AdamReport) {
-        let has_val = self.val_values > 0;
-        let val_mse = |p: &[f64]| val_sse(p) / self.val_values as f64;
-        let mut adam = Adam::new(self.adam, params.len());
-        let mut rng = SplitMix64::new(order_seed(self.seed));
-        let mut grad = vec![0.0; params.len()];
-        let mut order: Vec<usize> = (0..self.train_items).collect();
-        let mut best_p = params.clone();
-        let mut best_epoch = 0;
-        let mut best_val = if has_val { val_mse(&params) } else { f64::INFINITY };
-        let mut best_train = train_sse(&params) / self.train_values as f64;
-        let mut fails = 0;
-        let mut epoch = 0;
-        let stop = loop {
-            if epoch == self.epochs {
-                break AdamStop::EpochCap;
-            }
-            if has_val && fails >= self.patience {
-                break AdamStop::EarlyStop;
-            }
-            epoch += 1;
-            shuffle(&mut rng, &mut order);
-            let mut epoch_sse = 0.0;
-            for batch in order.chunks(self.batch) {
-                epoch_sse += batch_grad(&params, batch, &mut grad);
-                adam.step(&mut params, &grad, decay);
-            }
-            let train_mse = epoch_sse / self.train_values as f64;
-            if has_val {
-                let v = val_mse(&params);
-                on_epoch(epoch, train_mse, Some(v));
-                if v < best_val {
-                    best_val = v;
-                    best_p.copy_from_slice(&params);
-                    best_epoch = epoch;
-                    best_train = train_mse;
-                    fails = 0;
-                } else {
-                    fails += 1;
-                }
-            } else {
-                on_epoch(epoch, train_mse, None);
-                best_p.copy_from_slice(&params);
-                best_epoch = epoch;
-                best_train = train_mse;
-            }
-        };
-        let report = AdamReport { epochs: epoch, best_epoch, stop, train_mse: best_train, val_mse: has_val.then_some(best_val) };
-        (best_p, report)
-    }
-}
-
-/// Sums per-chunk gradients into `grad` in the order given (a fixed order,
-/// for determinism) and returns the sum of their squared errors.
-pub(crate) fn sum_chunks<'a>(grad: &mut [f64], mut chunks: impl Iterator<Item = (&'a [f64], f64)>) -> f64 {
-    let Some((first, mut sse)) = chunks.next() else {
-        grad.fill(0.0);
-        return 0.0;
-    };
-    grad.copy_from_slice(first);
-    for (g, s) in chunks {
-        for (a, b) in grad.iter_mut().zip(g) {
-            *a += b;
-        }
-        sse += s;
-    }
-    sse
-}
+use super::estimator::stack;
+use super::{EstimatorKind, FitData, ModelError, Pca, Progress, Shape, TrainParams, TrainSet};
+use super::kit::{AdamConfig, AdamReport, CHUNK, Dense, EpochLoop, Standardizer, gemm, glorot, sum_chunks};
+use super::neural::tanh;
+use crate::rng::SplitMix64;
 
 /// The MLP's settings.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -475,19 +84,6 @@ impl Default for MlpParams {
             seed: 1,
         }
     }
-}
-
-/// One affine layer: out = W in + b.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Dense {
-    /// Input width.
-    pub inputs: usize,
-    /// Output width.
-    pub outputs: usize,
-    /// outputs × inputs, row-major.
-    pub weights: Vec<f64>,
-    /// outputs values.
-    pub bias: Vec<f64>,
 }
 
 /// A fitted MLP.
@@ -698,34 +294,29 @@ impl MlpParams {
     /// telling `progress` each epoch.
     pub fn fit_split(&self, inputs: &DMatrix<f64>, targets: &DMatrix<f64>, val: &[bool], progress: &dyn super::Progress) -> Result<Mlp, ModelError> {
         self.check()?;
-        let (n, d) = inputs.shape();
-        let k = targets.ncols();
-        if targets.nrows() != n || val.len() != n {
-            return Err(ModelError::Data(format!("{n} feature frames but {} target frames and {} split entries", targets.nrows(), val.len())));
-        }
-        if d == 0 || k == 0 {
-            return Err(ModelError::Data(format!("{d} inputs and {k} outputs: both must be >= 1")));
-        }
-        if inputs.iter().chain(targets.iter()).any(|v| !v.is_finite()) {
-            return Err(ModelError::Data("NaN or Inf in the training data".into()));
-        }
-        let n_val = val.iter().filter(|v| **v).count();
-        let n_train = n - n_val;
-        if n_train < 2 {
-            return Err(ModelError::Data(format!("{n_train} training frames (after {n_val} for validation): need at least 2")));
-        }
-        use super::split::select_rows;
-        let (in_train, in_val) = (select_rows(inputs, val, false), select_rows(inputs, val, true));
-        let (out_train, out_val) = (select_rows(targets, val, false), select_rows(targets, val, true));
-        let input_scaling = Standardizer::fit(&[&in_train]);
-        let target_scaling = Standardizer::fit_common(&[&out_train]);
-        let (x_train, x_val) = (input_scaling.apply_row_major(&in_train), input_scaling.apply_row_major(&in_val));
-        let (t_train, t_val) = (target_scaling.apply_row_major(&out_train), target_scaling.apply_row_major(&out_val));
-        let (x_train, x_val, t_train, t_val) = (&x_train[..], &x_val[..], &t_train[..], &t_val[..]);
-
+        check_data(inputs, targets, val)?;
+        let (d, k) = (inputs.ncols(), targets.ncols());
+        let data = ScaledFrames::new(inputs, targets, val);
         let arch = self.arch(d, k);
+        let (best_p, report) = self.train(&arch, &data, progress);
+        Ok(Mlp {
+            inputs: d,
+            outputs: k,
+            input_scaling: data.input_scaling,
+            target_scaling: data.target_scaling,
+            layers: arch.layers(&best_p),
+            report,
+        })
+    }
+
+    /// Adam with early stopping on the scaled frames: the best parameters
+    /// and the report.
+    fn train(&self, arch: &Arch, data: &ScaledFrames, progress: &dyn super::Progress) -> (Vec<f64>, AdamReport) {
+        let (d, k) = (arch.sizes[0], arch.sizes[arch.n_layers()]);
+        let (n_train, n_val) = (data.n_train, data.n_val);
+        let (x_train, x_val, t_train, t_val) = (&data.x_train[..], &data.x_val[..], &data.t_train[..], &data.t_val[..]);
         let bs = self.batch_size.min(n_train);
-        let mut works: Vec<Work> = (0..bs.div_ceil(CHUNK)).map(|_| Work::new(&arch, CHUNK)).collect();
+        let mut works: Vec<Work> = (0..bs.div_ceil(CHUNK)).map(|_| Work::new(arch, CHUNK)).collect();
         let mut xb = vec![0.0; bs * d];
         let mut tb = vec![0.0; bs * k];
         let batch_grad = |p: &[f64], batch: &[usize], grad: &mut [f64]| {
@@ -736,7 +327,7 @@ impl MlpParams {
             }
             let scale = 1.0 / (rows * k) as f64;
             let n_chunks = rows.div_ceil(CHUNK);
-            let (xb, tb, arch) = (&xb, &tb, &arch);
+            let (xb, tb) = (&xb, &tb);
             works[..n_chunks].par_iter_mut().enumerate().for_each(|(c, ws)| {
                 let r0 = c * CHUNK;
                 let m = CHUNK.min(rows - r0);
@@ -754,29 +345,82 @@ impl MlpParams {
             train_values: n_train * k,
             val_values: n_val * k,
         };
-        let (best_p, report) = epoch_loop.run_with(
-            self.init(&arch),
+        epoch_loop.run_with(
+            self.init(arch),
             &arch.decay_mask(),
             batch_grad,
-            |p| sse_all(&arch, p, x_train, t_train, n_train),
-            |p| sse_all(&arch, p, x_val, t_val, n_val),
+            |p| sse_all(arch, p, x_train, t_train, n_train),
+            |p| sse_all(arch, p, x_val, t_val, n_val),
             |e, t, v| progress.adam_epoch("mlp", e, self.epochs, t, v),
-        );
-        let layers = (0..arch.n_layers())
-            .map(|l| {
-                let (din, dout) = (arch.sizes[l], arch.sizes[l + 1]);
-                let (wo, bo) = arch.offsets(l);
-                Dense { inputs: din, outputs: dout, weights: best_p[wo..wo + din * dout].to_vec(), bias: best_p[bo..bo + dout].to_vec() }
-            })
-            .collect();
-        Ok(Mlp {
-            inputs: d,
-            outputs: k,
+        )
+    }
+}
+
+/// Checks the training data's shapes and values and that at least 2
+/// frames train.
+fn check_data(inputs: &DMatrix<f64>, targets: &DMatrix<f64>, val: &[bool]) -> Result<(), ModelError> {
+    let (n, d) = inputs.shape();
+    let k = targets.ncols();
+    if targets.nrows() != n || val.len() != n {
+        return Err(ModelError::Data(format!("{n} feature frames but {} target frames and {} split entries", targets.nrows(), val.len())));
+    }
+    if d == 0 || k == 0 {
+        return Err(ModelError::Data(format!("{d} inputs and {k} outputs: both must be >= 1")));
+    }
+    if inputs.iter().chain(targets.iter()).any(|v| !v.is_finite()) {
+        return Err(ModelError::Data("NaN or Inf in the training data".into()));
+    }
+    let n_val = val.iter().filter(|v| **v).count();
+    let n_train = n - n_val;
+    if n_train < 2 {
+        return Err(ModelError::Data(format!("{n_train} training frames (after {n_val} for validation): need at least 2")));
+    }
+    Ok(())
+}
+
+/// The training and validation frames, scaled (row-major), with the
+/// scalings fitted on the training frames.
+struct ScaledFrames {
+    input_scaling: Standardizer,
+    target_scaling: Standardizer,
+    x_train: Vec<f64>,
+    x_val: Vec<f64>,
+    t_train: Vec<f64>,
+    t_val: Vec<f64>,
+    n_train: usize,
+    n_val: usize,
+}
+
+impl ScaledFrames {
+    fn new(inputs: &DMatrix<f64>, targets: &DMatrix<f64>, val: &[bool]) -> Self {
+        use super::split::select_rows;
+        let (in_train, in_val) = (select_rows(inputs, val, false), select_rows(inputs, val, true));
+        let (out_train, out_val) = (select_rows(targets, val, false), select_rows(targets, val, true));
+        let input_scaling = Standardizer::fit(&[&in_train]);
+        let target_scaling = Standardizer::fit_common(&[&out_train]);
+        Self {
+            x_train: input_scaling.apply_row_major(&in_train),
+            x_val: input_scaling.apply_row_major(&in_val),
+            t_train: target_scaling.apply_row_major(&out_train),
+            t_val: target_scaling.apply_row_major(&out_val),
+            n_train: in_train.nrows(),
+            n_val: in_val.nrows(),
             input_scaling,
             target_scaling,
-            layers,
-            report,
-        })
+        }
+    }
+}
+
+impl Arch {
+    /// The layers of flat parameters `p`.
+    fn layers(&self, p: &[f64]) -> Vec<Dense> {
+        (0..self.n_layers())
+            .map(|l| {
+                let (din, dout) = (self.sizes[l], self.sizes[l + 1]);
+                let (wo, bo) = self.offsets(l);
+                Dense { inputs: din, outputs: dout, weights: p[wo..wo + din * dout].to_vec(), bias: p[bo..bo + dout].to_vec() }
+            })
+            .collect()
     }
 }
 
@@ -836,10 +480,87 @@ impl Mlp {
     }
 }
 
+/// An MLP on ±k frames, trained by Adam.
+pub struct MlpEstimator;
+
+impl EstimatorKind for MlpEstimator {
+    const NAME: &'static str = "mlp";
+    const ABOUT: &'static str = "An MLP (2 × 64 tanh units by default) on ±k frames, trained by Adam";
+    const USES_CONTEXT: bool = true;
+    type Params = MlpParams;
+    type Fitted = Mlp;
+
+    /// The given settings, else the defaults seeded by the paper's nets' seed.
+    fn params(params: &TrainParams) -> MlpParams {
+        params.settings.mlp.clone().unwrap_or_else(|| MlpParams { seed: params.neural.seed, ..Default::default() })
+    }
+    fn check(params: &TrainParams) -> Result<(), ModelError> {
+        Self::params(params).check()
+    }
+    /// On the complete frames of each training utterance stacked with
+    /// ±`context` frames.
+    fn fit(params: &TrainParams, data: &FitData, progress: &dyn Progress) -> Result<Mlp, ModelError> {
+        let (x, y) = context_rows(params.context, data.set, data.pca)?;
+        Self::params(params).fit_split(&x, &y, &data.split.val, progress)
+    }
+    fn predict(fitted: &Mlp, inputs: &DMatrix<f64>, context_k: usize) -> Result<DMatrix<f64>, ModelError> {
+        Ok(fitted.predict(&stack(inputs, context_k)?))
+    }
+    fn check_shapes(fitted: &Mlp, shape: &Shape) -> Result<(), String> {
+        shape.expect("MLP", fitted.inputs, fitted.outputs, shape.stacked_dims())?;
+        fitted.check_shapes()
+    }
+}
+
+/// The complete frames of every training utterance, each stacked with
+/// its ±context frames, and their PCA coefficients.
+pub(crate) fn context_rows(context: usize, data: &TrainSet, pca: &Pca) -> Result<(DMatrix<f64>, DMatrix<f64>), ModelError> {
+    if data.sequences.is_empty() {
+        return Err(ModelError::Data("the context estimators need whole training utterances (none given)".into()));
+    }
+    let d = data.inputs.ncols() * (2 * context + 1);
+    let (mut rows_in, mut rows_out) = (Vec::new(), Vec::new());
+    for s in &data.sequences {
+        let stacked = crate::features::context::stack(&s.inputs, context)
+            .map_err(|e| ModelError::Data(format!("training utterance {}: {e}", s.id)))?;
+        for r in 0..s.targets.nrows() {
+            let t = s.targets.row(r);
+            if t.iter().all(|v| v.is_finite()) {
+                rows_in.extend(stacked.row(r).iter().copied());
+                rows_out.extend(t.iter().copied());
+            }
+        }
+    }
+    let n = rows_out.len() / data.meta.columns.len().max(1);
+    let x = DMatrix::from_row_slice(n, d, &rows_in);
+    let y = pca.project(&DMatrix::from_row_slice(n, data.meta.columns.len(), &rows_out));
+    Ok((x, y))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::model::LinearParams;
+    use crate::model::kit::AdamStop;
+
+    /// The named steps of `fit_split`: the layers cut from the flat
+    /// parameters are the ones `predict` flattens back, and the scaled
+    /// frames count the split's frames.
+    #[test]
+    fn layers_round_trip_and_scaled_frames_follow_the_split() {
+        let arch = MlpParams { layers: 2, width: 3, ..Default::default() }.arch(2, 4);
+        let flat: Vec<f64> = (0..arch.n_params()).map(|i| i as f64).collect();
+        let unit = Standardizer { mean: vec![0.0; 2], scale: vec![1.0; 2] };
+        let report = AdamReport { epochs: 0, best_epoch: 0, stop: AdamStop::EpochCap, train_mse: 0.0, val_mse: None };
+        let m = Mlp { inputs: 2, outputs: 4, input_scaling: unit.clone(), target_scaling: unit, layers: arch.layers(&flat), report };
+        assert_eq!(m.layers.iter().map(|l| (l.inputs, l.outputs)).collect::<Vec<_>>(), [(2, 3), (3, 3), (3, 4)]);
+        assert_eq!(m.arch_and_params().1, flat);
+        let x = DMatrix::from_fn(5, 2, |r, c| (r * 2 + c) as f64);
+        let val = [false, true, false, false, true];
+        let data = ScaledFrames::new(&x, &x, &val);
+        assert_eq!((data.n_train, data.n_val, data.x_train.len(), data.t_val.len()), (3, 2, 6, 4));
+        assert!(check_data(&x, &x, &[true; 5]).unwrap_err().to_string().contains("0 training frames"));
+    }
 
     #[test]
     fn backprop_matches_finite_differences() {
@@ -936,61 +657,6 @@ mod tests {
         let decayed = MlpParams { adam: AdamConfig { weight_decay: 10.0, ..Default::default() }, ..base.clone() };
         let norm = |m: &Mlp| m.layers.iter().flat_map(|l| &l.weights).map(|v| v * v).sum::<f64>();
         assert!(norm(&decayed.fit(&x, &y).unwrap()) < 0.5 * norm(&base.fit(&x, &y).unwrap()));
-    }
-
-    /// One parameter p, training loss (p − 1)², validation loss (p − ½)²:
-    /// Adam walks p from 0 towards 1, so the validation loss falls until p
-    /// passes ½ and rises after; the loop must keep the epoch nearest ½ and
-    /// stop exactly `patience` epochs later.
-    #[test]
-    fn epoch_loop_keeps_the_best_validation_epoch_and_stops_after_patience() {
-        let adam = AdamConfig { learning_rate: 0.05, ..Default::default() };
-        let lp = EpochLoop { adam: &adam, seed: 3, epochs: 100, patience: 4, train_items: 1, batch: 1, train_values: 1, val_values: 1 };
-        let grad_of = |p: &[f64], _: &[usize], g: &mut [f64]| {
-            g[0] = 2.0 * (p[0] - 1.0);
-            (p[0] - 1.0).powi(2)
-        };
-        // trace[e] = p before epoch e + 1's step = p after epoch e.
-        let mut trace = Vec::new();
-        let recording = |p: &[f64], items: &[usize], g: &mut [f64]| {
-            trace.push(p[0]);
-            grad_of(p, items, g)
-        };
-        let (best, report) = lp.run(vec![0.0], &[true], recording, |p| (p[0] - 1.0).powi(2), |p| (p[0] - 0.5).powi(2));
-        assert_eq!(report.stop, AdamStop::EarlyStop);
-        assert_eq!(report.epochs, report.best_epoch + 4);
-        let nearest = (0..report.epochs).min_by(|&a, &b| (trace[a] - 0.5).abs().total_cmp(&(trace[b] - 0.5).abs()));
-        assert_eq!(Some(report.best_epoch), nearest);
-        assert_eq!(best[0], trace[report.best_epoch]);
-        assert_eq!(report.val_mse, Some((best[0] - 0.5).powi(2)));
-        assert!(best[0] > 0.4 && best[0] < 0.6, "{}", best[0]);
-
-        // Without validation: every epoch runs and the last parameters stay;
-        // the kept training loss is the one measured during epoch 7, at p
-        // after six plain Adam steps.
-        let lp = EpochLoop { val_values: 0, epochs: 7, ..lp };
-        let (last, report) = lp.run(vec![0.0], &[true], grad_of, |p| (p[0] - 1.0).powi(2), |_| unreachable!());
-        assert_eq!((report.stop, report.epochs, report.best_epoch, report.val_mse), (AdamStop::EpochCap, 7, 7, None));
-        let mut direct = Adam::new(&adam, 1);
-        let mut p = [0.0_f64];
-        for step in 0..7 {
-            if step == 6 {
-                assert_eq!(report.train_mse, (p[0] - 1.0).powi(2));
-            }
-            let g = [2.0 * (p[0] - 1.0)];
-            direct.step(&mut p, &g, &[true]);
-        }
-        assert_eq!(last[0], p[0]);
-    }
-
-    #[test]
-    fn sum_chunks_adds_in_order_and_an_empty_batch_is_zero() {
-        let mut g = vec![9.0; 2];
-        let parts = [(vec![1.0, 2.0], 0.5), (vec![10.0, 20.0], 0.25)];
-        assert_eq!(sum_chunks(&mut g, parts.iter().map(|(v, s)| (&v[..], *s))), 0.75);
-        assert_eq!(g, [11.0, 22.0]);
-        assert_eq!(sum_chunks(&mut g, std::iter::empty()), 0.0);
-        assert_eq!(g, [0.0, 0.0]);
     }
 
     #[test]

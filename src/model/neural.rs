@@ -34,6 +34,7 @@ use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
 
 use super::ModelError;
+use crate::rng::SplitMix64;
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
@@ -273,6 +274,8 @@ impl NeuralParams {
         x
     }
 
+    /// Trains net `k` by Levenberg–Marquardt on (`f`, `t`), early-stopped
+    /// on (`f_val`, `t_val`) when there are validation frames.
     fn train_one(
         &self,
         k: usize,
@@ -282,107 +285,167 @@ impl NeuralParams {
         t_val: &DVector<f64>,
         progress: &dyn Progress,
     ) -> Result<Net, ModelError> {
-        let d = f.ncols();
-        let q = self.hidden;
-        let n_w = self.weights_per_net(d);
+        let (d, q) = (f.ncols(), self.hidden);
         let mut x = self.init(k, d);
-        let mut h = DMatrix::zeros(f.nrows(), q);
-        let mut normal = NormalEquations::new(d, q);
-        let mut y = DVector::zeros(f.nrows());
-        let mut perf = forward(&x, d, q, f, &mut h, &mut y, t);
+        let (mut train, mut val) = (Batch::new(f, t, q), Batch::new(f_val, t_val, q));
+        let mut lm = LmScratch::new(d, q, self.weights_per_net(d));
+        let mut perf = train.forward(&x, d, q);
         let has_val = f_val.nrows() > 0;
-        let mut h_val = DMatrix::zeros(f_val.nrows(), q);
-        let mut y_val = DVector::zeros(f_val.nrows());
-        let mut best_vperf = if has_val { forward(&x, d, q, f_val, &mut h_val, &mut y_val, t_val) } else { f64::INFINITY };
-        let mut best_x = x.clone();
-        let mut best_epoch = 0;
-        let mut best_perf = perf;
-        let mut val_fail = 0;
+        let vperf = if has_val { val.forward(&x, d, q) } else { f64::INFINITY };
+        let mut best = BestSoFar { x: x.clone(), epoch: 0, perf, vperf, val_fail: 0 };
         let mut mu = self.mu_init;
-        let mut trial = vec![0.0; n_w];
-        let mut a = DMatrix::zeros(n_w, n_w);
         let mut epoch = 0;
         let stop = loop {
             if progress.cancelled() {
                 return Err(ModelError::Cancelled);
             }
-            // Gradient and Gauss-Newton matrix at x.
-            let r = &y - t;
-            normal.compute(&x, f, &h, &r);
-            let g = normal.jtr.clone();
-            let gradient = 2.0 * g.norm();
-            if perf == 0.0 {
-                break StopReason::PerfectFit;
+            let g = lm.gradient(&x, &train);
+            if let Some(stop) = self.stop_reason(perf, epoch, mu, 2.0 * g.norm(), has_val && best.val_fail >= self.max_fail) {
+                break stop;
             }
-            if epoch == self.epochs {
-                break StopReason::EpochCap;
-            }
-            if mu > self.mu_max {
-                break StopReason::MuMax;
-            }
-            if gradient < self.min_grad {
-                break StopReason::MinGradient;
-            }
-            if has_val && val_fail >= self.max_fail {
-                break StopReason::ValidationStop;
-            }
-            let jj = &normal.jtj;
-            let mut improved = false;
-            while mu <= self.mu_max {
-                a.copy_from(jj);
-                for i in 0..n_w {
-                    a[(i, i)] += mu;
-                }
-                if let Some(chol) = a.clone().cholesky() {
-                    let step = chol.solve(&g);
-                    for i in 0..n_w {
-                        trial[i] = x[i] - step[i];
-                    }
-                    let perf2 = forward(&trial, d, q, f, &mut h, &mut y, t);
-                    if perf2 < perf {
-                        x.copy_from_slice(&trial);
-                        perf = perf2;
-                        mu = (mu * self.mu_dec).max(1e-20);
-                        improved = true;
-                        break;
-                    }
-                }
-                mu *= self.mu_inc;
-            }
-            if !improved {
-                // Restore h and y for x (the last trial overwrote them).
-                perf = forward(&x, d, q, f, &mut h, &mut y, t);
-            }
+            perf = self.lm_epoch(&mut lm, &mut train, &mut x, &g, perf, &mut mu);
             epoch += 1;
-            if has_val {
-                let vperf = forward(&x, d, q, f_val, &mut h_val, &mut y_val, t_val);
-                if vperf < best_vperf {
-                    best_vperf = vperf;
-                    best_x.copy_from_slice(&x);
-                    best_epoch = epoch;
-                    best_perf = perf;
-                    val_fail = 0;
-                } else if vperf > best_vperf {
-                    val_fail += 1;
-                }
-            } else {
-                best_x.copy_from_slice(&x);
-                best_epoch = epoch;
-                best_perf = perf;
-            }
+            best.update(&x, epoch, perf, has_val.then(|| val.forward(&x, d, q)));
             progress.epoch(k, epoch, perf, mu);
         };
+        Ok(best.into_net(d, q, stop, epoch, has_val))
+    }
+
+    /// Why training stops before the next epoch, if it does (checked in
+    /// this order).
+    fn stop_reason(&self, perf: f64, epoch: usize, mu: f64, gradient: f64, val_stop: bool) -> Option<StopReason> {
+        if perf == 0.0 {
+            Some(StopReason::PerfectFit)
+        } else if epoch == self.epochs {
+            Some(StopReason::EpochCap)
+        } else if mu > self.mu_max {
+            Some(StopReason::MuMax)
+        } else if gradient < self.min_grad {
+            Some(StopReason::MinGradient)
+        } else if val_stop {
+            Some(StopReason::ValidationStop)
+        } else {
+            None
+        }
+    }
+
+    /// One LM epoch from `x` with gradient `g` (the normal equations in
+    /// `lm` are x's): steps solving (JᵀJ + μI) δ = g, μ raised by `mu_inc`
+    /// until one lowers the training MSE (x moves, μ falls by `mu_dec`) or
+    /// μ passes `mu_max` (x stays). Returns the MSE at x; `train` holds x's
+    /// forward pass after.
+    fn lm_epoch(&self, lm: &mut LmScratch, train: &mut Batch, x: &mut [f64], g: &DVector<f64>, perf: f64, mu: &mut f64) -> f64 {
+        let (d, q, n_w) = (train.f.ncols(), self.hidden, x.len());
+        while *mu <= self.mu_max {
+            lm.a.copy_from(&lm.normal.jtj);
+            for i in 0..n_w {
+                lm.a[(i, i)] += *mu;
+            }
+            if let Some(chol) = lm.a.clone().cholesky() {
+                let step = chol.solve(g);
+                for i in 0..n_w {
+                    lm.trial[i] = x[i] - step[i];
+                }
+                let perf2 = train.forward(&lm.trial, d, q);
+                if perf2 < perf {
+                    x.copy_from_slice(&lm.trial);
+                    *mu = (*mu * self.mu_dec).max(1e-20);
+                    return perf2;
+                }
+            }
+            *mu *= self.mu_inc;
+        }
+        // Restore h and y for x (the last trial overwrote them).
+        train.forward(x, d, q)
+    }
+}
+
+/// One net's frames with the forward pass's scratch.
+struct Batch<'a> {
+    f: &'a DMatrix<f64>,
+    t: &'a DVector<f64>,
+    h: DMatrix<f64>,
+    y: DVector<f64>,
+}
+
+impl<'a> Batch<'a> {
+    fn new(f: &'a DMatrix<f64>, t: &'a DVector<f64>, q: usize) -> Self {
+        Self { f, t, h: DMatrix::zeros(f.nrows(), q), y: DVector::zeros(f.nrows()) }
+    }
+
+    /// The MSE at weights `x`; `h` and `y` hold x's pass after.
+    fn forward(&mut self, x: &[f64], d: usize, q: usize) -> f64 {
+        forward(x, d, q, self.f, &mut self.h, &mut self.y, self.t)
+    }
+}
+
+/// LM's scratch: the normal equations, the damped matrix, the trial weights.
+struct LmScratch {
+    normal: NormalEquations,
+    a: DMatrix<f64>,
+    trial: Vec<f64>,
+}
+
+impl LmScratch {
+    fn new(d: usize, q: usize, n_w: usize) -> Self {
+        Self { normal: NormalEquations::new(d, q), a: DMatrix::zeros(n_w, n_w), trial: vec![0.0; n_w] }
+    }
+
+    /// The normal equations at `x` (`train` holds x's pass); returns Jᵀr.
+    fn gradient(&mut self, x: &[f64], train: &Batch) -> DVector<f64> {
+        let r = &train.y - train.t;
+        self.normal.compute(x, train.f, &train.h, &r);
+        self.normal.jtr.clone()
+    }
+}
+
+/// The weights early stopping keeps: the best on validation so far (the
+/// latest without validation).
+struct BestSoFar {
+    x: Vec<f64>,
+    epoch: usize,
+    /// Training and validation MSE at `x`.
+    perf: f64,
+    vperf: f64,
+    /// Epochs in a row whose validation MSE rose.
+    val_fail: usize,
+}
+
+impl BestSoFar {
+    /// After `epoch` (weights `x`, training MSE `perf`, validation MSE
+    /// `vperf` when there is validation).
+    fn update(&mut self, x: &[f64], epoch: usize, perf: f64, vperf: Option<f64>) {
+        match vperf {
+            Some(v) if v < self.vperf => {
+                self.vperf = v;
+                self.keep(x, epoch, perf);
+                self.val_fail = 0;
+            }
+            Some(v) if v > self.vperf => self.val_fail += 1,
+            Some(_) => {}
+            None => self.keep(x, epoch, perf),
+        }
+    }
+
+    fn keep(&mut self, x: &[f64], epoch: usize, perf: f64) {
+        self.x.copy_from_slice(x);
+        self.epoch = epoch;
+        self.perf = perf;
+    }
+
+    /// The kept weights as a net of `q` units on `d` inputs.
+    fn into_net(self, d: usize, q: usize, stop: StopReason, epochs: usize, has_val: bool) -> Net {
         let report = TrainReport {
-            epochs: epoch,
-            best_epoch,
+            epochs,
+            best_epoch: self.epoch,
             stop,
-            train_mse: best_perf,
-            val_mse: if has_val { Some(best_vperf) } else { None },
+            train_mse: self.perf,
+            val_mse: if has_val { Some(self.vperf) } else { None },
         };
-        let (w1, rest) = best_x.split_at(q * d);
+        let (w1, rest) = self.x.split_at(q * d);
         let (b1, rest) = rest.split_at(q);
         let (w2, b2) = rest.split_at(q);
-        Ok(Net { w1: w1.to_vec(), b1: b1.to_vec(), w2: w2.to_vec(), b2: b2[0], report })
+        Net { w1: w1.to_vec(), b1: b1.to_vec(), w2: w2.to_vec(), b2: b2[0], report }
     }
 }
 
@@ -784,30 +847,69 @@ pub fn tanh(x: f64) -> f64 {
     t.copysign(x)
 }
 
-/// SplitMix64 (Steele, Lea & Flood 2014): small, fast, and enough for
-/// weight initialisation.
-pub struct SplitMix64(u64);
+/// The paper's K LM-trained tanh nets on one frame.
+pub struct NeuralEstimator;
 
-impl SplitMix64 {
-    pub fn new(seed: u64) -> Self {
-        Self(seed)
+impl super::EstimatorKind for NeuralEstimator {
+    const NAME: &'static str = "neural";
+    const ABOUT: &'static str = "The paper's K LM-trained tanh nets on one frame";
+    type Params = NeuralParams;
+    type Fitted = Neural;
+
+    fn params(params: &super::TrainParams) -> NeuralParams {
+        params.neural.clone()
     }
-    pub fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
+    fn check(params: &super::TrainParams) -> Result<(), ModelError> {
+        params.neural.check()
     }
-    /// Uniform in [−1, 1).
-    pub fn uniform_pm1(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 / (1u64 << 52) as f64 - 1.0
+    fn fit(params: &super::TrainParams, data: &super::FitData, progress: &dyn Progress) -> Result<Neural, ModelError> {
+        params.neural.fit_split(&data.set.inputs, data.coefs, &data.split.val, progress)
+    }
+    fn predict(fitted: &Neural, inputs: &DMatrix<f64>, _: usize) -> Result<DMatrix<f64>, ModelError> {
+        Ok(fitted.predict(inputs))
+    }
+    fn check_shapes(fitted: &Neural, shape: &super::Shape) -> Result<(), String> {
+        if fitted.inputs != shape.dims {
+            return Err(format!("nets take {} inputs, the features have {}", fitted.inputs, shape.dims));
+        }
+        fitted.check_shapes(shape.k)
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The stop checks run in MATLAB's order: a perfect fit first, the
+    /// validation stop last.
+    #[test]
+    fn stop_reasons_come_in_order() {
+        let p = NeuralParams::default();
+        let (e, mu, g) = (p.epochs, p.mu_max * 10.0, 0.0);
+        assert_eq!(p.stop_reason(0.0, e, mu, g, true), Some(StopReason::PerfectFit));
+        assert_eq!(p.stop_reason(1.0, e, mu, g, true), Some(StopReason::EpochCap));
+        assert_eq!(p.stop_reason(1.0, 0, mu, g, true), Some(StopReason::MuMax));
+        assert_eq!(p.stop_reason(1.0, 0, p.mu_init, g, true), Some(StopReason::MinGradient));
+        assert_eq!(p.stop_reason(1.0, 0, p.mu_init, 1.0, true), Some(StopReason::ValidationStop));
+        assert_eq!(p.stop_reason(1.0, 0, p.mu_init, 1.0, false), None);
+    }
+
+    /// Early stopping keeps the best validation epoch, counts only rises as
+    /// failures, and without validation keeps the latest weights.
+    #[test]
+    fn best_so_far_keeps_the_best_validation_epoch() {
+        let mut b = BestSoFar { x: vec![0.0], epoch: 0, perf: 9.0, vperf: 5.0, val_fail: 0 };
+        b.update(&[1.0], 1, 8.0, Some(4.0));
+        b.update(&[2.0], 2, 7.0, Some(4.0));
+        assert_eq!((b.x[0], b.epoch, b.val_fail), (1.0, 1, 0), "a tie is neither kept nor a failure");
+        b.update(&[3.0], 3, 6.0, Some(4.5));
+        b.update(&[4.0], 4, 5.0, Some(4.5));
+        assert_eq!((b.x[0], b.epoch, b.perf, b.vperf, b.val_fail), (1.0, 1, 8.0, 4.0, 2));
+        b.update(&[5.0], 5, 4.0, Some(3.0));
+        assert_eq!((b.x[0], b.epoch, b.val_fail), (5.0, 5, 0));
+        b.update(&[6.0], 6, 3.0, None);
+        assert_eq!((b.x[0], b.epoch, b.perf), (6.0, 6, 3.0));
+    }
 
     #[test]
     fn jacobian_matches_finite_differences() {

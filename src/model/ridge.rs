@@ -15,7 +15,8 @@
 use nalgebra::{DMatrix, SymmetricEigen};
 use serde::{Deserialize, Serialize};
 
-use super::{Linear, ModelError};
+use super::estimator::stack;
+use super::{EstimatorKind, FitData, Linear, ModelError, Pca, Progress, Sequence, Shape, TrainParams, TrainSet};
 
 /// Settings of the ridge map.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -288,10 +289,98 @@ pub fn column_means(x: &DMatrix<f64>) -> Vec<f64> {
     x.column_iter().map(|c| c.sum() / n).collect()
 }
 
+/// A ridge map on ±k frames of context.
+pub struct RidgeEstimator;
+
+impl EstimatorKind for RidgeEstimator {
+    const NAME: &'static str = "ridge";
+    const ABOUT: &'static str = "A ridge map on ±k frames of context";
+    const USES_CONTEXT: bool = true;
+    type Params = RidgeParams;
+    type Fitted = Linear;
+
+    fn params(params: &TrainParams) -> RidgeParams {
+        params.settings.ridge.clone().unwrap_or_default()
+    }
+    fn check(params: &TrainParams) -> Result<(), ModelError> {
+        Self::params(params).check()
+    }
+    /// On the complete frames of each training utterance stacked with
+    /// ±`context` frames, through their sums.
+    fn fit(params: &TrainParams, data: &FitData, _: &dyn Progress) -> Result<Linear, ModelError> {
+        let (train, held) = context_moments(params.context, data.set, data.pca, &data.split.val)?;
+        Ok(Self::params(params).fit_moments(&train, &held)?.0)
+    }
+    fn predict(fitted: &Linear, inputs: &DMatrix<f64>, context_k: usize) -> Result<DMatrix<f64>, ModelError> {
+        Ok(fitted.predict(&stack(inputs, context_k)?))
+    }
+    fn check_shapes(fitted: &Linear, shape: &Shape) -> Result<(), String> {
+        shape.expect("ridge map", fitted.inputs, fitted.outputs, shape.stacked_dims())?;
+        fitted.check_shapes()
+    }
+}
+
+/// The ridge map's sums over the complete frames of every training
+/// utterance stacked with ±`context` frames (training and validation
+/// frames apart), without holding the stacked rows of more than a few
+/// utterances at once: groups of utterances are summed in parallel and
+/// the groups added in order, so the result does not depend on the
+/// thread count.
+fn context_moments(context: usize, data: &TrainSet, pca: &Pca, val: &[bool]) -> Result<(Moments, Moments), ModelError> {
+    use rayon::prelude::*;
+    if data.sequences.is_empty() {
+        return Err(ModelError::Data("the context estimators need whole training utterances (none given)".into()));
+    }
+    // Each utterance's complete rows, stacked, with their split flags.
+    let rows_of = |s: &Sequence, flags: &[bool]| -> Result<(DMatrix<f64>, DMatrix<f64>, Vec<bool>), ModelError> {
+        let stacked = crate::features::context::stack(&s.inputs, context).map_err(|e| ModelError::Data(format!("training utterance {}: {e}", s.id)))?;
+        let complete: Vec<usize> = (0..s.targets.nrows()).filter(|&r| s.targets.row(r).iter().all(|v| v.is_finite())).collect();
+        let x = stacked.select_rows(complete.iter());
+        let y = pca.project(&s.targets.select_rows(complete.iter()));
+        Ok((x, y, flags.to_vec()))
+    };
+    // The split flags of each utterance's complete frames.
+    let mut offsets = Vec::with_capacity(data.sequences.len());
+    let mut at = 0;
+    for s in &data.sequences {
+        let n = (0..s.targets.nrows()).filter(|&r| s.targets.row(r).iter().all(|v| v.is_finite())).count();
+        offsets.push((at, n));
+        at += n;
+    }
+    if at != val.len() {
+        return Err(ModelError::Data(format!("the training utterances hold {at} complete frames, the split {}", val.len())));
+    }
+    let first = data.sequences.iter().zip(&offsets).find(|(_, (_, n))| *n > 0).ok_or_else(|| ModelError::Data("no complete training frame".into()))?;
+    let (x0, y0, _) = rows_of(first.0, &val[first.1.0..first.1.0 + first.1.1])?;
+    let origin = Moments::new(column_means(&x0), column_means(&y0));
+    const GROUP: usize = 4;
+    let groups: Vec<(Moments, Moments)> = data
+        .sequences
+        .par_chunks(GROUP)
+        .zip(offsets.par_chunks(GROUP))
+        .map(|(seqs, offs)| {
+            let (mut train, mut held) = (origin.empty_like(), origin.empty_like());
+            for (s, &(start, n)) in seqs.iter().zip(offs) {
+                let (x, y, flags) = rows_of(s, &val[start..start + n])?;
+                train.add(&super::split::select_rows(&x, &flags, false), &super::split::select_rows(&y, &flags, false));
+                held.add(&super::split::select_rows(&x, &flags, true), &super::split::select_rows(&y, &flags, true));
+            }
+            Ok((train, held))
+        })
+        .collect::<Result<_, ModelError>>()?;
+    let (mut train, mut held) = (origin.empty_like(), origin.empty_like());
+    for (t, h) in &groups {
+        train.merge(t);
+        held.merge(h);
+    }
+    Ok((train, held))
+}
+
+
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::model::neural::SplitMix64;
+    use crate::rng::SplitMix64;
 
     fn noisy_problem(n: usize, useful: usize, useless: usize, noise: f64) -> (DMatrix<f64>, DMatrix<f64>, Vec<f64>) {
         let mut rng = SplitMix64::new(3);

@@ -29,7 +29,7 @@ use serde::{Deserialize, Serialize};
 use super::ModelError;
 
 /// How the training frames are divided.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum ValSplit {
     /// Evenly spaced blocks within every training take.

@@ -61,9 +61,10 @@ use nalgebra::DMatrix;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use super::ModelError;
-use super::mlp::{AdamConfig, AdamReport, Dense, EpochLoop, Standardizer, gemm, glorot, sum_chunks};
-use super::neural::{SplitMix64, tanh};
+use super::{EstimatorKind, FitData, ModelError, Pca, Progress, Shape, TrainParams, TrainSet};
+use super::kit::{AdamConfig, AdamReport, Dense, EpochLoop, Standardizer, gemm, glorot, sum_chunks};
+use super::neural::tanh;
+use crate::rng::SplitMix64;
 
 /// The blocks' nonlinearity φ.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -495,58 +496,32 @@ impl TcnParams {
     /// others, telling `progress` each epoch.
     pub fn fit_split(&self, inputs: &[DMatrix<f64>], targets: &[DMatrix<f64>], val: &[bool], progress: &dyn super::Progress) -> Result<Tcn, ModelError> {
         self.check()?;
-        let data = |m: String| Err(ModelError::Data(m));
-        if inputs.len() != targets.len() || val.len() != inputs.len() {
-            return data(format!("{} input utterances but {} target utterances and {} split entries", inputs.len(), targets.len(), val.len()));
-        }
-        if inputs.is_empty() {
-            return data("no utterances to train on".into());
-        }
+        let counts = check_sequences(inputs, targets, val)?;
         let (d, k) = (inputs[0].ncols(), targets[0].ncols());
-        if d == 0 || k == 0 {
-            return data(format!("{d} inputs and {k} outputs: both must be >= 1"));
-        }
-        for (i, (x, t)) in inputs.iter().zip(targets).enumerate() {
-            if x.ncols() != d || t.ncols() != k {
-                return data(format!("utterance {i} has {} inputs / {} outputs, the first has {d} / {k}", x.ncols(), t.ncols()));
-            }
-            if x.nrows() != t.nrows() {
-                return data(format!("utterance {i}: {} feature frames but {} target frames", x.nrows(), t.nrows()));
-            }
-            if x.iter().chain(t.iter()).any(|v| !v.is_finite()) {
-                return data(format!("utterance {i}: NaN or Inf in the training data"));
-            }
-        }
-        let n_val = val.iter().filter(|v| **v).count();
-        let train_frames: usize = inputs.iter().zip(val).filter(|(_, v)| !**v).map(|(x, _)| x.nrows()).sum();
-        let val_frames: usize = inputs.iter().zip(val).filter(|(_, v)| **v).map(|(x, _)| x.nrows()).sum();
-        if train_frames < 2 || (n_val > 0 && val_frames == 0) {
-            return data(format!("{train_frames} training frames and {val_frames} validation frames"));
-        }
-        let xr: Vec<&DMatrix<f64>> = inputs.iter().zip(val).filter(|(_, v)| !**v).map(|(x, _)| x).collect();
-        let tr: Vec<&DMatrix<f64>> = targets.iter().zip(val).filter(|(_, v)| !**v).map(|(t, _)| t).collect();
-        let input_scaling = Standardizer::fit(&xr);
-        let target_scaling = Standardizer::fit_common(&tr);
-        let xs: Vec<Vec<f64>> = inputs.iter().map(|x| input_scaling.apply_row_major(x)).collect();
-        let ts: Vec<Vec<f64>> = targets.iter().map(|t| target_scaling.apply_row_major(t)).collect();
-
+        let data = ScaledUtterances::new(inputs, targets, val);
         let arch = self.arch(d, k);
-        let r = arch.radius();
-        let rows = self.segment_frames + 2 * r;
-        let mut train_segs = Vec::new();
-        let mut val_segs = Vec::new();
+        let (mut train_segs, mut val_segs) = (Vec::new(), Vec::new());
         for (u, x) in inputs.iter().enumerate() {
             let segs = if !val[u] { &mut train_segs } else { &mut val_segs };
-            segments(u, x.nrows(), self.segment_frames, r, segs);
+            segments(u, x.nrows(), self.segment_frames, arch.radius(), segs);
         }
+        let (best_p, report) = self.train(&arch, &data, &train_segs, &val_segs, &counts, progress);
+        Ok(self.assemble(&arch, &best_p, data.input_scaling, data.target_scaling, report))
+    }
+
+    /// Adam with early stopping on the segments: the best parameters and
+    /// the report.
+    fn train(&self, arch: &Arch, data: &ScaledUtterances, train_segs: &[Segment], val_segs: &[Segment], counts: &FrameCounts, progress: &dyn super::Progress) -> (Vec<f64>, AdamReport) {
+        let (d, k) = (arch.d, arch.k);
+        let rows = self.segment_frames + 2 * arch.radius();
+        let (xs, ts) = (&data.xs, &data.ts);
         let bs = self.batch_segments.min(train_segs.len());
-        let mut works: Vec<Work> = (0..bs).map(|_| Work::new(&arch, rows)).collect();
+        let mut works: Vec<Work> = (0..bs).map(|_| Work::new(arch, rows)).collect();
         let batch_grad = |p: &[f64], batch: &[usize], grad: &mut [f64]| {
             let core_frames: usize = batch.iter().map(|&i| train_segs[i].core.1 - train_segs[i].core.0).sum();
             let scale = 1.0 / (core_frames * k) as f64;
-            let (arch, segs, xs, ts) = (&arch, &train_segs, &xs, &ts);
             works[..batch.len()].par_iter_mut().zip(batch).for_each(|(ws, &i)| {
-                let s = segs[i];
+                let s = train_segs[i];
                 ws.sse = loss_grad(arch, p, &xs[s.utt][s.start * d..], &ts[s.utt][s.start * k..], s.len, s.core, scale, ws);
             });
             sum_chunks(grad, works[..batch.len()].iter().map(|ws| (&ws.grad[..], ws.sse)))
@@ -558,19 +533,32 @@ impl TcnParams {
             patience: self.patience,
             train_items: train_segs.len(),
             batch: bs,
-            train_values: train_frames * k,
-            val_values: if n_val > 0 { val_frames * k } else { 0 },
+            train_values: counts.train_frames * k,
+            val_values: if counts.val_utterances > 0 { counts.val_frames * k } else { 0 },
         };
-        let (best_p, report) = epoch_loop.run_with(
-            self.init(&arch),
+        epoch_loop.run_with(
+            self.init(arch),
             &arch.decay_mask(),
             batch_grad,
-            |p| sse_segments(&arch, p, &xs, &ts, &train_segs, rows),
-            |p| sse_segments(&arch, p, &xs, &ts, &val_segs, rows),
+            |p| sse_segments(arch, p, xs, ts, train_segs, rows),
+            |p| sse_segments(arch, p, xs, ts, val_segs, rows),
             |e, t, v| progress.adam_epoch("tcn", e, self.epochs, t, v),
-        );
-        let c = self.channels;
-        Ok(Tcn {
+        )
+    }
+
+    /// The fitted TCN of flat parameters `p`.
+    fn assemble(&self, arch: &Arch, p: &[f64], input_scaling: Standardizer, target_scaling: Standardizer, report: AdamReport) -> Tcn {
+        let (d, c, k) = (arch.d, self.channels, arch.k);
+        let blocks = arch
+            .dil
+            .iter()
+            .enumerate()
+            .map(|(b, &dilation)| {
+                let (w, bias) = arch.block(b);
+                ConvBlock { dilation, weights: p[w..bias].to_vec(), bias: p[bias..bias + c].to_vec() }
+            })
+            .collect();
+        Tcn {
             inputs: d,
             outputs: k,
             channels: c,
@@ -578,29 +566,74 @@ impl TcnParams {
             padding: self.padding,
             input_scaling,
             target_scaling,
-            input_proj: Dense {
-                inputs: d,
-                outputs: c,
-                weights: best_p[arch.w_in()..arch.b_in()].to_vec(),
-                bias: best_p[arch.b_in()..arch.b_in() + c].to_vec(),
-            },
-            blocks: arch
-                .dil
-                .iter()
-                .enumerate()
-                .map(|(b, &dilation)| {
-                    let (w, bias) = arch.block(b);
-                    ConvBlock { dilation, weights: best_p[w..bias].to_vec(), bias: best_p[bias..bias + c].to_vec() }
-                })
-                .collect(),
-            output_proj: Dense {
-                inputs: c,
-                outputs: k,
-                weights: best_p[arch.w_out()..arch.b_out()].to_vec(),
-                bias: best_p[arch.b_out()..arch.b_out() + k].to_vec(),
-            },
+            input_proj: Dense { inputs: d, outputs: c, weights: p[arch.w_in()..arch.b_in()].to_vec(), bias: p[arch.b_in()..arch.b_in() + c].to_vec() },
+            blocks,
+            output_proj: Dense { inputs: c, outputs: k, weights: p[arch.w_out()..arch.b_out()].to_vec(), bias: p[arch.b_out()..arch.b_out() + k].to_vec() },
             report,
-        })
+        }
+    }
+}
+
+/// How much of the training data trains and validates.
+struct FrameCounts {
+    train_frames: usize,
+    val_frames: usize,
+    /// Utterances flagged for validation.
+    val_utterances: usize,
+}
+
+/// Checks the utterances' shapes and values, and that at least 2 frames
+/// train (and some validate when an utterance is flagged for it).
+fn check_sequences(inputs: &[DMatrix<f64>], targets: &[DMatrix<f64>], val: &[bool]) -> Result<FrameCounts, ModelError> {
+    let data = |m: String| Err(ModelError::Data(m));
+    if inputs.len() != targets.len() || val.len() != inputs.len() {
+        return data(format!("{} input utterances but {} target utterances and {} split entries", inputs.len(), targets.len(), val.len()));
+    }
+    if inputs.is_empty() {
+        return data("no utterances to train on".into());
+    }
+    let (d, k) = (inputs[0].ncols(), targets[0].ncols());
+    if d == 0 || k == 0 {
+        return data(format!("{d} inputs and {k} outputs: both must be >= 1"));
+    }
+    for (i, (x, t)) in inputs.iter().zip(targets).enumerate() {
+        if x.ncols() != d || t.ncols() != k {
+            return data(format!("utterance {i} has {} inputs / {} outputs, the first has {d} / {k}", x.ncols(), t.ncols()));
+        }
+        if x.nrows() != t.nrows() {
+            return data(format!("utterance {i}: {} feature frames but {} target frames", x.nrows(), t.nrows()));
+        }
+        if x.iter().chain(t.iter()).any(|v| !v.is_finite()) {
+            return data(format!("utterance {i}: NaN or Inf in the training data"));
+        }
+    }
+    let val_utterances = val.iter().filter(|v| **v).count();
+    let train_frames: usize = inputs.iter().zip(val).filter(|(_, v)| !**v).map(|(x, _)| x.nrows()).sum();
+    let val_frames: usize = inputs.iter().zip(val).filter(|(_, v)| **v).map(|(x, _)| x.nrows()).sum();
+    if train_frames < 2 || (val_utterances > 0 && val_frames == 0) {
+        return data(format!("{train_frames} training frames and {val_frames} validation frames"));
+    }
+    Ok(FrameCounts { train_frames, val_frames, val_utterances })
+}
+
+/// Every utterance scaled (row-major), with the scalings fitted on the
+/// training utterances.
+struct ScaledUtterances {
+    input_scaling: Standardizer,
+    target_scaling: Standardizer,
+    xs: Vec<Vec<f64>>,
+    ts: Vec<Vec<f64>>,
+}
+
+impl ScaledUtterances {
+    fn new(inputs: &[DMatrix<f64>], targets: &[DMatrix<f64>], val: &[bool]) -> Self {
+        let xr: Vec<&DMatrix<f64>> = inputs.iter().zip(val).filter(|(_, v)| !**v).map(|(x, _)| x).collect();
+        let tr: Vec<&DMatrix<f64>> = targets.iter().zip(val).filter(|(_, v)| !**v).map(|(t, _)| t).collect();
+        let input_scaling = Standardizer::fit(&xr);
+        let target_scaling = Standardizer::fit_common(&tr);
+        let xs = inputs.iter().map(|x| input_scaling.apply_row_major(x)).collect();
+        let ts = targets.iter().map(|t| target_scaling.apply_row_major(t)).collect();
+        Self { input_scaling, target_scaling, xs, ts }
     }
 }
 
@@ -705,9 +738,103 @@ impl Tcn {
     }
 }
 
+/// A temporal convolution network over the whole utterance.
+pub struct TcnEstimator;
+
+impl EstimatorKind for TcnEstimator {
+    const NAME: &'static str = "tcn";
+    const ABOUT: &'static str = "A temporal convolution network over the whole utterance";
+    type Params = TcnParams;
+    type Fitted = Tcn;
+
+    /// The given settings, else the defaults seeded by the paper's nets' seed.
+    fn params(params: &TrainParams) -> TcnParams {
+        params.settings.tcn.clone().unwrap_or_else(|| TcnParams { seed: params.neural.seed, ..Default::default() })
+    }
+    fn check(params: &TrainParams) -> Result<(), ModelError> {
+        Self::params(params).check()
+    }
+    /// On each training utterance's runs of complete frames, cut where the
+    /// split changes.
+    fn fit(params: &TrainParams, data: &FitData, progress: &dyn Progress) -> Result<Tcn, ModelError> {
+        let (xs, ys, flags) = tcn_sequences(data.set, data.pca, &data.split.val)?;
+        Self::params(params).fit_split(&xs, &ys, &flags, progress)
+    }
+    fn predict(fitted: &Tcn, inputs: &DMatrix<f64>, _: usize) -> Result<DMatrix<f64>, ModelError> {
+        Ok(fitted.predict(inputs))
+    }
+    fn check_shapes(fitted: &Tcn, shape: &Shape) -> Result<(), String> {
+        shape.expect("TCN", fitted.inputs, fitted.outputs, shape.dims)?;
+        fitted.check_shapes()
+    }
+    /// Half the receptive field: the frames each side one output sees.
+    fn context_frames(params: &TrainParams) -> usize {
+        (Self::params(params).receptive_field() - 1) / 2
+    }
+}
+
+/// The TCN's sequences: each training utterance's runs of complete
+/// frames, cut where the split changes, with their validation flags.
+#[allow(clippy::type_complexity)]
+fn tcn_sequences(data: &TrainSet, pca: &Pca, val: &[bool]) -> Result<(Vec<DMatrix<f64>>, Vec<DMatrix<f64>>, Vec<bool>), ModelError> {
+    let (mut xs, mut ys, mut flags) = (Vec::new(), Vec::new(), Vec::new());
+    let mut at = 0;
+    for s in &data.sequences {
+        for (start, len) in complete_runs(&s.targets) {
+            let mut i = 0;
+            while i < len {
+                let flag = val.get(at + i).copied().unwrap_or(false);
+                let run = val[at + i..at + len].iter().take_while(|v| **v == flag).count().max(1);
+                xs.push(s.inputs.rows(start + i, run).into_owned());
+                ys.push(pca.project(&s.targets.rows(start + i, run).into_owned()));
+                flags.push(flag);
+                i += run;
+            }
+            at += len;
+        }
+    }
+    if at != val.len() {
+        return Err(ModelError::Data(format!("the TCN's sequences hold {at} complete frames, the split {}", val.len())));
+    }
+    if xs.is_empty() {
+        return Err(ModelError::Data("the TCN needs whole training utterances (none given)".into()));
+    }
+    Ok((xs, ys, flags))
+}
+
+
+/// Runs of consecutive frames with every target measured, as (start, len).
+fn complete_runs(targets: &DMatrix<f64>) -> Vec<(usize, usize)> {
+    let mut runs = Vec::new();
+    let mut start = None;
+    for r in 0..=targets.nrows() {
+        let ok = r < targets.nrows() && targets.row(r).iter().all(|v| v.is_finite());
+        match (ok, start) {
+            (true, None) => start = Some(r),
+            (false, Some(s)) => {
+                runs.push((s, r - s));
+                start = None;
+            }
+            _ => {}
+        }
+    }
+    runs
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// `check_sequences` counts training and validation frames by the
+    /// utterances' flags and refuses a validation utterance without frames.
+    #[test]
+    fn sequence_counts_follow_the_flags() {
+        let u = |n: usize| DMatrix::from_fn(n, 2, |r, c| (r + c) as f64);
+        let c = check_sequences(&[u(4), u(3), u(5)], &[u(4), u(3), u(5)], &[false, true, false]).unwrap();
+        assert_eq!((c.train_frames, c.val_frames, c.val_utterances), (9, 3, 1));
+        let e = check_sequences(&[u(4), u(0)], &[u(4), u(0)], &[false, true]).err().unwrap().to_string();
+        assert!(e.contains("4 training frames and 0 validation frames"), "{e}");
+    }
     use crate::model::LinearParams;
 
     fn tiny(act: Activation, pad: Padding) -> (Arch, Vec<f64>) {

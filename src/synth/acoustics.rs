@@ -8,7 +8,7 @@ use super::articulation::Trajectories;
 use super::face::{Face, N_MARKERS};
 use super::phonemes::{FRONT, HEIGHT, JAW, NA, ROUND, SPREAD, TIP, VELUM};
 use super::plan::Plan;
-use super::rng::Rng;
+use crate::rng::Rng;
 use super::speaker::Speaker;
 
 /// Acoustic parameters at one control step (also reported per frame).

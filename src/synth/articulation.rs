@@ -144,7 +144,7 @@ mod tests {
     use super::*;
     use crate::synth::phonemes::{CLOSE, JAW, SENTENCES};
     use crate::synth::plan::{self, TakeStyle};
-    use crate::synth::rng::Rng;
+    use crate::rng::Rng;
 
     #[test]
     fn bilabial_closes_and_vowels_open() {

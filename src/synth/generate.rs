@@ -7,7 +7,7 @@ use super::articulation;
 use super::face::{Face, N_MARKERS};
 use super::phonemes::{NA, SENTENCES};
 use super::plan::{self, TakeStyle};
-use super::rng::Rng;
+use crate::rng::Rng;
 use super::speaker::Speaker;
 use super::{FrameControls, SynthError, SynthParams, SynthUtterance};
 

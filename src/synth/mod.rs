@@ -101,7 +101,6 @@ mod face;
 mod generate;
 mod phonemes;
 mod plan;
-mod rng;
 mod speaker;
 mod write;
 

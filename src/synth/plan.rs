@@ -2,7 +2,7 @@
 //! and the take's F0 contour.
 
 use super::phonemes::{self, Class, NA, PROTRUDE, REST, ROUND, SPREAD, JAW, FRONT, HEIGHT, Sentence, Source, F};
-use super::rng::Rng;
+use crate::rng::Rng;
 use super::speaker::Speaker;
 
 /// How one take differs from the others of its sentence.

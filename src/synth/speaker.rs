@@ -1,7 +1,7 @@
 //! Speakers: voice (F0, vocal tract length, voice quality), anatomy (face
 //! scale, jaw hinge, lip size) and articulation habits.
 
-use super::rng::Rng;
+use crate::rng::Rng;
 
 /// One synthetic speaker. Four are designed by hand; more are drawn from the
 /// seed within the same ranges.

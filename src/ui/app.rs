@@ -262,7 +262,7 @@ impl TalkfaceApp {
     pub fn open_model(&mut self, path: &Path) -> Result<(), String> {
         let model = FaceModel::load(path).map_err(|e| e.to_string())?;
         state::remember(&mut self.state.recent_models, path);
-        self.models.retain(|(_, m)| m.speaker != model.speaker || m.corpus != model.corpus);
+        self.models.retain(|(_, m)| m.meta.speaker != model.meta.speaker || m.meta.corpus != model.meta.corpus);
         self.models.push((path.to_owned(), model));
         self.test_set = None;
         self.refresh_train_offer();
@@ -304,7 +304,7 @@ impl TalkfaceApp {
     fn load_corpus_models(&mut self, corpus: &Corpus) {
         for s in corpus.speakers() {
             let path = crate::pipeline::corpus_model_path(corpus, &s);
-            if path.is_file() && !self.models.iter().any(|(_, m)| m.speaker == s) {
+            if path.is_file() && !self.models.iter().any(|(_, m)| m.meta.speaker == s) {
                 match FaceModel::load(&path) {
                     Ok(m) => self.models.push((path, m)),
                     Err(e) => self.errors.push(e.to_string()),
@@ -318,7 +318,7 @@ impl TalkfaceApp {
     fn refresh_train_offer(&mut self) {
         let Some(corpus) = &self.corpus else { return };
         let shown = self.view.as_ref().and_then(|v| v.speaker.clone());
-        let mut missing: Vec<String> = corpus.speakers().into_iter().filter(|s| !self.models.iter().any(|(_, m)| &m.speaker == s)).collect();
+        let mut missing: Vec<String> = corpus.speakers().into_iter().filter(|s| !self.models.iter().any(|(_, m)| &m.meta.speaker == s)).collect();
         missing.sort_by_key(|s| Some(s) != shown.as_ref());
         self.train.set_offer(corpus, missing);
     }
@@ -359,7 +359,7 @@ impl TalkfaceApp {
 
     /// The model for an utterance's speaker (or the only one).
     fn model_index_for(&self, speaker: Option<&str>) -> Option<usize> {
-        self.models.iter().position(|(_, m)| Some(m.speaker.as_str()) == speaker).or(if self.models.len() == 1 { Some(0) } else { None })
+        self.models.iter().position(|(_, m)| Some(m.meta.speaker.as_str()) == speaker).or(if self.models.len() == 1 { Some(0) } else { None })
     }
 
     pub fn select_utterance(&mut self, id: &str) -> Result<(), String> {

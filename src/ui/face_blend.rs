@@ -18,7 +18,7 @@ use crate::render::{Camera, GpuMesh, MeshPose, Pane, Renderer, Scene};
 pub fn is_weight_view(view: &UtteranceView, model: Option<&FaceModel>) -> bool {
     match &view.marker_units {
         Some(u) => is_weight_units(u),
-        None => model.is_some_and(|m| m.columns == view.columns && is_weight_units(&m.units)),
+        None => model.is_some_and(|m| m.meta.columns == view.columns && is_weight_units(&m.meta.units)),
     }
 }
 

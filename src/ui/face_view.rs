@@ -204,7 +204,7 @@ impl FaceView {
         }
         let renderer = self.renderer.as_ref().ok_or_else(|| self.renderer_error.clone().unwrap_or_else(|| "no GPU".into()))?;
         let mut left_out: Vec<String> = Vec::new();
-        let (layout, neutral) = match model.filter(|m| m.columns == view.columns) {
+        let (layout, neutral) = match model.filter(|m| m.meta.columns == view.columns) {
             Some(m) => {
                 let layout = MarkerLayout::from_model(m).map_err(|e| e.to_string())?;
                 let neutral = layout.model_mean(m).map_err(|e| e.to_string())?;

@@ -85,8 +85,8 @@ impl UtteranceView {
     ) -> Result<Self, SessionError> {
         let (frame_rate_hz, times_s, columns, sources, regions) = match (model, track) {
             (Some(m), _) => {
-                let times = m.features.fixed_times(audio.duration_secs());
-                (m.features.frame_rate_hz, times, m.columns.clone(), m.sources.clone(), m.regions.clone())
+                let times = m.meta.features.fixed_times(audio.duration_secs());
+                (m.meta.features.frame_rate_hz, times, m.meta.columns.clone(), m.meta.sources.clone(), m.meta.regions.clone())
             }
             (None, Some(t)) => {
                 let sources = t.sources.iter().map(|s| SourceInfo { name: s.name.clone(), columns: s.columns.clone() }).collect();
@@ -102,7 +102,7 @@ impl UtteranceView {
         };
         let mut estimates = Vec::new();
         if let Some(m) = model {
-            let f = crate::features::features_of(&audio, &m.features, &FrameTimes::Given(times_s.clone()))
+            let f = crate::features::features_of(&audio, &m.meta.features, &FrameTimes::Given(times_s.clone()))
                 .map_err(|error| pipeline::PipelineError::Feature { path: audio_path.to_owned(), error })?;
             let inputs = DMatrix::from_row_slice(f.frames(), f.dims(), &f.data);
             for est in m.estimators() {

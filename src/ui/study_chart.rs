@@ -56,7 +56,7 @@ fn groups(study: &Study) -> (Vec<String>, Vec<String>, Vec<Vec<Option<(f64, f64)
     let labels = combos
         .iter()
         .map(|&(e, k)| {
-            if e.uses_context() || e == crate::model::Estimator::Tcn { format!("{} ±{k}", e.name()) } else { e.name().to_string() }
+            if e.uses_context() || k > 0 { format!("{} ±{k}", e.name()) } else { e.name().to_string() }
         })
         .collect();
     (labels, features, values)

@@ -392,7 +392,7 @@ fn render_poses_the_face_by_predicted_weights() {
     f.frame_rate_hz = c.frame_rate_hz;
     let data = talkface::pipeline::SpeakerData::load(&c, "P1", &f, HoldOut::Largest).unwrap();
     let model = talkface::model::TrainParams::default().fit(&data.train_set().unwrap(), &talkface::model::Quiet).unwrap();
-    assert_eq!(model.units, "weight");
+    assert_eq!(model.meta.units, "weight");
     let m = dir.path().join("p1.tfmodel");
     model.save(&m).unwrap();
     let wav = shared.join("data/facegood/audio/1114_3_16.wav");

@@ -70,10 +70,10 @@ fn pca_and_linear_match_numpy() {
         // numpy's lstsq solution: (d+1) × k, rows = features then bias.
         for i in 0..d {
             let w = num(&r["linear"][i][k]) * sign;
-            assert!((model.linear.weights[k * d + i] - w).abs() < 1e-6 * (1.0 + w.abs()), "weight {k},{i}");
+            assert!((model.linear().weights[k * d + i] - w).abs() < 1e-6 * (1.0 + w.abs()), "weight {k},{i}");
         }
         let b = num(&r["linear"][d][k]) * sign;
-        assert!((model.linear.bias[k] - b).abs() < 1e-6 * (1.0 + b.abs()));
+        assert!((model.linear().bias[k] - b).abs() < 1e-6 * (1.0 + b.abs()));
     }
 }
 

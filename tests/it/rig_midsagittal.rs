@@ -178,8 +178,8 @@ fn a_midsagittal_copy_of_haskins_is_placed_on_the_midline() {
         }
         // The region naming `TT_x`, `TT_y` (a 2D marker's columns) is scored on those columns.
         let d = talkface::pipeline::SpeakerData::load(&corpus, "F01", &Default::default(), talkface::corpus::HoldOut::Largest).unwrap();
-        let tongue = d.regions.iter().find(|r| r.name == "tongue").unwrap();
-        let names: Vec<&str> = tongue.columns.iter().map(|&c| d.columns[c].as_str()).collect();
+        let tongue = d.meta.regions.iter().find(|r| r.name == "tongue").unwrap();
+        let names: Vec<&str> = tongue.columns.iter().map(|&c| d.meta.columns[c].as_str()).collect();
         assert_eq!(names, ["TT_x", "TT_y", "TB_x", "TB_y", "TR_x", "TR_y"]);
     }
 }

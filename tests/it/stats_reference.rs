@@ -4,7 +4,7 @@
 
 use crate::common;
 
-use talkface::model::neural::SplitMix64;
+use talkface::rng::SplitMix64;
 use talkface::stats;
 
 /// Fixed cases: (a, b) pairs of per-take r values.

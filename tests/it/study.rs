@@ -51,7 +51,7 @@ fn context_estimators_train_predict_and_score() {
     assert_eq!(m.estimators(), vec![Neural, Linear, Ridge, Mlp, Tcn]);
     assert_eq!(m.version, talkface::model::VERSION);
     assert_eq!(m.params.context, 3);
-    assert_eq!(m.ridge.as_ref().unwrap().inputs, 7 * 10, "±3 frames of 10 LSPs");
+    assert_eq!(m.get::<talkface::model::ridge::RidgeEstimator>().unwrap().inputs, 7 * 10, "±3 frames of 10 LSPs");
 
     // predict --estimator all: one file per estimator.
     let wav = dir.path().join("speech.wav");
@@ -62,7 +62,7 @@ fn context_estimators_train_predict_and_score() {
     ok(c);
     for e in ["neural", "linear", "ridge", "mlp", "tcn"] {
         let (header, rows) = common::read_numeric_csv(&dir.path().join(format!("pred.{e}.csv")));
-        assert_eq!(header.len(), 1 + m.columns.len());
+        assert_eq!(header.len(), 1 + m.meta.columns.len());
         assert_eq!(rows.len(), 180, "{e}");
         assert!(rows.iter().flatten().all(|v| v.is_finite()), "{e}");
     }

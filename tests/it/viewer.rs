@@ -137,8 +137,11 @@ fn panes_can_show_any_trained_estimator() {
     let train = TrainParams {
         extra: vec![Estimator::Ridge, Estimator::Mlp, Estimator::Tcn],
         context: 3,
-        mlp: Some(talkface::model::mlp::MlpParams { width: 16, epochs: 20, ..Default::default() }),
-        tcn: Some(talkface::model::tcn::TcnParams { channels: 8, epochs: 20, ..Default::default() }),
+        settings: talkface::model::ExtraSettings {
+            mlp: Some(talkface::model::mlp::MlpParams { width: 16, epochs: 20, ..Default::default() }),
+            tcn: Some(talkface::model::tcn::TcnParams { channels: 8, epochs: 20, ..Default::default() }),
+            ..Default::default()
+        },
         ..TrainParams::default()
     };
     let model = train.fit(&data.train_set().unwrap(), &Quiet).unwrap();

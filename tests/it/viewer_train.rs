@@ -91,7 +91,7 @@ fn models_trained_for_the_viewer_are_those_of_talkface_train() {
         // And it was trained with the core's defaults (the CLI's too).
         let m = talkface::model::FaceModel::load(&c.join(format!("models/{s}.tfmodel"))).unwrap();
         assert_eq!(m.params, TrainParams::default());
-        assert_eq!(m.features, pipeline::paper_features(&corpus));
+        assert_eq!(m.meta.features, pipeline::paper_features(&corpus));
     }
     assert_eq!(files_under(&c.join("models")).len(), 2, "only the two models in models/");
 }

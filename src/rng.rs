@@ -1,13 +1,36 @@
-//! A small deterministic PRNG (xoshiro256++ seeded through splitmix64), so
-//! that the corpus depends on nothing but the seed.
+//! The project's one source of pseudo-random numbers, deterministic so that
+//! every output depends on nothing but its seed. The lowest layer: it
+//! imports nothing of the crate.
+//!
+//! * [`SplitMix64`] (Steele, Lea & Flood 2014): small and fast; the
+//!   estimators' weight initialisation and minibatch order, the bootstrap
+//!   of [`crate::stats`], and the seeding of [`Rng`].
+//! * [`Rng`]: xoshiro256++ (Blackman & Vigna) seeded through SplitMix64,
+//!   with normal deviates and derived streams: the synthetic corpus.
 
-/// One splitmix64 step: advances `state` and returns a well-mixed word.
-fn splitmix64(state: &mut u64) -> u64 {
-    *state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
-    let mut z = *state;
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
+/// SplitMix64 (Steele, Lea & Flood 2014): small, fast, and enough for
+/// weight initialisation.
+#[derive(Debug, Clone)]
+pub struct SplitMix64(u64);
+
+impl SplitMix64 {
+    pub fn new(seed: u64) -> Self {
+        Self(seed)
+    }
+
+    /// One step: advances the state and returns a well-mixed word.
+    pub fn next_u64(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+
+    /// Uniform in [−1, 1).
+    pub fn uniform_pm1(&mut self) -> f64 {
+        (self.next_u64() >> 11) as f64 / (1u64 << 52) as f64 - 1.0
+    }
 }
 
 /// xoshiro256++ (Blackman & Vigna), with a cached spare normal deviate.
@@ -19,8 +42,8 @@ pub(crate) struct Rng {
 
 impl Rng {
     pub(crate) fn new(seed: u64) -> Self {
-        let mut x = seed;
-        let s = [splitmix64(&mut x), splitmix64(&mut x), splitmix64(&mut x), splitmix64(&mut x)];
+        let mut x = SplitMix64::new(seed);
+        let s = [x.next_u64(), x.next_u64(), x.next_u64(), x.next_u64()];
         Self { s, spare: None }
     }
 
@@ -28,11 +51,9 @@ impl Rng {
     /// take, purpose...): the same tags always give the same stream, whatever
     /// else is generated.
     pub(crate) fn derive(seed: u64, tags: &[u64]) -> Self {
-        let mut h = seed ^ 0x005E_ED0F_7A1C_FACE;
-        let mut acc = splitmix64(&mut h);
+        let mut acc = SplitMix64::new(seed ^ 0x005E_ED0F_7A1C_FACE).next_u64();
         for &t in tags {
-            let mut x = acc ^ t.wrapping_mul(0xD6E8_FEB8_6659_FD93);
-            acc = splitmix64(&mut x);
+            acc = SplitMix64::new(acc ^ t.wrapping_mul(0xD6E8_FEB8_6659_FD93)).next_u64();
         }
         Self::new(acc)
     }
@@ -98,6 +119,17 @@ mod tests {
         assert!(a.windows(2).all(|w| w[0] == w[1]));
         assert_ne!(Rng::derive(7, &[1, 2]).next_u64(), Rng::derive(7, &[2, 1]).next_u64());
         assert_ne!(Rng::derive(7, &[1]).next_u64(), Rng::derive(8, &[1]).next_u64());
+    }
+
+    /// The first outputs of the reference SplitMix64 for seed 1234567
+    /// (Vigna's splitmix64.c), and the uniform's range.
+    #[test]
+    fn splitmix64_matches_the_reference() {
+        let mut r = SplitMix64::new(1234567);
+        let got: Vec<u64> = (0..3).map(|_| r.next_u64()).collect();
+        assert_eq!(got, [6457827717110365317, 3203168211198807973, 9817491932198370423]);
+        let mut r = SplitMix64::new(5);
+        assert!((0..1000).map(|_| r.uniform_pm1()).all(|u| (-1.0..1.0).contains(&u)));
     }
 
     #[test]
