@@ -230,11 +230,14 @@ fn is_zero(v: &usize) -> bool {
 impl TrainParams {
     pub fn check(&self) -> Result<(), ModelError> {
         self.pca.check()?;
+        for est in Estimator::PAPER {
+            est.check_params(self)?;
+        }
         self.split.check()?;
         if let Some(e) = self.extra.iter().find(|e| Estimator::PAPER.contains(e)) {
             return Err(ModelError::Params(format!("`{}` is one of the paper's estimators, always trained", e.name())));
         }
-        for est in Estimator::ALL {
+        for est in Estimator::ALL.iter().filter(|e| !Estimator::PAPER.contains(e)) {
             est.check_params(self)?;
         }
         if self.context > 60 {
