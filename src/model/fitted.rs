@@ -115,7 +115,7 @@ mod tests {
         let order: Vec<Estimator> = set.in_file_order().map(Fitted::estimator).collect();
         assert_eq!(order, [Estimator::Linear, Estimator::Neural, Estimator::Ridge]);
         let text = serde_json::to_string(&set).unwrap();
-        let at = |k: &str| text.find(&format!("\"{k}\":")).unwrap();
+        let at = |k: &str| text.find(&format!("\"{k}\":{{")).unwrap();
         assert!(at("linear") < at("neural") && at("neural") < at("ridge"), "{text}");
         let back: FittedSet = serde_json::from_str(&text).unwrap();
         assert_eq!(back, set);
