@@ -28,6 +28,7 @@ pub mod preview;
 #[cfg(feature = "viewer")]
 pub mod render;
 pub mod session;
+pub mod rng;
 pub mod smooth;
 pub mod study;
 pub mod synth;

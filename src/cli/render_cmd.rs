@@ -235,7 +235,7 @@ fn marker_layout(
     corpus: Option<&talkface::corpus::Corpus>,
 ) -> anyhow::Result<(Vec<String>, MarkerLayout, Vec<[f64; 3]>)> {
     Ok(match (model, measured) {
-        (Some(m), _) => (m.columns.clone(), MarkerLayout::from_model(m)?, MarkerLayout::from_model(m)?.model_mean(m)?),
+        (Some(m), _) => (m.meta.columns.clone(), MarkerLayout::from_model(m)?, MarkerLayout::from_model(m)?.model_mean(m)?),
         (None, Some(t)) => {
             let full = MarkerLayout::from_track(t, corpus.map(|c| c.units.as_str()))?;
             let (layout, absent) = full.without_absent(&t.data)?;
@@ -264,7 +264,7 @@ fn sources_and_timeline(
     }
     let mut timeline: Vec<f64> = measured.map(|t| t.times_s.clone()).unwrap_or_default();
     if let (Some(m), Some(audio)) = (model, &args.audio) {
-        let f = talkface::features::features_of_wav(audio, 0, &m.features, &FrameTimes::Fixed)?;
+        let f = talkface::features::features_of_wav(audio, 0, &m.meta.features, &FrameTimes::Fixed)?;
         let inputs = DMatrix::from_row_slice(f.frames(), f.dims(), &f.data);
         for est in m.estimators() {
             let x = talkface::pipeline::estimate(m, &inputs, est)?;

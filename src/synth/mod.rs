@@ -103,7 +103,6 @@ mod face;
 mod generate;
 mod phonemes;
 mod plan;
-mod rng;
 mod speaker;
 mod write;
 
