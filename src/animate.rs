@@ -10,7 +10,6 @@ use crate::mesh::CpuMesh;
 
 /// How markers move the mesh.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
-#[derive(clap::ValueEnum)]
 #[serde(rename_all = "lowercase")]
 pub enum DeformMode {
     /// Scattered-data interpolation of the marker displacements (any mesh).

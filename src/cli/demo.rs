@@ -115,7 +115,6 @@ pub fn run(args: DemoArgs) -> anyhow::Result<ExitCode> {
                 audio: None,
                 mesh: None,
                 muted: args.muted,
-                bench_frames: None,
                 window_size: None,
                 hide: Default::default(),
             };
@@ -175,7 +174,7 @@ pub fn run(args: DemoArgs) -> anyhow::Result<ExitCode> {
             all: true,
             layout: super::render_cmd::Layout::Side,
             size: "960x400".into(),
-            deform: talkface::animate::DeformMode::Markers,
+            deform: talkface::animate::DeformMode::Markers.into(),
             wireframe: false,
             no_mesh: false,
             no_markers: false,

@@ -36,11 +36,12 @@ pub struct FeaturesArgs {
     #[arg(long)]
     pub force: bool,
     #[command(flatten)]
-    pub config: FeatureConfig,
+    pub config: super::config_args::FeatureArgs,
 }
 
 pub fn run(args: FeaturesArgs) -> anyhow::Result<ExitCode> {
     super::refuse_overwrite(&args.out, args.force)?;
+    let config = FeatureConfig::from(args.config.clone());
     let times = match &args.times {
         Some(path) => FrameTimes::Given(tracks::read_csv(path)?.times_s),
         None => FrameTimes::Fixed,
@@ -50,11 +51,11 @@ pub fn run(args: FeaturesArgs) -> anyhow::Result<ExitCode> {
     let mut summary = None;
     talkface::io::write_atomic_with::<anyhow::Error, _>(&args.out, |w| {
         write!(w, "time_s")?;
-        for n in args.config.names() {
+        for n in config.names() {
             write!(w, ",{n}")?;
         }
         writeln!(w)?;
-        let s = features::stream_wav_features::<anyhow::Error, _>(&args.audio, args.channel, &args.config, &times, |t, row| {
+        let s = features::stream_wav_features::<anyhow::Error, _>(&args.audio, args.channel, &config, &times, |t, row| {
             write!(w, "{t}")?;
             for v in row {
                 write!(w, ",{v}")?;

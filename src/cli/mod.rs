@@ -1,22 +1,17 @@
 //! The `talkface` command line: each subcommand is a thin call into the core.
 //! Every error is printed on one line and exits with status 2.
 
-mod bench;
 mod blend_table;
+mod config_args;
 mod corpus_cmd;
 mod demo;
-mod deform_bench;
-mod experiment_bench;
 mod features_cmd;
-mod long_bench;
 #[cfg(feature = "viewer")]
 mod figure_cmd;
 #[cfg(feature = "viewer")]
 mod gpu_cmd;
 mod mesh_cmd;
-mod model_cmd;
-#[cfg(feature = "viewer")]
-mod render_bench;
+pub(crate) mod model_cmd;
 #[cfg(feature = "viewer")]
 mod render_blend;
 #[cfg(feature = "viewer")]
@@ -24,7 +19,6 @@ mod render_cmd;
 mod rig_cmd;
 #[cfg(feature = "viewer")]
 mod view_cmd;
-mod split_bench;
 mod study_cmd;
 mod synth_cmd;
 
@@ -80,8 +74,6 @@ enum Command {
     Mesh(mesh_cmd::MeshArgs),
     /// Where a corpus's markers land on a face: marker, site, distance to the site; --json for the full placement.
     Rig(rig_cmd::RigArgs),
-    /// Benchmarks that print ratios against a baseline run in the same process.
-    Bench(bench::BenchArgs),
 }
 
 /// Refuses to replace an existing output unless `--force` was given (checked
@@ -113,9 +105,6 @@ pub fn run() -> anyhow::Result<ExitCode> {
             Command::Train(a) => a.train.rate_given = given,
             Command::Eval(a) => a.train.rate_given = given,
             Command::Study(a) => a.train.rate_given = given,
-            Command::Bench(bench::BenchArgs { what: bench::BenchWhat::ValSplit(a) }) => {
-                a.train.rate_given = sub.subcommand().is_some_and(|(_, m)| given_in(m));
-            }
             _ => {}
         }
     }
@@ -138,7 +127,6 @@ pub fn run() -> anyhow::Result<ExitCode> {
         Command::Study(args) => study_cmd::run(args),
         Command::Mesh(args) => mesh_cmd::run(args),
         Command::Rig(args) => rig_cmd::run(args),
-        Command::Bench(args) => bench::run(args),
     }
 }
 

@@ -109,7 +109,7 @@ pub struct TrainArgs {
     /// Feature settings. `--rate` defaults to the corpus frame rate here:
     /// one feature frame per face frame, as in the paper.
     #[command(flatten)]
-    pub features: FeatureConfig,
+    pub features: super::config_args::FeatureArgs,
     /// Whether `--rate` was given (set after parsing).
     #[arg(skip)]
     pub rate_given: bool,
@@ -118,7 +118,7 @@ pub struct TrainArgs {
 impl TrainArgs {
     /// The feature settings for `corpus`: its frame rate unless `--rate` was given.
     pub fn features_for(&self, corpus: &Corpus) -> FeatureConfig {
-        let mut f = self.features.clone();
+        let mut f = FeatureConfig::from(self.features.clone());
         if !self.rate_given {
             f.frame_rate_hz = corpus.frame_rate_hz;
         }
@@ -360,7 +360,7 @@ pub fn eval(args: EvalCmd) -> anyhow::Result<ExitCode> {
         Some(path) => {
             let model = FaceModel::load(path)?;
             // Feature flags given with --model must be the model's own.
-            if args.train.features != FeatureConfig::default() || args.train.rate_given {
+            if FeatureConfig::from(args.train.features.clone()) != FeatureConfig::default() || args.train.rate_given {
                 let mut asked = args.train.features_for(&corpus);
                 if !args.train.rate_given {
                     asked.frame_rate_hz = model.features.frame_rate_hz;
@@ -494,7 +494,7 @@ mod tests {
     fn clap_defaults_are_the_core_defaults() {
         let args = Cli::try_parse_from(["train"]).unwrap().train;
         assert_eq!(args.params(), TrainParams::default());
-        assert_eq!(args.features, FeatureConfig::default());
+        assert_eq!(FeatureConfig::from(args.features), FeatureConfig::default());
         assert_eq!(args.test_take, HoldOut::default());
         // One flag sets both fractions: they must agree in the core too.
         assert_eq!(paper().neural.val_fraction, paper().split.fraction);

@@ -57,8 +57,8 @@ pub struct RenderArgs {
     #[arg(long, default_value = "1280x720")]
     pub size: String,
     /// How markers move the mesh.
-    #[arg(long, value_enum, default_value_t = DeformMode::Markers)]
-    pub deform: DeformMode,
+    #[arg(long, value_enum, default_value_t = DeformMode::default().into())]
+    pub deform: super::config_args::DeformArg,
     #[arg(long)]
     pub wireframe: bool,
     #[arg(long)]
@@ -202,7 +202,7 @@ pub fn run(args: RenderArgs) -> anyhow::Result<ExitCode> {
         }
         timeline = f.times_s.clone();
     }
-    let mut animator = Animator::with_options(mesh, &layout, &neutral, landmarks.as_ref(), args.deform, &rig_options)?;
+    let mut animator = Animator::with_options(mesh, &layout, &neutral, landmarks.as_ref(), args.deform.into(), &rig_options)?;
     for note in &animator.rig.notes {
         eprintln!("talkface: note: {note}");
     }

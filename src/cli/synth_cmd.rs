@@ -1,5 +1,5 @@
 //! `talkface synth`: writes the synthetic talking-face corpus (a stand-in for
-//! real recordings), and `talkface bench synth`.
+//! real recordings).
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Instant;
@@ -90,39 +90,5 @@ pub fn run(args: SynthArgs) -> anyhow::Result<ExitCode> {
     if params.takes == 1 {
         println!("note: with one take per sentence the paper's protocol has no take to hold out: every utterance trains");
     }
-    Ok(ExitCode::SUCCESS)
-}
-
-/// `talkface bench synth`: the default corpus, generated in memory (one
-/// thread; the generator never spawns any) and written to a temporary folder.
-pub fn bench() -> anyhow::Result<ExitCode> {
-    let params = SynthParams::default();
-    println!(
-        "bench synth: default corpus ({} speakers x {} sentences x {} takes), one thread; best of 3 runs",
-        params.speakers, params.sentences, params.takes
-    );
-    let mut best = f64::INFINITY;
-    let mut corpus = None;
-    for _ in 0..3 {
-        let t0 = Instant::now();
-        let c = synth::generate(&params)?;
-        best = best.min(t0.elapsed().as_secs_f64());
-        corpus = Some(c);
-    }
-    let corpus = corpus.expect("three runs");
-    let audio = corpus.duration_secs();
-    println!(
-        "generate: {:7.3} s for {} utterances, {:.1} s of audio ({:.0}x real time)",
-        best,
-        corpus.utterances.len(),
-        audio,
-        audio / best
-    );
-    let dir = tempfile::tempdir()?;
-    let t0 = Instant::now();
-    let summary = synth::write_corpus(&corpus, &dir.path().join("corpus"), false)?;
-    let write_secs = t0.elapsed().as_secs_f64();
-    println!("write:    {:7.3} s for {} files ({:.1} MB)", write_secs, summary.files, summary.bytes as f64 / 1e6);
-    println!("target: generation < 5 s on one core: {}", if best < 5.0 { "met" } else { "NOT met" });
     Ok(ExitCode::SUCCESS)
 }

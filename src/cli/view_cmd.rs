@@ -25,9 +25,6 @@ pub struct ViewArgs {
     /// Do not open an audio device.
     #[arg(long)]
     pub muted: bool,
-    /// Measure the frame time: play (looping), time N frames, print and quit.
-    #[arg(long, value_name = "N")]
-    pub bench_frames: Option<usize>,
     /// Window size in points, WIDTHxHEIGHT (default 1440x900).
     #[arg(long, value_name = "WxH")]
     pub size: Option<String>,
@@ -67,8 +64,7 @@ pub fn run(args: ViewArgs) -> anyhow::Result<ExitCode> {
         models: model_files(&args.model)?,
         audio: args.audio,
         mesh: args.mesh,
-        muted: args.muted || args.bench_frames.is_some(),
-        bench_frames: args.bench_frames,
+        muted: args.muted,
         window_size: args.size.as_deref().map(|s| super::parse_size(s, 200).map(|(w, h)| [w as f32, h as f32])).transpose()?,
         hide: talkface::ui::Hidden::parse(&args.hide).map_err(anyhow::Error::msg)?,
     };

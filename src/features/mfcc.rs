@@ -71,20 +71,16 @@ pub fn fft_len(frame_len: usize) -> usize {
 
 /// MFCC settings (the analysis rate, frame length and pre-emphasis come
 /// from the [`FeatureConfig`] the frames are shared with).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, clap::Args)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct MfccConfig {
     /// MFCC: number M of triangular mel filters.
-    #[arg(long = "mel-filters", default_value_t = 24, value_name = "M")]
     pub n_filters: usize,
     /// MFCC: cepstral coefficients kept, C0..C(n−1); at most M.
-    #[arg(long = "mfcc-coeffs", default_value_t = 13, value_name = "N")]
     pub n_coeffs: usize,
     /// MFCC: lower edge of the first mel filter (Hz).
-    #[arg(long = "mel-low-hz", default_value_t = 0.0, value_name = "HZ")]
     pub low_hz: f64,
     /// MFCC: upper edge of the last mel filter (Hz); default fs / 2.
-    #[arg(long = "mel-high-hz", value_name = "HZ")]
     pub high_hz: Option<f64>,
 }
 

@@ -32,53 +32,42 @@ use lsp::{LspOutcome, LspSolver};
 pub use stream::{StreamSummary, stream_wav_features};
 
 /// The front end's settings; the defaults are the paper's.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, clap::Args)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct FeatureConfig {
     /// Analysis sample rate (Hz) the audio is resampled to.
-    #[arg(long, default_value_t = 8040, value_name = "HZ")]
     pub analysis_rate_hz: u32,
     /// Frame length in seconds (L = round(frame_secs · analysis rate) samples).
-    #[arg(long, default_value_t = 0.050, value_name = "SECS")]
     pub frame_secs: f64,
     /// Frame rate (Hz) of the fixed-rate frames, t = k / rate. `train`,
     /// `eval` and `study` default to the corpus's `frame_rate_hz` instead
     /// (one feature frame per face frame, as in the paper); the 60 below is
     /// `features`' default.
-    #[arg(long = "rate", default_value_t = 60.0, value_name = "HZ")]
     pub frame_rate_hz: f64,
     /// LPC order P (= number of LSPs).
-    #[arg(long, default_value_t = 10, value_name = "P")]
     pub lpc_order: usize,
     /// Pre-emphasis coefficient α of y[n] = x[n] − α x[n−1]; 0 = off (the paper).
-    #[arg(long, default_value_t = 0.0, value_name = "ALPHA")]
     pub pre_emphasis: f64,
     /// White-noise correction λ: r[0] ← r[0] · (1 + λ) before Levinson; 0 = off.
     /// 1e-4 (a −40 dB noise floor) is the usual choice of speech coders.
-    #[arg(long, default_value_t = 0.0, value_name = "LAMBDA")]
     pub white_noise_correction: f64,
     /// Bandwidth expansion (Hz): a_k ← γ^k a_k with γ = exp(−π B / fs); 0 = off.
-    #[arg(long, default_value_t = 0.0, value_name = "HZ")]
     pub bandwidth_expansion_hz: f64,
     /// Append the frame's RMS energy in dB (re full scale, floored at −100 dB).
-    #[arg(long)]
     pub rms: bool,
     /// What each frame gives: the paper's LSPs, or MFCCs of the same frame.
-    #[arg(long = "features", value_enum, default_value_t = FeatureKind::Lsp, value_name = "KIND")]
     #[serde(skip_serializing_if = "FeatureKind::is_lsp")]
     pub kind: FeatureKind,
-    #[command(flatten)]
     #[serde(skip_serializing_if = "mfcc::MfccConfig::is_default")]
     pub mfcc: mfcc::MfccConfig,
     /// Append the HTK regression deltas (window ±2 frames, edges replicated)
     /// of every per-frame feature (doubles the dimensions).
-    #[arg(long)]
     #[serde(skip_serializing_if = "std::ops::Not::not")]
     pub deltas: bool,
 }
 
 /// The per-frame features.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum FeatureKind {
     /// P line spectrum pairs of the LPC fit (the paper).
@@ -681,24 +670,5 @@ mod tests {
         assert!(bad.validate().is_err());
         assert!(check_times(&[0.0, 0.1, 0.1]).is_err());
         assert!(check_times(&[0.0, f64::NAN]).is_err());
-    }
-}
-
-#[cfg(test)]
-mod cli_defaults {
-    use super::FeatureConfig;
-    use clap::Parser;
-
-    #[derive(Parser)]
-    struct Wrapper {
-        #[command(flatten)]
-        config: FeatureConfig,
-    }
-
-    #[test]
-    fn cli_defaults_are_the_struct_defaults() {
-        assert_eq!(Wrapper::parse_from(["x"]).config, FeatureConfig::default());
-        let c = Wrapper::parse_from(["x", "--lpc-order", "12", "--rms", "--pre-emphasis", "0.97"]).config;
-        assert_eq!((c.lpc_order, c.rms, c.pre_emphasis), (12, true, 0.97));
     }
 }

@@ -25,8 +25,6 @@ pub struct ViewerOptions {
     pub mesh: Option<PathBuf>,
     /// Start muted (no audio device is opened).
     pub muted: bool,
-    /// Measure: play, time this many frames, print the frame times and close.
-    pub bench_frames: Option<usize>,
     /// Inner size of the window in points (default 1440 × 900).
     pub window_size: Option<[f32; 2]>,
     /// Panels left out of this run (not saved): for a face-only window, or
@@ -187,8 +185,6 @@ pub struct TalkfaceApp {
     status: String,
     errors: Vec<String>,
     render_state: Option<egui_wgpu::RenderState>,
-    bench: Option<(usize, Vec<std::time::Instant>)>,
-    bench_frames: Option<usize>,
     hide: Hidden,
 }
 
@@ -218,8 +214,6 @@ impl TalkfaceApp {
             status: String::new(),
             errors: Vec::new(),
             render_state,
-            bench: options.bench_frames.map(|n| (n, Vec::with_capacity(n + 1))),
-            bench_frames: options.bench_frames,
             hide: options.hide,
         };
         // eframe restores the saved window geometry whatever the builder
@@ -631,43 +625,6 @@ impl TalkfaceApp {
         });
     }
 
-    /// `--bench-frames`: loops the utterance and times the frames.
-    fn bench_tick(&mut self, ctx: &egui::Context) {
-        if self.bench.as_ref().is_some_and(|(_, s)| s.is_empty()) {
-            self.state.loop_selection = true;
-            self.loop_range = Some((0.0, self.clock.duration_s));
-            self.clock.loop_range = self.loop_range;
-            if !self.clock.playing {
-                self.toggle_play();
-            }
-        }
-        let Some((n, stamps)) = self.bench.as_mut() else { return };
-        stamps.push(std::time::Instant::now());
-        ctx.request_repaint();
-        if stamps.len() > *n + 10 {
-            // Skip the first 10 frames (start-up, first uploads).
-            let gaps: Vec<f64> = stamps[10..].windows(2).map(|w| (w[1] - w[0]).as_secs_f64() * 1e3).collect();
-            let mut sorted = gaps.clone();
-            sorted.sort_by(f64::total_cmp);
-            let mean = gaps.iter().sum::<f64>() / gaps.len() as f64;
-            let p95 = sorted[(sorted.len() as f64 * 0.95) as usize - 1];
-            let adapter = self.render_state.as_ref().map(|rs| format!("{} / {:?}", rs.adapter.get_info().name, rs.adapter.get_info().backend));
-            println!(
-                "viewer frame time over {} frames: mean {:.1} ms ({:.1} frames/s), median {:.1} ms, p95 {:.1} ms; face view {:.1} ms; mesh {}; adapter {}",
-                gaps.len(),
-                mean,
-                1e3 / mean,
-                sorted[sorted.len() / 2],
-                p95,
-                self.face.last_render_ms,
-                self.face.mesh_name,
-                adapter.unwrap_or_else(|| "none".into())
-            );
-            self.bench = None;
-            ctx.send_viewport_cmd(egui::ViewportCommand::Close);
-        }
-    }
-
     fn export_face(&mut self) -> Result<(), String> {
         let view = self.view.as_ref().ok_or("nothing loaded")?;
         let path = rfd::FileDialog::new().add_filter("PNG", &["png"]).set_file_name(format!("{}_face.png", view.id)).save_file();
@@ -821,13 +778,9 @@ impl eframe::App for TalkfaceApp {
         if self.clock.playing {
             ctx.request_repaint();
         }
-        self.bench_tick(&ctx);
     }
 
     fn save(&mut self, storage: &mut dyn eframe::Storage) {
-        // A measuring run (--bench-frames) changes settings; it keeps none.
-        if self.bench_frames.is_none() {
-            eframe::set_value(storage, eframe::APP_KEY, &self.state);
-        }
+        eframe::set_value(storage, eframe::APP_KEY, &self.state);
     }
 }

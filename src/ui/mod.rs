@@ -42,8 +42,8 @@ pub fn run_viewer(options: ViewerOptions) -> Result<(), String> {
             .with_title("talkface")
             .with_inner_size(options.window_size.unwrap_or([1440.0, 900.0]))
             .with_drag_and_drop(true),
-        // A measuring run does not save its window geometry.
-        persist_window: options.window_size.is_none() && options.bench_frames.is_none(),
+        // A run with --size does not save its window geometry.
+        persist_window: options.window_size.is_none(),
         ..Default::default()
     };
     eframe::run_native("talkface", native, Box::new(move |cc| Ok(Box::new(TalkfaceApp::new(cc, options))))).map_err(|e| {

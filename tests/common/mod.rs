@@ -66,6 +66,17 @@ pub fn run_talkface(args: &[&std::ffi::OsStr]) -> (i32, String, String) {
     )
 }
 
+/// Runs the `talkface-bench` binary (src/bin/talkface-bench) built for
+/// this test run: (status code, stdout, stderr).
+pub fn run_talkface_bench(args: &[&std::ffi::OsStr]) -> (i32, String, String) {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_talkface-bench")).args(args).output().expect("run talkface-bench");
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
 /// Reads a numeric CSV with a header: (header, rows).
 pub fn read_numeric_csv(path: &std::path::Path) -> (Vec<String>, Vec<Vec<f64>>) {
     let text = std::fs::read_to_string(path).unwrap();

@@ -558,7 +558,9 @@ fn landmarks_case(dir: &Path, name: &str, text: &[u8], want: &str) -> String {
     let glb = write(&case, "face.glb", good_glb());
     let p = write(&case, "face.landmarks.toml", text);
     let e = Landmarks::load(&p).unwrap_err();
-    let l = check(name, &e, matches!(e, MeshError::Landmarks { .. }), &p, &os(&["bench", "deform", "--mesh", s(&glb)]));
+    // `rig` reads the mesh and the landmarks beside it before the corpus.
+    let corpus = case.join("no-corpus");
+    let l = check(name, &e, matches!(e, MeshError::Landmarks { .. }), &p, &os(&["rig", "--corpus", s(&corpus), "--mesh", s(&glb)]));
     assert!(l.contains(want), "{name}: `{want}` not in: {l}");
     l
 }

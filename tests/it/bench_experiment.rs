@@ -1,4 +1,4 @@
-//! `talkface bench experiment` at a tiny size: the numpy version of the
+//! `talkface-bench experiment` at a tiny size: the numpy version of the
 //! whole experiment (`tests/reference/experiment_ref.py`, embedded in the
 //! binary) runs on the same corpus, and the two independent
 //! implementations agree on the linear map's score (deterministic least
@@ -20,9 +20,8 @@ fn the_numpy_version_runs_and_agrees() {
     if !common::python_reference("bench_experiment") {
         return;
     }
-    let (code, out, err) = common::run_talkface(
-        &["bench", "experiment", "--speakers", "1", "--sentences", "3", "--takes", "3"].map(std::ffi::OsStr::new),
-    );
+    let (code, out, err) =
+        common::run_talkface_bench(&["experiment", "--speakers", "1", "--sentences", "3", "--takes", "3"].map(std::ffi::OsStr::new));
     assert_eq!(code, 0, "{out}{err}");
     let lines: Vec<&str> = out.lines().collect();
     let after = |head: &str| -> &str {

@@ -6,7 +6,7 @@
 #[path = "../common/mod.rs"]
 mod common;
 // Golden images and the GPU tests need the renderer (feature `viewer`);
-// `--no-default-features` builds the rest (tests/it/bad_inputs.rs).
+// `--no-default-features --features cli` builds the rest (tests/it/bad_inputs.rs).
 #[cfg(feature = "viewer")]
 #[path = "../common/snapshot.rs"]
 mod snapshot;

@@ -143,7 +143,6 @@ fn no_adapter_is_one_line_and_exit_2() {
             vec!["figure".as_ref(), "--corpus".as_ref(), c.as_os_str(), "--utterance".as_ref(), id.as_ref(), "--model".as_ref(), m.as_os_str(), "--out".as_ref(), png.as_os_str()],
         ),
         ("gpu", vec!["gpu".as_ref()]),
-        ("bench render", vec!["bench".as_ref(), "render".as_ref(), "--frames".as_ref(), "1".as_ref()]),
     ];
     for (what, args) in cases {
         let (code, _, err) = run_without_adapter(&args);

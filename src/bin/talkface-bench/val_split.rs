@@ -1,4 +1,4 @@
-//! `talkface bench val-split`: which validation split serves the nets best,
+//! `talkface-bench val-split`: which validation split serves the nets best,
 //! judged on training takes only. For each corpus the held-out (test) takes
 //! of the paper's protocol are dropped before anything else; the training
 //! takes left are cross-validated by take (K folds, `eval --folds`), once
@@ -31,7 +31,7 @@ pub struct SplitBenchArgs {
     #[arg(long, value_enum, default_value_t = Estimator::Neural)]
     pub estimator: Estimator,
     #[command(flatten)]
-    pub train: super::model_cmd::TrainArgs,
+    pub train: crate::cli::model_cmd::TrainArgs,
 }
 
 /// `corpus` without its test takes (and without a manifest split).

@@ -1,9 +1,15 @@
-//! `talkface bench render`: frame time at 1280×720 of a face with 18
+//! `cargo bench --bench render`: frame time at 1280×720 of a face with 18
 //! markers, deformed on the CPU (rig + sparse weights + normals, uploaded)
 //! against on the GPU (the vertex shader sums the weighted displacements),
 //! on whatever adapter wgpu opens (lavapipe on the project's CI machine).
+//! The face: `$TALKFACE_BENCH_MESH`, else the shared ICT face, else the
+//! built-in face; `$TALKFACE_BENCH_FRAMES` frames each (default 60). A
+//! whole frame waits for the GPU, so this is a report of its own, not a
+//! divan loop.
 
-use std::path::Path;
+#[path = "support/mod.rs"]
+mod support;
+
 use std::time::Instant;
 
 use anyhow::Context;
@@ -11,7 +17,7 @@ use anyhow::Context;
 use talkface::mesh::deform::{DeformOptions, Deformer};
 use talkface::mesh::landmarks::Landmarks;
 use talkface::mesh::rig::{MarkerLayout, Rig, RigOptions, RigState};
-use talkface::mesh::{default_face, CpuMesh};
+use talkface::mesh::CpuMesh;
 use talkface::render::{Camera, MarkerCloud, MeshPose, Palette, Pane, Renderer, Scene};
 
 const WARMUP: usize = 5;
@@ -44,21 +50,26 @@ fn frame_row(neutral: &[[f64; 3]], k: usize) -> Vec<f64> {
         .collect()
 }
 
-pub fn bench_render(mesh_path: Option<&Path>, frames: usize) -> anyhow::Result<()> {
-    let (mesh, lm): (CpuMesh, Landmarks) = match mesh_path {
-        Some(p) => {
-            let (m, l) = default_face::load_mesh(p, None)?;
-            (m, l.with_context(|| format!("{}: no landmarks file beside it", p.display()))?)
-        }
-        None => default_face::load()?,
-    };
-    let (layout, neutral) = eighteen(&lm);
-    let rig = Rig::new(&layout, &neutral, &mesh, Some(&lm), &RigOptions::default())?;
-    let deformer = Deformer::new(&mesh, &rig, &DeformOptions::default())?;
+fn main() {
+    support::report("bench render", || {
+        let frames = match std::env::var("TALKFACE_BENCH_FRAMES") {
+            Ok(v) => v.parse().with_context(|| format!("TALKFACE_BENCH_FRAMES={v}: not a count"))?,
+            Err(_) => 60,
+        };
+        let (mesh, lm, name) = support::bench_face()?;
+        let lm = lm.with_context(|| format!("{name}: no landmarks file beside it"))?;
+        bench_render(&mesh, &lm, &name, frames)
+    });
+}
+
+fn bench_render(mesh: &CpuMesh, lm: &Landmarks, mesh_name: &str, frames: usize) -> anyhow::Result<()> {
+    let (layout, neutral) = eighteen(lm);
+    let rig = Rig::new(&layout, &neutral, mesh, Some(lm), &RigOptions::default())?;
+    let deformer = Deformer::new(mesh, &rig, &DeformOptions::default())?;
     let influences = deformer.gpu_influences(8);
     println!(
         "bench render: {} ({} vertices, {} triangles), {} markers, 1280x720, {} frames each",
-        mesh_path.map(|p| p.display().to_string()).unwrap_or_else(|| default_face::NAME.into()),
+        mesh_name,
         mesh.vertex_count(),
         mesh.triangle_count(),
         rig.len(),
@@ -71,9 +82,9 @@ pub fn bench_render(mesh_path: Option<&Path>, frames: usize) -> anyhow::Result<(
             println!("adapter: {}", renderer.ctx.adapter_name());
         }
         let gpu_deform = renderer.gpu_deformation();
-        let gpu_mesh = renderer.upload(&mesh, 1, gpu_deform.then_some(&influences))?;
+        let gpu_mesh = renderer.upload(mesh, 1, gpu_deform.then_some(&influences))?;
         let target = renderer.target(1280, 720)?;
-        let camera = Camera::framing_face(&mesh, &rig.sites_m());
+        let camera = Camera::framing_face(mesh, &rig.sites_m());
         let scene_of = |pose: MeshPose, markers: Vec<[f32; 3]>| Scene {
             panes: vec![Pane { pose, markers: vec![MarkerCloud { positions_m: markers, style: Palette::MEASURED }] }],
             camera,

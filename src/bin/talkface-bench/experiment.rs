@@ -1,4 +1,4 @@
-//! `talkface bench experiment`: the paper's whole experiment at real size,
+//! `talkface-bench experiment`: the paper's whole experiment at real size,
 //! beside the independent numpy version (`tests/reference/experiment_ref.py`)
 //! on the same corpus. The corpus is the synthetic one at the size of a
 //! real EMA/mocap study (3 speakers × 14 sentences × 12 takes, 48 kHz
@@ -143,15 +143,15 @@ pub fn run(args: ExperimentBenchArgs) -> anyhow::Result<ExitCode> {
     if args.no_reference {
         return Ok(ExitCode::SUCCESS);
     }
-    if !super::bench::python_has_scipy() {
+    if !crate::reference::python_has_scipy() {
         println!("reference: skipped (python3 with numpy and scipy not found)");
         return Ok(ExitCode::SUCCESS);
     }
     let scripts = tempfile::tempdir()?;
     let script = scripts.path().join("experiment_ref.py");
     std::fs::write(&script, EXPERIMENT_REFERENCE_PY)?;
-    std::fs::write(scripts.path().join("features_ref.py"), super::bench::REFERENCE_PY)?;
-    std::fs::write(scripts.path().join("model_ref.py"), super::bench::MODEL_REFERENCE_PY)?;
+    std::fs::write(scripts.path().join("features_ref.py"), crate::reference::REFERENCE_PY)?;
+    std::fs::write(scripts.path().join("model_ref.py"), crate::reference::MODEL_REFERENCE_PY)?;
     let mut rates = vec![(args.rate, &at_rate)];
     if args.reference_at_corpus_rate {
         rates.push((args.corpus_rate, &at_corpus));
@@ -200,4 +200,4 @@ pub fn run(args: ExperimentBenchArgs) -> anyhow::Result<ExitCode> {
 }
 
 /// The experiment reference, embedded like the other references.
-pub const EXPERIMENT_REFERENCE_PY: &str = include_str!("../../tests/reference/experiment_ref.py");
+pub const EXPERIMENT_REFERENCE_PY: &str = include_str!("../../../tests/reference/experiment_ref.py");

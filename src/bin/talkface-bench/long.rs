@@ -1,5 +1,5 @@
-//! `talkface bench long`: a long recording (default 60 minutes) through
-//! `features` and `predict`, each run as a child process whose peak resident
+//! `talkface-bench long`: a long recording (default 60 minutes) through
+//! `talkface features` and `talkface predict`, each run as a child process whose peak resident
 //! memory (the kernel's ru_maxrss) and wall time are measured, against a
 //! baseline child in the same run that holds the whole recording in memory
 //! (read, resampled and framed at once: the front end before streaming).
@@ -76,7 +76,12 @@ pub fn bench_long(minutes: f64, keep: Option<&Path>) -> anyhow::Result<ExitCode>
     let tmp = tempfile::tempdir()?;
     let dir = keep.unwrap_or(tmp.path());
     std::fs::create_dir_all(dir)?;
+    // This binary for the baseline child; `talkface` beside it for the rest.
     let exe = std::env::current_exe()?;
+    let talkface = exe.with_file_name(format!("talkface{}", std::env::consts::EXE_SUFFIX));
+    if !talkface.is_file() {
+        bail!("{}: not found (talkface-bench runs the talkface binary beside it; build both)", talkface.display());
+    }
     let wav = dir.join("long.wav");
     let t0 = Instant::now();
     let samples = write_long_wav(&wav, minutes)?;
@@ -89,21 +94,21 @@ pub fn bench_long(minutes: f64, keep: Option<&Path>) -> anyhow::Result<ExitCode>
         rayon::current_num_threads()
     );
     // A model to predict with: the paper's estimators on a paper-size set.
-    let set = super::bench::paper_size_set(3180)?;
+    let set = crate::support::paper_size_set(3180)?;
     let model = talkface::model::TrainParams::default().fit(&set, &talkface::model::Quiet)?;
     let model_path = dir.join("bench.tfmodel");
     model.save(&model_path)?;
     let secs = minutes * 60.0;
 
     let mut base = Command::new(&exe);
-    base.args(["bench", "long-batch-child"]).arg(&wav);
+    base.arg("long-batch-child").arg(&wav);
     let (b_secs, b_rss) = measure(base)?;
 
-    let mut feat = Command::new(&exe);
+    let mut feat = Command::new(&talkface);
     feat.arg("features").arg(&wav).arg("--force").arg("--out").arg(dir.join("long.lsp.csv"));
     let (f_secs, f_rss) = measure(feat)?;
 
-    let mut pred = Command::new(&exe);
+    let mut pred = Command::new(&talkface);
     pred.args(["predict", "--estimator", "both", "--force", "--model"]).arg(&model_path).arg("--audio").arg(&wav);
     pred.arg("--out").arg(dir.join("long.pred.csv"));
     let (p_secs, p_rss) = measure(pred)?;

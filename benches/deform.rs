@@ -1,42 +1,65 @@
-//! `bench_deform`: the cost of the marker-driven deformation on the CPU —
-//! precompute (rig + sparse geodesic RBF weights) and per-frame deformation
-//! (positions, then positions and normals) with 1, 2 and all threads, plus
-//! the morph mode (NNLS fit + target blend) where the mesh has targets.
-//! The 12 markers are the synthetic corpus's (`synth::MARKERS`, neutral
-//! `synth::NEUTRAL_MM`), driven by a smooth made-up motion of a few mm.
+//! `cargo bench --bench deform`: the cost of the marker-driven deformation
+//! on the CPU — precompute (rig + sparse geodesic RBF weights) and
+//! per-frame deformation (positions, then positions and normals) with 1, 2
+//! and all threads, plus the morph mode (NNLS fit + target blend) where the
+//! mesh has targets. The 12 markers are the synthetic corpus's
+//! (`synth::MARKERS`, neutral `synth::NEUTRAL_MM`), driven by a smooth
+//! made-up motion of a few mm. The mesh: `$TALKFACE_BENCH_MESH`, else the
+//! shared ICT face, else the built-in face (`support::bench_face`); its
+//! landmarks are `<stem>.landmarks.toml` or `landmarks.toml` beside it.
 
-use std::path::{Path, PathBuf};
+#[path = "support/mod.rs"]
+mod support;
+
 use std::time::Instant;
 
-use anyhow::{Context, bail};
+use anyhow::bail;
 
+use talkface::mesh::CpuMesh;
 use talkface::mesh::deform::{DeformOptions, Deformer, MorphFitOptions, MorphFitter};
-use talkface::mesh::gltf;
 use talkface::mesh::landmarks::Landmarks;
 use talkface::mesh::rig::{MarkerLayout, Rig, RigOptions, RigState};
 use talkface::synth::{MARKERS, NEUTRAL_MM};
+
+fn main() {
+    divan::main();
+    support::report("bench deform", || {
+        let (mesh, landmarks, name) = support::bench_face()?;
+        bench_deform(&mesh, landmarks.as_ref(), &name)
+    });
+}
+
+/// The synthetic corpus's 12 markers and their neutral (mm).
+fn synth_layout() -> anyhow::Result<(MarkerLayout, Vec<[f64; 3]>)> {
+    let names: Vec<String> = MARKERS.iter().map(|s| s.to_string()).collect();
+    let cols = (0..names.len()).map(|i| [3 * i, 3 * i + 1, 3 * i + 2]).collect();
+    let layout = MarkerLayout::new(names, cols, 3 * MARKERS.len(), Some("mm"))?;
+    Ok((layout, NEUTRAL_MM.to_vec()))
+}
+
+/// One frame of positions and normals, all threads (divan's statistics).
+#[divan::bench(sample_count = 50)]
+fn apply_with_normals(b: divan::Bencher) {
+    let (mesh, landmarks, _) = support::bench_face().expect("a face");
+    let (layout, neutral) = synth_layout().expect("layout");
+    let rig = Rig::new(&layout, &neutral, &mesh, landmarks.as_ref(), &RigOptions::default()).expect("rig");
+    let deformer = Deformer::new(&mesh, &rig, &DeformOptions::default()).expect("deformer");
+    let mut state = RigState::new(&rig);
+    let disp = rig.displacements_m(&motion_row(7), &mut state).expect("frame");
+    let mut pos = vec![Vec::new(); mesh.primitives.len()];
+    let mut nrm = vec![Vec::new(); mesh.primitives.len()];
+    b.bench_local(|| deformer.apply_with_normals(&disp, &mut pos, &mut nrm).expect("apply"));
+}
 
 /// Frames timed per configuration.
 const FRAMES: usize = 200;
 /// Untimed frames first (caches, thread start-up).
 const WARMUP: usize = 10;
 
-/// Times the deformation of the glTF/GLB mesh at `mesh_path` by the
-/// synthetic corpus's 12 markers and prints the figures. The marker sites
-/// come from `<stem>.landmarks.toml` or `landmarks.toml` next to the mesh
-/// when one fits it, else from the automatic cloud alignment.
-pub fn bench_deform(mesh_path: &Path) -> anyhow::Result<()> {
-    let ext = mesh_path.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
-    if ext != "glb" && ext != "gltf" {
-        bail!("{}: bench_deform reads glTF meshes (.glb, .gltf)", mesh_path.display());
-    }
-    let mesh = gltf::load(mesh_path)?;
-    let landmarks = find_landmarks(mesh_path)?;
-
-    let names: Vec<String> = MARKERS.iter().map(|s| s.to_string()).collect();
-    let cols = (0..names.len()).map(|i| [3 * i, 3 * i + 1, 3 * i + 2]).collect();
-    let layout = MarkerLayout::new(names, cols, 3 * MARKERS.len(), Some("mm"))?;
-    let neutral: Vec<[f64; 3]> = NEUTRAL_MM.to_vec();
+/// Times the deformation of `mesh` by the synthetic corpus's 12 markers
+/// and prints the figures.
+fn bench_deform(mesh: &CpuMesh, landmarks: Option<&Landmarks>, mesh_name: &str) -> anyhow::Result<()> {
+    let (layout, neutral) = synth_layout()?;
 
     // Precompute, best of 5.
     let mut rig_secs = f64::INFINITY;
@@ -45,10 +68,10 @@ pub fn bench_deform(mesh_path: &Path) -> anyhow::Result<()> {
     let mut deformer = None;
     for _ in 0..5 {
         let t0 = Instant::now();
-        let r = Rig::new(&layout, &neutral, &mesh, landmarks.as_ref(), &RigOptions::default())?;
+        let r = Rig::new(&layout, &neutral, mesh, landmarks, &RigOptions::default())?;
         rig_secs = rig_secs.min(t0.elapsed().as_secs_f64());
         let t0 = Instant::now();
-        let d = Deformer::new(&mesh, &r, &DeformOptions::default())?;
+        let d = Deformer::new(mesh, &r, &DeformOptions::default())?;
         def_secs = def_secs.min(t0.elapsed().as_secs_f64());
         rig = Some(r);
         deformer = Some(d);
@@ -64,7 +87,7 @@ pub fn bench_deform(mesh_path: &Path) -> anyhow::Result<()> {
     };
     println!(
         "bench deform: {} — {} vertices, {} triangles, {} primitives; {} markers (rig: {method})",
-        mesh_path.display(),
+        mesh_name,
         mesh.vertex_count(),
         mesh.triangle_count(),
         mesh.primitives.len(),
@@ -146,7 +169,7 @@ pub fn bench_deform(mesh_path: &Path) -> anyhow::Result<()> {
         println!("morph mode: the mesh has no morph targets");
         return Ok(());
     }
-    let mut fitter = MorphFitter::new(&mesh, &rig, &MorphFitOptions::default())?;
+    let mut fitter = MorphFitter::new(mesh, &rig, &MorphFitOptions::default())?;
     let mut w = vec![0.0f32; fitter.targets()];
     for d in &frames[..WARMUP] {
         fitter.fit(d, &mut w)?;
@@ -160,7 +183,7 @@ pub fn bench_deform(mesh_path: &Path) -> anyhow::Result<()> {
     let t0 = Instant::now();
     for d in &frames[WARMUP..WARMUP + 50] {
         fitter.fit(d, &mut w)?;
-        MorphFitter::apply(&mesh, &w, &mut pos)?;
+        MorphFitter::apply(mesh, &w, &mut pos)?;
         std::hint::black_box(&pos);
     }
     let blend_secs = t0.elapsed().as_secs_f64() / 50.0;
@@ -173,20 +196,6 @@ pub fn bench_deform(mesh_path: &Path) -> anyhow::Result<()> {
         blend_secs * 1e3
     );
     Ok(())
-}
-
-/// `<stem>.landmarks.toml`, else `landmarks.toml`, next to the mesh (read
-/// when present; whether it fits the mesh is the rig's call).
-fn find_landmarks(mesh_path: &Path) -> anyhow::Result<Option<Landmarks>> {
-    let dir = mesh_path.parent().unwrap_or(Path::new("."));
-    let stem = mesh_path.file_stem().and_then(|s| s.to_str()).unwrap_or("");
-    let candidates: [PathBuf; 2] = [dir.join(format!("{stem}.landmarks.toml")), dir.join("landmarks.toml")];
-    for c in candidates {
-        if c.is_file() {
-            return Ok(Some(Landmarks::load(&c).with_context(|| format!("reading {}", c.display()))?));
-        }
-    }
-    Ok(None)
 }
 
 /// A frame of the 12 synthetic markers (mm): the neutral plus a jaw
