@@ -23,7 +23,7 @@ fn features_10s_44k(b: divan::Bencher) {
     let signal = audio::speechlike(10.0, 44_100);
     let config = FeatureConfig::default();
     let pool = support::one_thread();
-    b.bench(|| pool.install(|| features::features_of(&signal, &config, &FrameTimes::Fixed).expect("features")));
+    b.bench_local(|| pool.install(|| features::features_of(&signal, &config, &FrameTimes::Fixed).expect("features")));
 }
 
 /// The resampler alone (44.1 kHz to the analysis rate), 10 s, one thread.
@@ -31,5 +31,5 @@ fn features_10s_44k(b: divan::Bencher) {
 fn resample_10s_44k(b: divan::Bencher) {
     let signal = audio::speechlike(10.0, 44_100);
     let rate = FeatureConfig::default().analysis_rate_hz;
-    b.bench(|| audio::resample(&signal, rate).expect("resample"));
+    b.bench_local(|| audio::resample(&signal, rate).expect("resample"));
 }

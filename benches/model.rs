@@ -21,5 +21,5 @@ fn predict_10s(b: divan::Bencher) {
     let set = support::paper_size_set(600).expect("training set");
     let model = talkface::model::TrainParams::default().fit(&set, &talkface::model::Quiet).expect("fit");
     let signal = talkface::audio::speechlike(10.0, 16_000);
-    b.bench(|| support::predict(&model, &signal).expect("predict"));
+    b.bench_local(|| support::predict(&model, &signal).expect("predict"));
 }

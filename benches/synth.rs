@@ -18,7 +18,7 @@ fn main() {
 #[divan::bench(sample_count = 10)]
 fn generate_small(b: divan::Bencher) {
     let params = SynthParams { speakers: 1, sentences: 2, takes: 2, ..SynthParams::default() };
-    b.bench(|| synth::generate(&params).expect("generate"));
+    b.bench_local(|| synth::generate(&params).expect("generate"));
 }
 
 fn report() -> anyhow::Result<()> {
