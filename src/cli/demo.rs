@@ -153,7 +153,6 @@ fn open_viewer(args: &DemoArgs, corpus: &Corpus, u: &Utterance, models: &[talkfa
         audio: None,
         mesh: None,
         muted: args.muted,
-        bench_frames: None,
         window_size: None,
         hide: Default::default(),
     };
@@ -218,7 +217,7 @@ fn write_figure_and_frames(out: &Path, corpus: &Corpus, u: &Utterance, model: &t
         all: true,
         layout: super::render_cmd::Layout::Side,
         size: "960x400".into(),
-        deform: talkface::animate::DeformMode::Markers,
+        deform: talkface::animate::DeformMode::Markers.into(),
         wireframe: false,
         no_mesh: false,
         no_markers: false,

@@ -58,8 +58,8 @@ pub struct RenderArgs {
     #[arg(long, default_value = "1280x720")]
     pub size: String,
     /// How markers move the mesh.
-    #[arg(long, value_enum, default_value_t = DeformMode::Markers)]
-    pub deform: DeformMode,
+    #[arg(long, value_enum, default_value_t = DeformMode::default().into())]
+    pub deform: super::config_args::DeformArg,
     #[arg(long)]
     pub wireframe: bool,
     #[arg(long)]
@@ -165,7 +165,7 @@ pub fn run(args: RenderArgs) -> anyhow::Result<ExitCode> {
     let rig_options = corpus.as_ref().map(RigOptions::for_corpus).unwrap_or_default().with_rig_file(&mesh, &mesh_name, !args.no_rig_file)?;
     let (columns, layout, neutral) = marker_layout(model.as_ref(), measured.as_ref(), corpus.as_ref())?;
     let (sources, timeline) = sources_and_timeline(&args, model.as_ref(), measured.as_ref(), &columns)?;
-    let mut animator = Animator::with_options(mesh, &layout, &neutral, landmarks.as_ref(), args.deform, &rig_options)?;
+    let mut animator = Animator::with_options(mesh, &layout, &neutral, landmarks.as_ref(), args.deform.into(), &rig_options)?;
     print_rig_notes(&animator);
     let times = frame_times(&args, &timeline)?;
     let resampled: Vec<Track> = sources.iter().map(|s| s.track.resample_at(&times)).collect();

@@ -1,4 +1,4 @@
-//! `talkface bench val-split`: which validation split serves the nets best,
+//! `talkface-bench val-split`: which validation split serves the nets best,
 //! judged on training takes only. For each corpus the held-out (test) takes
 //! of the paper's protocol are dropped before anything else; the training
 //! takes left are cross-validated by take (K folds, `eval --folds`), once
@@ -26,12 +26,12 @@ pub struct SplitBenchArgs {
     pub folds: usize,
     /// Methods compared.
     #[arg(long, value_enum, value_delimiter = ',', default_value = "tail,blocks,takes")]
-    pub methods: Vec<super::model_cmd::ValSplitArg>,
+    pub methods: Vec<crate::cli::model_cmd::ValSplitArg>,
     /// The estimator whose early stopping is compared (neural: the paper's nets).
-    #[arg(long, value_parser = super::model_cmd::estimator_parser(), default_value = "neural")]
+    #[arg(long, value_parser = crate::cli::model_cmd::estimator_parser(), default_value = "neural")]
     pub estimator: Estimator,
     #[command(flatten)]
-    pub train: super::model_cmd::TrainArgs,
+    pub train: crate::cli::model_cmd::TrainArgs,
 }
 
 /// `corpus` without its test takes (and without a manifest split).
