@@ -560,22 +560,13 @@ fn min_span(view: &UtteranceView) -> f64 {
 /// A plot with egui_plot's own navigation off (the panel does it), fixed
 /// y-axis width, x axis only at the bottom.
 fn base_plot<'a>(id: impl egui::AsIdSalt, width: f32, height: f32, x_axis: bool, y_labels: bool) -> Plot<'a> {
-    Plot::new(id)
+    super::plot_style::static_plot(id)
         .width(width)
         .height(height)
-        .allow_zoom(false)
-        .allow_drag(false)
-        .allow_scroll(false)
-        .allow_boxed_zoom(false)
-        .allow_double_click_reset(false)
-        .allow_axis_zoom_drag(false)
-        .show_x(false)
-        .show_y(false)
         .show_crosshair(false)
         .y_axis_min_width(Y_AXIS_WIDTH)
         .show_axes([x_axis, true])
         .show_grid([true, false])
-        .grid_color(Color32::from_gray(175))
         .x_axis_label(if x_axis { "time (s)" } else { "" })
         .x_axis_formatter(|mark, _| format_tick(mark.value, mark.step_size))
         .x_grid_spacer(nice_spacer(80.0, true))

@@ -9,6 +9,7 @@ pub mod face_view;
 pub mod figure;
 pub mod offscreen;
 pub mod panes;
+pub mod plot_style;
 pub mod state;
 pub mod rig_sheet;
 pub mod study_chart;

@@ -5,7 +5,7 @@
 //! of the speakers' means (no whisker).
 
 use egui::{Color32, RichText, Stroke};
-use egui_plot::{AxisHints, Bar, BarChart, GridMark, Legend, Line, Plot, PlotBounds, PlotPoint, Text};
+use egui_plot::{Bar, BarChart, Legend, Line, PlotBounds, PlotPoint, Text};
 
 use crate::image::Image;
 use crate::render::{GpuContext, Palette, RenderError};
@@ -73,22 +73,11 @@ pub fn study_chart_ui(ui: &mut egui::Ui, study: &Study) {
     ui.label("Bars: mean over held-out takes (whiskers: s.d.); groups: estimator ± context frames (tcn: receptive half-width).");
     let labels_fmt = labels.clone();
     let lo = values.iter().flatten().flatten().map(|(m, s)| m - s).fold(0.0f64, f64::min);
-    Plot::new("study")
+    let plot = super::plot_style::static_plot("study")
         .legend(Legend::default().position(egui_plot::Corner::RightTop))
-        .allow_zoom(false)
-        .allow_drag(false)
-        .allow_scroll(false)
-        .allow_boxed_zoom(false)
-        .allow_double_click_reset(false)
-        .show_x(false)
-        .show_y(false)
         .y_axis_label("Pearson r (global)")
-        .show_grid([false, true])
-        .x_grid_spacer(move |_| (0..n).map(|i| GridMark { value: i as f64, step_size: 1.0 }).collect())
-        .custom_x_axes(vec![AxisHints::new_x().tick_label_color(Color32::BLACK).formatter(move |mark, _| {
-            let i = mark.value.round();
-            if (mark.value - i).abs() < 1e-6 && i >= 0.0 { labels_fmt.get(i as usize).cloned().unwrap_or_default() } else { String::new() }
-        })])
+        .show_grid([false, true]);
+    super::plot_style::category_x_axis(plot, labels_fmt, None)
         .show(ui, |pu| {
             pu.set_plot_bounds(PlotBounds::from_min_max([-0.6, lo.min(0.0) - 0.05], [n as f64 - 0.4, 1.12]));
             for (j, name) in features.iter().enumerate() {

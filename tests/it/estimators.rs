@@ -137,7 +137,7 @@ fn model_file_is_deterministic_and_checked() {
     std::fs::write(&v1, text.replacen("\"version\": 2", "\"version\": 1", 1)).unwrap();
     let old = FaceModel::load(&v1).unwrap();
     assert_eq!(old.estimators(), a.estimators());
-    assert_eq!(old.neural, a.neural);
+    assert_eq!(old.neural(), a.neural());
     check("format.tfmodel", &text.replacen("\"talkface-model\"", "\"other\"", 1), &["format `other`"]);
     check("notjson.tfmodel", "hello", &["not a talkface model"]);
     // An edited shape: drop one PCA mean entry.

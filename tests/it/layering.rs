@@ -119,7 +119,7 @@ fn every_module_imports_only_what_architecture_md_allows() {
     for f in &files {
         let rel = f.strip_prefix(&src).unwrap();
         let (top, depth) = module_of(rel);
-        if top == "cli" || top == "main" || top == "lib" {
+        if top == "cli" || top == "main" || top == "lib" || top == "bin" {
             continue;
         }
         seen.insert(top.clone());
@@ -163,6 +163,20 @@ fn ui_is_egui_code() {
         .map(|f| f.display().to_string())
         .collect();
     assert!(not.is_empty(), "files of src/ui without egui (move them into the core): {not:?}");
+}
+
+#[test]
+fn clap_stays_in_the_cli() {
+    let src = root().join("src");
+    let mut files = Vec::new();
+    rust_files(&src, &mut files);
+    let bad: Vec<String> = files
+        .iter()
+        .filter(|f| !(f.starts_with(src.join("cli")) || f.starts_with(src.join("bin")) || f.ends_with("main.rs")))
+        .filter(|f| code_of(&std::fs::read_to_string(f).unwrap()).contains("clap"))
+        .map(|f| f.display().to_string())
+        .collect();
+    assert!(bad.is_empty(), "clap used outside src/cli (the core's configs convert from the CLI's argument structs): {bad:?}");
 }
 
 #[test]

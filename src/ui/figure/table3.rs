@@ -2,7 +2,7 @@
 //! utterance shown and over the whole test set (mean, with ± s.d. whiskers).
 
 use egui::{Color32, RichText, Stroke};
-use egui_plot::{AxisHints, Bar, BarChart, GridMark, Line, Plot, PlotBounds, PlotPoint, Text};
+use egui_plot::{Bar, BarChart, Line, PlotBounds, PlotPoint, Text};
 
 use super::{estimator_styles, paper, r_text, range_of, TraceStyle};
 use crate::eval::{EstimatorResult, Summary};
@@ -153,29 +153,8 @@ impl Table3Bars {
             .unwrap_or(0.0)
             .min(0.0);
         let names_fmt = names.clone();
-        let resp = Plot::new(id)
-            .width(width)
-            .height(height)
-            .allow_zoom(false)
-            .allow_drag(false)
-            .allow_scroll(false)
-            .allow_boxed_zoom(false)
-            .allow_double_click_reset(false)
-            .allow_axis_zoom_drag(false)
-            .show_x(false)
-            .show_y(false)
-            .grid_color(Color32::from_gray(170))
-            .y_axis_min_width(36.0)
-            .y_axis_label("r")
-            .show_grid([false, true])
-            .x_grid_spacer(move |_| (0..n).map(|i| GridMark { value: i as f64, step_size: 1.0 }).collect())
-            .custom_x_axes(vec![AxisHints::new_x()
-                .label_spacing(10.0..=12.0)
-                .tick_label_color(Color32::BLACK)
-                .formatter(move |mark, _| {
-                    let i = mark.value.round();
-                    if (mark.value - i).abs() < 1e-6 && i >= 0.0 { names_fmt.get(i as usize).cloned().unwrap_or_default() } else { String::new() }
-                })])
+        let plot = crate::ui::plot_style::static_plot(id).width(width).height(height).y_axis_min_width(36.0).y_axis_label("r").show_grid([false, true]);
+        let resp = crate::ui::plot_style::category_x_axis(plot, names_fmt, Some(10.0..=12.0))
             .show(ui, |pu| {
                 pu.set_plot_bounds(PlotBounds::from_min_max([-0.6, lo - 0.05], [n as f64 - 0.4, 1.08]));
                 for (j, (est, style)) in styles.iter().enumerate() {
