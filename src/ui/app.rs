@@ -586,35 +586,24 @@ impl TalkfaceApp {
 
 /// The steps of the menu bar and of a frame (`menu` and `eframe::App::ui`).
 impl TalkfaceApp {
+    /// A File menu entry: a native dialog, then `open` on what was picked.
+    fn open_entry(&mut self, ui: &mut egui::Ui, label: &str, pick: impl FnOnce() -> Option<PathBuf>, open: fn(&mut Self, &Path) -> Result<(), String>) {
+        if ui.button(label).clicked() {
+            if let Some(p) = pick() {
+                let r = open(self, &p);
+                self.report(r);
+            }
+            ui.close();
+        }
+    }
+
     fn file_menu(&mut self, ui: &mut egui::Ui) {
-        if ui.button("Open corpus…").clicked() {
-            if let Some(d) = rfd::FileDialog::new().set_title("Open a corpus folder").pick_folder() {
-                let r = self.open_corpus(&d, None);
-                self.report(r);
-            }
-            ui.close();
-        }
-        if ui.button("Open model…").clicked() {
-            if let Some(f) = rfd::FileDialog::new().add_filter("talkface model", &["tfmodel", "json"]).pick_file() {
-                let r = self.open_model(&f);
-                self.report(r);
-            }
-            ui.close();
-        }
-        if ui.button("Open audio…").clicked() {
-            if let Some(f) = rfd::FileDialog::new().add_filter("WAV", &["wav"]).pick_file() {
-                let r = self.open_audio(&f);
-                self.report(r);
-            }
-            ui.close();
-        }
-        if ui.button("Open mesh…").clicked() {
-            if let Some(f) = rfd::FileDialog::new().add_filter("glTF", &["glb", "gltf"]).pick_file() {
-                let r = self.open_mesh(&f);
-                self.report(r);
-            }
-            ui.close();
-        }
+        let corpus = || rfd::FileDialog::new().set_title("Open a corpus folder").pick_folder();
+        self.open_entry(ui, "Open corpus…", corpus, |app, d| app.open_corpus(d, None));
+        let model = || rfd::FileDialog::new().add_filter("talkface model", &["tfmodel", "json"]).pick_file();
+        self.open_entry(ui, "Open model…", model, Self::open_model);
+        self.open_entry(ui, "Open audio…", || rfd::FileDialog::new().add_filter("WAV", &["wav"]).pick_file(), Self::open_audio);
+        self.open_entry(ui, "Open mesh…", || rfd::FileDialog::new().add_filter("glTF", &["glb", "gltf"]).pick_file(), Self::open_mesh);
         ui.menu_button("Recent", |ui| self.recent_menu(ui));
         ui.separator();
         if ui.button("Export face as PNG…").clicked() {

@@ -12,7 +12,6 @@
 use std::process::ExitCode;
 use std::time::Instant;
 
-use anyhow::Context;
 use clap::Args;
 
 use talkface::corpus::{Corpus, HoldOut};
@@ -157,20 +156,9 @@ pub fn run(args: ExperimentBenchArgs) -> anyhow::Result<ExitCode> {
         rates.push((args.corpus_rate, &at_corpus));
     }
     for (rate, ours) in rates {
-        let threads = args.reference_threads.to_string();
-        let out = std::process::Command::new("python3")
-            .arg(&script)
-            .arg(&dir_path)
-            .args(["--rate", &rate.to_string(), "--epochs-per-net", &serde_json::to_string(&ours.epochs)?])
-            .env("OMP_NUM_THREADS", &threads)
-            .env("OPENBLAS_NUM_THREADS", &threads)
-            .env("MKL_NUM_THREADS", &threads)
-            .output()
-            .context("running python3")?;
-        if !out.status.success() {
-            anyhow::bail!("the numpy reference failed: {}", String::from_utf8_lossy(&out.stderr).trim());
-        }
-        let v: serde_json::Value = serde_json::from_slice(&out.stdout).context("reading the reference's output")?;
+        let (rate_text, epochs) = (rate.to_string(), serde_json::to_string(&ours.epochs)?);
+        let py_args: [&std::ffi::OsStr; 5] = [dir_path.as_ref(), "--rate".as_ref(), rate_text.as_ref(), "--epochs-per-net".as_ref(), epochs.as_ref()];
+        let v = crate::reference::python_json(&script, &py_args, args.reference_threads)?;
         let secs = |k: &str| v["secs"][k].as_f64().unwrap_or(f64::NAN);
         println!(
             "numpy reference at {rate} frames/s ({} BLAS thread(s), each net as many epochs as talkface's): {:.2} s in all (front end and tracks {:.2} s, training {:.2} s, scoring {:.2} s)",

@@ -23,7 +23,7 @@ pub const REFERENCE_PY: &str = include_str!("../../../tests/reference/features_r
 pub const MODEL_REFERENCE_PY: &str = include_str!("../../../tests/reference/model_ref.py");
 
 /// Runs `python3 script args` with `threads` BLAS threads; its JSON stdout.
-fn python_json(script: &Path, args: &[&std::ffi::OsStr], threads: usize) -> anyhow::Result<serde_json::Value> {
+pub fn python_json(script: &Path, args: &[&std::ffi::OsStr], threads: usize) -> anyhow::Result<serde_json::Value> {
     let threads = threads.to_string();
     let out = std::process::Command::new("python3")
         .arg(script)
