@@ -16,9 +16,9 @@
 use std::time::Instant;
 
 use crate::corpus::{Corpus, HoldOut, Role};
-use crate::eval::{self, EstimatorResult, Report};
+use crate::eval::{self, EstimatorResult, Report, UtteranceScore};
 use crate::features::FeatureConfig;
-use crate::model::{Estimator, ModelError, Progress, TrainParams};
+use crate::model::{Estimator, Fitted, ModelError, Pca, Progress, TrainParams};
 use crate::pipeline::{self, PipelineError, SpeakerData};
 
 /// What to try.
@@ -113,15 +113,7 @@ pub fn run(
             if label == &grid.feature_sets[0] {
                 warnings.extend(data.warnings.iter().cloned());
             }
-            let max_k = combos.iter().filter(|(e, _)| e.uses_context()).map(|&(_, k)| k).max().unwrap_or(0);
-            if let Some(u) = data.utterances.iter().find(|u| u.inputs.nrows() < 2 * max_k + 1) {
-                return Err(PipelineError::Data(format!(
-                    "speaker {speaker}: a context of ±{max_k} frames ({} frames) is longer than the utterance {} of {} frames",
-                    2 * max_k + 1,
-                    u.id,
-                    u.inputs.nrows()
-                )));
-            }
+            check_context_fits(&speaker, &data, &combos)?;
             let set = data.train_set()?;
             let pca = params.pca.fit(&set.targets).map_err(|e| speaker_error(&speaker, e))?;
             let split = params.split_of(&set).map_err(|e| speaker_error(&speaker, e))?;
@@ -148,15 +140,7 @@ pub fn run(
                     Err(e) => return Err(speaker_error(&speaker, e)),
                 };
                 let train_secs = t0.elapsed().as_secs_f64();
-                let mut scores = Vec::new();
-                for u in data.test_utterances() {
-                    let coefs = fitted
-                        .predict(&u.inputs, k)
-                        .map_err(|e| PipelineError::Data(format!("speaker {speaker}, held-out take {}: {e}", u.id)))?;
-                    let mut x = pca.reconstruct(&coefs);
-                    pipeline::smooth(&mut x, &params.smoothing, config.frame_rate_hz)?;
-                    scores.push(eval::score_utterance(&u.id, &u.measured, &x, &data.meta.regions));
-                }
+                let scores = score_held_out(&speaker, &data, &fitted, &pca, k, params, config.frame_rate_hz)?;
                 let row = StudyRow {
                     features: label.clone(),
                     context,
@@ -176,6 +160,44 @@ pub fn run(
         )));
     }
     Ok((Study { corpus: corpus.name.clone(), frame_rate_hz: base.frame_rate_hz, rows }, warnings))
+}
+
+/// Every utterance of the speaker is at least as long as the widest
+/// context of the grid (±k frames: 2k + 1 frames).
+fn check_context_fits(speaker: &str, data: &SpeakerData, combos: &[(Estimator, usize)]) -> Result<(), PipelineError> {
+    let max_k = combos.iter().filter(|(e, _)| e.uses_context()).map(|&(_, k)| k).max().unwrap_or(0);
+    match data.utterances.iter().find(|u| u.inputs.nrows() < 2 * max_k + 1) {
+        Some(u) => Err(PipelineError::Data(format!(
+            "speaker {speaker}: a context of ±{max_k} frames ({} frames) is longer than the utterance {} of {} frames",
+            2 * max_k + 1,
+            u.id,
+            u.inputs.nrows()
+        ))),
+        None => Ok(()),
+    }
+}
+
+/// The fitted estimator's scores on the speaker's held-out takes: predict,
+/// recover (x = U p + mu), smooth, score (the paper's protocol).
+fn score_held_out(
+    speaker: &str,
+    data: &SpeakerData,
+    fitted: &Fitted,
+    pca: &Pca,
+    context_k: usize,
+    params: &TrainParams,
+    frame_rate_hz: f64,
+) -> Result<Vec<UtteranceScore>, PipelineError> {
+    let mut scores = Vec::new();
+    for u in data.test_utterances() {
+        let coefs = fitted
+            .predict(&u.inputs, context_k)
+            .map_err(|e| PipelineError::Data(format!("speaker {speaker}, held-out take {}: {e}", u.id)))?;
+        let mut x = pca.reconstruct(&coefs);
+        pipeline::smooth(&mut x, &params.smoothing, frame_rate_hz)?;
+        scores.push(eval::score_utterance(&u.id, &u.measured, &x, &data.meta.regions));
+    }
+    Ok(scores)
 }
 
 fn speaker_error(speaker: &str, e: ModelError) -> PipelineError {
