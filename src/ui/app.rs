@@ -647,12 +647,7 @@ impl TalkfaceApp {
     }
 
     fn view_menu(&mut self, ui: &mut egui::Ui) {
-        ui.radio_value(&mut self.state.layout, FaceLayout::SideBySide, "side by side");
-        ui.radio_value(&mut self.state.layout, FaceLayout::Overlay, "overlay");
-        ui.separator();
-        ui.checkbox(&mut self.state.show_mesh, "mesh");
-        ui.checkbox(&mut self.state.show_markers, "markers");
-        ui.checkbox(&mut self.state.show_wireframe, "wireframe");
+        face_toggles(ui, &mut self.state);
         self.face.menu_items(ui, &mut self.state);
         super::face_view::cutaway_toggle(ui, &mut self.state);
         ui.separator();
@@ -731,12 +726,7 @@ impl TalkfaceApp {
     fn central(&mut self, ui: &mut egui::Ui, t: f64) -> Option<f64> {
         ui.horizontal_wrapped(|ui| {
             ui.label("faces:");
-            ui.radio_value(&mut self.state.layout, FaceLayout::SideBySide, "side by side");
-            ui.radio_value(&mut self.state.layout, FaceLayout::Overlay, "overlay");
-            ui.separator();
-            ui.checkbox(&mut self.state.show_mesh, "mesh");
-            ui.checkbox(&mut self.state.show_markers, "markers");
-            ui.checkbox(&mut self.state.show_wireframe, "wireframe");
+            face_toggles(ui, &mut self.state);
             if let Some(v) = &self.view {
                 ui.separator();
                 self.panes.ui(ui, &mut self.state, v);
@@ -798,4 +788,15 @@ impl eframe::App for TalkfaceApp {
     fn save(&mut self, storage: &mut dyn eframe::Storage) {
         eframe::set_value(storage, eframe::APP_KEY, &self.state);
     }
+}
+
+/// Layout and what the faces show: the same toggles in the View menu and
+/// above the faces.
+fn face_toggles(ui: &mut egui::Ui, state: &mut State) {
+    ui.radio_value(&mut state.layout, FaceLayout::SideBySide, "side by side");
+    ui.radio_value(&mut state.layout, FaceLayout::Overlay, "overlay");
+    ui.separator();
+    ui.checkbox(&mut state.show_mesh, "mesh");
+    ui.checkbox(&mut state.show_markers, "markers");
+    ui.checkbox(&mut state.show_wireframe, "wireframe");
 }
