@@ -111,8 +111,22 @@ def one(reader, path):
         return {"error": f"{type(e).__name__}: {e}".splitlines()[0][:300]}
 
 
+# ezc3d allocates whatever a corrupt count in a file asks for, and the
+# kernel then spends about a minute zero-filling pages before ezc3d gives
+# up (sample_18/bad_parameter_section.c3d: 1 s of user time against 58 s of
+# system time). Under a cap on the address space that allocation fails at
+# once, and the file is refused (std::bad_alloc) as it was before; no
+# sample file needs more than a few hundred MiB to be read.
+ADDRESS_SPACE_BYTES = 8 << 30
+
+
 def main():
     logging.disable(logging.CRITICAL)
+    try:
+        import resource
+        resource.setrlimit(resource.RLIMIT_AS, (ADDRESS_SPACE_BYTES, ADDRESS_SPACE_BYTES))
+    except (ImportError, ValueError, OSError):
+        pass  # no cap where the platform has none: slower, same answers
     root = sys.argv[1]
     out = {}
     for dirpath, _, names in os.walk(root):
