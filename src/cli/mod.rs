@@ -138,9 +138,11 @@ pub fn run() -> anyhow::Result<ExitCode> {
 /// "Exiting because of error" is off too: `view` prints that error itself.
 /// rfd's warnings and errors also go to the viewer, which shows them
 /// (`talkface::ui::notices`): a failed file dialog is otherwise silent.
+/// No timestamps: env_logger is built without its `humantime` feature
+/// (and so without jiff, 9 s of CI's compile).
 pub fn init_logging() {
     let env = env_logger::Env::default().default_filter_or("warn,winit::platform_impl::linux::x11=error,eframe::native::run=off");
-    let logger = env_logger::Builder::from_env(env).format_timestamp(None).format_target(true).build();
+    let logger = env_logger::Builder::from_env(env).format_target(true).build();
     let max = logger.filter().max(log::LevelFilter::Warn);
     if log::set_boxed_logger(Box::new(Tee(logger))).is_ok() {
         log::set_max_level(max);
