@@ -17,6 +17,7 @@ pub mod animate;
 pub mod audio;
 pub mod corpus;
 pub mod eval;
+pub mod export;
 pub mod features;
 pub mod geometry;
 pub mod image;

@@ -5,6 +5,7 @@ mod blend_table;
 mod config_args;
 mod corpus_cmd;
 mod demo;
+mod export_cmd;
 mod features_cmd;
 #[cfg(feature = "viewer")]
 mod figure_cmd;
@@ -52,6 +53,8 @@ enum Command {
     Eval(model_cmd::EvalCmd),
     /// Estimate face trajectories from speech with a trained model.
     Predict(model_cmd::PredictCmd),
+    /// The motion out: an animated glTF, ARKit curves, a video with sound, or C3D / TRC / NPY markers.
+    Export(export_cmd::ExportArgs),
     /// Render PNG frames of the face driven by measured and estimated markers (no display needed).
     #[cfg(feature = "viewer")]
     Render(render_cmd::RenderArgs),
@@ -115,6 +118,7 @@ pub fn run() -> anyhow::Result<ExitCode> {
         Command::Train(args) => model_cmd::train(args),
         Command::Eval(args) => model_cmd::eval(args),
         Command::Predict(args) => model_cmd::predict(args),
+        Command::Export(args) => export_cmd::run(args),
         #[cfg(feature = "viewer")]
         Command::Render(args) => render_cmd::run(args),
         #[cfg(feature = "viewer")]

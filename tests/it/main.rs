@@ -19,6 +19,7 @@ mod blendshapes;
 mod c3d;
 mod c3d_samples;
 mod estimators;
+mod export;
 mod features_reference;
 mod figure;
 mod folds;

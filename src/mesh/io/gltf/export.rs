@@ -252,7 +252,13 @@ impl Builder {
 /// The mesh as GLB bytes (JSON chunk padded with spaces, BIN chunk with zeros).
 pub fn to_glb(mesh: &CpuMesh, opts: &ExportOptions) -> Result<Vec<u8>, MeshError> {
     let (root, bin) = to_gltf_parts(mesh, opts)?;
-    let mut json_bytes = serde_json::to_vec(&root).map_err(|e| MeshError::Invalid(format!("JSON: {e}")))?;
+    glb_from_parts(&root, &bin)
+}
+
+/// GLB bytes of a glTF JSON document and its binary buffer 0 (as
+/// [`to_gltf_parts`] gives them, perhaps with more added to both).
+pub fn glb_from_parts(root: &Value, bin: &[u8]) -> Result<Vec<u8>, MeshError> {
+    let mut json_bytes = serde_json::to_vec(root).map_err(|e| MeshError::Invalid(format!("JSON: {e}")))?;
     while json_bytes.len() % 4 != 0 {
         json_bytes.push(b' ');
     }
@@ -266,7 +272,7 @@ pub fn to_glb(mesh: &CpuMesh, opts: &ExportOptions) -> Result<Vec<u8>, MeshError
     out.extend_from_slice(&json_bytes);
     out.extend_from_slice(&(bin.len() as u32).to_le_bytes());
     out.extend_from_slice(&super::json::CHUNK_BIN.to_le_bytes());
-    out.extend_from_slice(&bin);
+    out.extend_from_slice(bin);
     Ok(out)
 }
 

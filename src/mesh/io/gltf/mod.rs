@@ -26,9 +26,11 @@
 
 pub(crate) mod json;
 
+mod anim;
 mod export;
 
-pub use export::{ExportOptions, to_glb, to_gltf_parts, write_glb, write_gltf};
+pub use anim::{WeightTrack, load_weight_animations};
+pub use export::{ExportOptions, glb_from_parts, to_glb, to_gltf_parts, write_glb, write_gltf};
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
