@@ -278,7 +278,26 @@ fn animated_mesh(args: &ExportArgs, src: &Source) -> anyhow::Result<AnimatedMesh
         (Some(model), true) => pca_basis(model, m)?,
         _ => column_basis(&animator, &origin, m)?,
     };
-    Ok(gltf_anim::from_row_basis(&mut animator, &origin_for(&src.model, src.estimate, origin), &basis, &coefficients, &m.times_s, &how)?)
+    let animated = gltf_anim::from_row_basis(&mut animator, &origin_for(&src.model, src.estimate, origin), &basis, &coefficients, &m.times_s, &how)?;
+    report_deviation(&animated, &mut animator, m)?;
+    Ok(animated)
+}
+
+/// Says where the file's linear targets differ from talkface's own
+/// deformation (the tongue's palate clamp), by how much.
+fn report_deviation(animated: &AnimatedMesh, animator: &mut Animator, m: &Motion) -> anyhow::Result<()> {
+    let worst = gltf_anim::deviation_m(animated, animator, &m.data, m.columns.len())?;
+    let size_m = animated.mesh.bounds().map_or(1.0, |b| (0..3).map(|k| ((b.max[k] - b.min[k]) as f64).powi(2)).sum::<f64>().sqrt());
+    for (p, w) in worst.iter().enumerate() {
+        if *w > 1e-5 * size_m {
+            eprintln!(
+                "talkface: note: primitive `{}` differs from talkface's own deformation by up to {:.1} mm (the tongue's palate clamp is not linear; morph targets cannot hold it); every other primitive equals it",
+                animated.mesh.primitives[p].name,
+                w * 1000.0
+            );
+        }
+    }
+    Ok(())
 }
 
 /// A model's estimates start from its PCA mean; measured tracks from their neutral frame.

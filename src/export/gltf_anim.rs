@@ -204,3 +204,25 @@ fn add_animation(root: &mut Value, bin: &mut Vec<u8>, anim: &WeightAnimation) {
 fn f32_json(x: f32) -> Value {
     json!(x.to_string().parse::<f64>().unwrap_or(0.0))
 }
+
+/// Per primitive, the largest distance over the frames `rows` (frames ×
+/// the rig's width, the rows the animation was made from) between the
+/// animated mesh at each key and `animator`'s own pose of that row: 0 up to
+/// float rounding where the deformation is linear (see the module docs).
+pub fn deviation_m(a: &AnimatedMesh, animator: &mut Animator, rows: &[f64], width: usize) -> Result<Vec<f64>, ExportError> {
+    let mut worst = vec![0.0f64; a.mesh.primitives.len()];
+    let mut state = animator.state();
+    let mut pose = Pose::default();
+    let mut linear = Vec::new();
+    for (k, row) in rows.chunks(width.max(1)).enumerate().take(a.animation.times_s.len()) {
+        animator.pose_into(row, &mut state, &mut pose)?;
+        for (p, prim) in a.mesh.primitives.iter().enumerate() {
+            prim.morph_positions_into(a.animation.key(k), &mut linear);
+            for (x, y) in linear.iter().zip(&pose.positions[p]) {
+                let d = ((x[0] - y[0]).powi(2) + (x[1] - y[1]).powi(2) + (x[2] - y[2]).powi(2)).sqrt() as f64;
+                worst[p] = worst[p].max(d);
+            }
+        }
+    }
+    Ok(worst)
+}

@@ -302,3 +302,38 @@ fn bad_exports_are_one_line() {
     assert!(!out.exists(), "nothing written");
     assert_eq!(std::fs::read(&existing).unwrap(), b"keep");
 }
+
+/// Real tracks on the scanned face (haskins-ieee on the ICT face, tongue
+/// sensors included): every primitive but the tongue plays back exactly;
+/// the tongue differs only where talkface's palate clamp holds a vertex
+/// below the palate, which linear morph targets cannot do (README).
+#[test]
+fn glb_of_real_tracks_on_the_scanned_face() {
+    let Some(shared) = common::shared_dir("export") else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let corpus_dir = shared.join("data/haskins-ieee");
+    let tracks = corpus_dir.join("tracks/F01_B01_S01_R01_N.csv");
+    let mesh_path = shared.join("meshes/ict-face/face.glb");
+    let out = dir.path().join("ict.glb");
+    let (code, _, err) = export(&["--mesh", s(&mesh_path), "--tracks", s(&tracks), "--format", "glb", "--out", s(&out)]);
+    assert_eq!(code, 0, "{err}");
+    let c = talkface::corpus::Corpus::open(&corpus_dir).unwrap();
+    let t = talkface::corpus::tracks::read_csv(&tracks).unwrap();
+    let layout = MarkerLayout::from_track(&t, Some(c.units.as_str())).unwrap();
+    let neutral = layout.mean_frame(&t.data).unwrap();
+    let (mesh, lm) = talkface::synth::default_face::load_mesh(&mesh_path, None).unwrap();
+    let opts = RigOptions::for_corpus(&c).with_rig_file(&mesh, &mesh_path.display().to_string(), true).unwrap();
+    let mut animator = Animator::with_options(mesh, &layout, &neutral, lm.as_ref(), DeformMode::Markers, &opts).unwrap();
+    let tongue = animator.deformer.mouth().tongue.as_ref().map(|t| animator.mesh.primitives[t.primitive].name.clone());
+    let want = poses(&mut animator, &t.data, t.width());
+    let skip: Vec<&str> = tongue.iter().map(String::as_str).collect();
+    let (worst, size) = max_deviation_m(&out, &t.times_s, &want, &skip);
+    let (with_tongue, _) = max_deviation_m(&out, &t.times_s, &want, &[]);
+    eprintln!("glb of haskins-ieee on the ICT face: {} frames; largest deviation {worst:.3e} m without the tongue ({tongue:?}), {with_tongue:.3e} m with it", want.len());
+    assert!(worst <= 1e-5 * size, "{worst} m");
+    // The exporter says so, naming the primitive and the size.
+    assert!(with_tongue > 1e-5 * size, "the clamp acts on this take");
+    let tongue = tongue.unwrap();
+    assert!(err.contains(&format!("primitive `{tongue}` differs from talkface's own deformation by up to {:.1} mm", with_tongue * 1000.0)), "{err}");
+    validate(&out);
+}
