@@ -12,7 +12,7 @@ use nalgebra::DMatrix;
 use talkface::animate::blendshapes::BlendPoser;
 use talkface::animate::rig::{MarkerLayout, RigOptions};
 use talkface::animate::{Animator, DeformMode, Pose};
-use talkface::corpus::{Corpus, Track, tracks};
+use talkface::corpus::{Corpus, Track};
 use talkface::export::arkit::{self, ArkitCurves};
 use talkface::export::gltf_anim::{self, AnimatedMesh, BasisRow};
 use talkface::export::{Motion, markers};
@@ -160,8 +160,8 @@ fn load_source(args: &ExportArgs) -> anyhow::Result<Source> {
         return Ok(Source { motion, model, estimate: true, corpus: None });
     }
     let path = args.tracks.as_deref().expect("check_args");
-    let track = load_tracks(path)?;
-    let corpus = corpus_of_tracks(path);
+    let track = super::inputs::load_tracks(path)?;
+    let corpus = super::inputs::corpus_of_tracks(path);
     let units = corpus.as_ref().map(|c| c.units.clone()).or_else(|| model.as_ref().map(|m| m.meta.units.clone())).unwrap_or_else(|| "mm".into());
     let motion = Motion {
         columns: track.columns.clone(),
@@ -196,36 +196,8 @@ fn frame_rate_of(track: &Track, corpus: Option<&Corpus>) -> anyhow::Result<f64> 
     }
 }
 
-fn load_tracks(path: &Path) -> anyhow::Result<Track> {
-    if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("c3d")) {
-        Ok(talkface::corpus::c3d::read_c3d(path)?.0)
-    } else {
-        Ok(tracks::read_csv(path)?)
-    }
-}
-
-/// The corpus of a `<corpus>/tracks/<id>.csv` path, from its manifest alone.
-fn corpus_of_tracks(tracks: &Path) -> Option<Corpus> {
-    let dir = tracks.parent().filter(|d| d.file_name().is_some_and(|n| n == "tracks"))?.parent()?;
-    let text = std::fs::read_to_string(dir.join("corpus.toml")).ok()?;
-    Corpus::from_manifest_str(&text, dir).ok()
-}
-
 fn load_face(args: &ExportArgs) -> anyhow::Result<(CpuMesh, Option<Landmarks>, String)> {
-    Ok(match &args.mesh {
-        Some(p) => {
-            let (m, l) = default_face::load_mesh(p, args.landmarks.as_deref())?;
-            (m, l, p.display().to_string())
-        }
-        None => {
-            let (m, l) = default_face::load()?;
-            let l = match &args.landmarks {
-                Some(p) => Landmarks::load(p)?,
-                None => l,
-            };
-            (m, Some(l), default_face::NAME.to_string())
-        }
-    })
+    super::inputs::load_face(args.mesh.as_deref(), args.landmarks.as_deref())
 }
 
 fn is_blendshape_motion(src: &Source) -> bool {

@@ -11,6 +11,7 @@ mod features_cmd;
 mod figure_cmd;
 #[cfg(feature = "viewer")]
 mod gpu_cmd;
+mod inputs;
 mod mesh_cmd;
 pub(crate) mod model_cmd;
 #[cfg(feature = "viewer")]

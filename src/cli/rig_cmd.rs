@@ -8,7 +8,6 @@ use anyhow::Context;
 use clap::Args;
 
 use talkface::corpus::Corpus;
-use talkface::synth::default_face;
 use talkface::animate::rig::{ReportMarker, Rig, RigMethod, RigOptions, SpeakerNeutral};
 
 #[derive(Debug, Args)]
@@ -87,23 +86,9 @@ pub fn run(args: RigArgs) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-/// The face mesh, its marker sites and its name for messages: --mesh (with
-/// --landmarks or the file beside it), else the built-in face.
+/// The face mesh, its marker sites and its name for messages.
 fn load_face(args: &RigArgs) -> anyhow::Result<(talkface::mesh::CpuMesh, Option<talkface::mesh::io::landmarks::Landmarks>, String)> {
-    Ok(match &args.mesh {
-        Some(p) => {
-            let (m, l) = default_face::load_mesh(p, args.landmarks.as_deref())?;
-            (m, l, p.display().to_string())
-        }
-        None => {
-            let (m, l) = default_face::load()?;
-            let l = match &args.landmarks {
-                Some(p) => talkface::mesh::io::landmarks::Landmarks::load(p)?,
-                None => l,
-            };
-            (m, Some(l), default_face::NAME.to_string())
-        }
-    })
+    super::inputs::load_face(args.mesh.as_deref(), args.landmarks.as_deref())
 }
 
 /// How the markers were placed, in words (for a rig file, how the
