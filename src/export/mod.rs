@@ -12,6 +12,7 @@
 
 pub mod arkit;
 pub mod gltf_anim;
+pub mod job;
 pub mod markers;
 
 use std::path::PathBuf;
