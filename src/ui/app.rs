@@ -186,6 +186,7 @@ pub struct TalkfaceApp {
     errors: Vec<String>,
     render_state: Option<egui_wgpu::RenderState>,
     hide: Hidden,
+    export: Option<super::export_panel::ExportJob>,
 }
 
 impl TalkfaceApp {
@@ -212,6 +213,7 @@ impl TalkfaceApp {
             playback,
             loop_range: None,
             status: String::new(),
+            export: None,
             errors: Vec::new(),
             render_state,
             hide: options.hide,
@@ -400,6 +402,16 @@ impl TalkfaceApp {
     /// The sources shown as faces, in order.
     pub fn panes(&self) -> &[String] {
         &self.state.panes
+    }
+
+    /// The status line (what was written last, …).
+    pub fn status(&self) -> &str {
+        &self.status
+    }
+
+    /// True while File → Export motion runs.
+    pub fn exporting(&self) -> bool {
+        self.export.is_some()
     }
 
     pub fn errors(&self) -> &[String] {
@@ -621,6 +633,47 @@ impl TalkfaceApp {
             self.report(r);
             ui.close();
         }
+        ui.menu_button("Export motion", |ui| {
+            for format in crate::export::job::Format::ALL {
+                if ui.add_enabled(self.view.is_some() && self.export.is_none(), egui::Button::new(super::export_panel::label(format))).clicked() {
+                    let id = self.view.as_ref().map(|v| v.id.clone()).unwrap_or_default();
+                    let ext = format.extension();
+                    let dialog = rfd::FileDialog::new().add_filter(ext, &[ext]).set_file_name(format!("{id}.{ext}"));
+                    if let Some(path) = dialog.save_file() {
+                        let r = self.start_export(format, path);
+                        self.report(r);
+                    }
+                    ui.close();
+                }
+            }
+        });
+    }
+
+    /// Starts File → Export motion of the shown take to `path` (on a worker
+    /// thread; the progress bar shows under the transport).
+    pub fn start_export(&mut self, format: crate::export::job::Format, path: PathBuf) -> Result<(), String> {
+        let view = self.view.as_ref().ok_or("nothing loaded")?;
+        let model = self.model_index_for(view.speaker.as_deref()).map(|i| &self.models[i].1);
+        let face = if format.needs_face() { Some(self.face.export_face(view)?) } else { None };
+        self.export = Some(super::export_panel::ExportJob::start(view, model, face, format, path)?);
+        Ok(())
+    }
+
+    /// The running export's progress bar, and its outcome once done.
+    fn export_progress(&mut self, ui: &mut egui::Ui) {
+        let Some(job) = &mut self.export else { return };
+        let path = job.path.clone();
+        match job.ui(ui) {
+            None => {}
+            Some(Ok(notes)) => {
+                self.status = std::iter::once(format!("wrote {}", path.display())).chain(notes).collect::<Vec<_>>().join("; ");
+                self.export = None;
+            }
+            Some(Err(e)) => {
+                self.errors.push(e);
+                self.export = None;
+            }
+        }
     }
 
     /// The recent corpora, models, audio and meshes; a click opens one.
@@ -684,6 +737,7 @@ impl TalkfaceApp {
             if !self.status.is_empty() {
                 ui.label(egui::RichText::new(&self.status).weak());
             }
+            self.export_progress(ui);
         });
         if let Some(e) = self.errors.last().cloned() {
             ui.horizontal(|ui| {

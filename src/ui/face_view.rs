@@ -447,6 +447,18 @@ impl FaceView {
         Ok(opts)
     }
 
+    /// The face shown, as an export poses it: this mesh, its sites, and the
+    /// placement the view uses for `view` (rig file and edits included).
+    pub fn export_face(&self, view: &UtteranceView) -> Result<crate::export::job::Face, String> {
+        Ok(crate::export::job::Face {
+            mesh: self.mesh.clone(),
+            landmarks: self.landmarks.clone(),
+            name: self.mesh_name.clone(),
+            rig_options: self.rig_options(view)?,
+            blendshapes: view.blendshapes.clone(),
+        })
+    }
+
     /// Where the rig file of `view`'s corpus on this mesh is (None: no corpus).
     pub fn rig_file_path(&self, view: &UtteranceView) -> Option<std::path::PathBuf> {
         view.rig_options.corpus_root.as_ref().map(|root| rig_file::rig_file_path(root, &self.mesh_name))

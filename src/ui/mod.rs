@@ -4,6 +4,7 @@
 //! Each panel is a small type with `fn ui(&mut self, ui, ...)`; the app's
 //! `update` only lays them out. Persisted settings live in [`state::State`].
 
+pub mod export_panel;
 pub mod face_blend;
 pub mod face_view;
 pub mod figure;

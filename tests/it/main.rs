@@ -47,6 +47,7 @@ mod synth_pipeline;
 mod track_glitches;
 mod validation_split;
 mod viewer;
+mod viewer_export;
 mod viewer_rig_edit;
 mod viewer_train;
 mod wav_variants;

@@ -1,0 +1,57 @@
+//! File → Export motion in the viewer: the formats are in the menu, and an
+//! export runs on a worker thread (progress bar under the transport) and
+//! writes the same files as `talkface export`.
+#![cfg(feature = "viewer")]
+
+use crate::common;
+
+use std::time::Duration;
+
+use egui_kittest::Harness;
+use egui_kittest::kittest::Queryable;
+use talkface::export::job::Format;
+use talkface::mesh::io::gltf;
+use talkface::ui::{TalkfaceApp, ViewerOptions};
+
+#[test]
+fn file_menu_exports_the_shown_motion() {
+    let dir = tempfile::tempdir().unwrap();
+    let (c, m) = common::synth_corpus_and_model(dir.path(), "spk1.tfmodel");
+    let options =
+        ViewerOptions { corpus: Some(c), utterance: Some("spk1_s01_t3".into()), models: vec![m], muted: true, ..Default::default() };
+    let mut h = Harness::builder().with_size(egui::vec2(1280.0, 800.0)).build_eframe(move |cc| TalkfaceApp::new(cc, options));
+    h.run();
+    assert!(h.state().errors().is_empty(), "{:?}", h.state().errors());
+    h.get_by_label("File").click();
+    h.run();
+    h.get_by_label("Export motion").click();
+    h.run();
+    for f in Format::ALL {
+        assert!(h.query_by_label(talkface::ui::export_panel::label(f)).is_some(), "{f:?} in the menu");
+    }
+    let frames = h.state().view().unwrap().frames();
+    for format in [Format::Glb, Format::C3d, Format::ArkitCsv] {
+        let out = dir.path().join(format!("take.{}", format.extension()));
+        h.state_mut().start_export(format, out.clone()).unwrap();
+        assert!(h.state().exporting());
+        for _ in 0..1000 {
+            h.step();
+            if !h.state().exporting() {
+                break;
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        assert!(!h.state().exporting(), "{format:?} did not finish");
+        assert!(h.state().errors().is_empty(), "{:?}", h.state().errors());
+        assert!(h.state().status().starts_with(&format!("wrote {}", out.display())), "{}", h.state().status());
+        match format {
+            Format::Glb => {
+                let anim = gltf::load_weight_animations(&out).unwrap();
+                assert_eq!(anim[0].times_s.len(), frames);
+                assert_eq!(anim[0].targets, gltf::load(&out).unwrap().target_names.len());
+            }
+            Format::C3d => assert_eq!(talkface::corpus::c3d::read_c3d(&out).unwrap().0.frames(), frames),
+            _ => assert_eq!(std::fs::read_to_string(&out).unwrap().lines().count(), frames + 1),
+        }
+    }
+}
