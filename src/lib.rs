@@ -32,5 +32,6 @@ pub mod rng;
 pub mod smooth;
 pub mod study;
 pub mod synth;
+pub mod video;
 #[cfg(feature = "viewer")]
 pub mod ui;

@@ -18,7 +18,7 @@ use talkface::synth::default_face;
 use talkface::model::FaceModel;
 use talkface::render::{Camera, MeshPose, Pane, Renderer, Scene};
 
-use super::render_cmd::{frame_times, select_columns, to_track, Layout, RenderArgs};
+use super::render_cmd::{frame_times, select_columns, to_track, FrameClock, Frames, Layout, RenderArgs};
 
 /// True when the face should be posed by weights: the model's units are
 /// weights, or (without a model) the corpus's are, or (without a corpus
@@ -73,15 +73,11 @@ pub(crate) fn run(
     let gpu_mesh = renderer.upload(&poser.mesh, panes_needed, None)?;
     let target = renderer.target(width, height)?;
     let camera = Camera::framing_face(&poser.mesh, &poser.moving_vertices_m(0.002));
-    let frame_path = |k: usize| if args.all { args.out.join(format!("frame_{k:05}.png")) } else { args.out.clone() };
-    for k in 0..times.len() {
-        super::refuse_overwrite(&frame_path(k), args.force)?;
-    }
-    if args.all {
-        std::fs::create_dir_all(&args.out).with_context(|| format!("{}: cannot create", args.out.display()))?;
-    }
+    let mut frames = Frames::open(args, times.len(), (width, height))?;
+    let mut clock = FrameClock::default();
     let (mut positions, mut normals) = (Vec::new(), Vec::new());
     for k in 0..times.len() {
+        let start = std::time::Instant::now();
         let mut panes = Vec::new();
         for r in &resampled {
             poser.pose_into(r.row(k), &mut positions, &mut normals)?;
@@ -98,8 +94,14 @@ pub(crate) fn run(
             background: [0.92, 0.92, 0.92],
             cutaway: args.cutaway.then(|| talkface::render::CutAway::midsagittal(&poser.mesh)),
         };
-        renderer.render_image(Some(&gpu_mesh), &scene, &target)?.write_png(&frame_path(k))?;
+        let posed = std::time::Instant::now();
+        let image = renderer.render_image(Some(&gpu_mesh), &scene, &target)?;
+        let rendered = std::time::Instant::now();
+        frames.put(k, image)?;
+        clock.add(start, posed, rendered);
     }
+    frames.finish()?;
+    clock.report(args);
     let what: Vec<&str> = sources.iter().map(|(n, _)| *n).collect();
     println!(
         "{}: {} frame(s) {width}x{height} of {} on {mesh_name} (morph weights of {} channels, {} unmapped)",

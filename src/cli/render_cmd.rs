@@ -3,6 +3,7 @@
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context};
 use clap::Args;
@@ -16,6 +17,7 @@ use talkface::mesh::CpuMesh;
 use talkface::synth::default_face;
 use talkface::model::FaceModel;
 use talkface::render::{Camera, CutAway, MarkerCloud, MeshPose, Palette, Pane, Renderer, Scene};
+use talkface::video::{FrameQueue, FrameSink, VideoParams, VideoWriter};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum Layout {
@@ -49,7 +51,8 @@ pub struct RenderArgs {
     /// Render the frame at T seconds.
     #[arg(long, group = "which")]
     pub time: Option<f64>,
-    /// Render every frame at 60 frames/s as OUT/frame_00000.png, ... (for video tools).
+    /// Render every frame at 60 frames/s as OUT/frame_00000.png, ..., or, when OUT ends
+    /// in .mp4, as an H.264 video with the --audio WAV as AAC (needs ffmpeg on PATH).
     #[arg(long, group = "which")]
     pub all: bool,
     #[arg(long, value_enum, default_value_t = Layout::Side)]
@@ -70,7 +73,7 @@ pub struct RenderArgs {
     /// the tongue, the teeth and the intraoral sensors (teal) show.
     #[arg(long)]
     pub cutaway: bool,
-    /// Output PNG (or, with --all, a folder that receives frame_NNNNN.png).
+    /// Output PNG (or, with --all, a folder that receives frame_NNNNN.png, or an .mp4).
     #[arg(long, short)]
     pub out: PathBuf,
     /// Replace output files that exist.
@@ -178,10 +181,11 @@ pub fn run(args: RenderArgs) -> anyhow::Result<ExitCode> {
         camera = profile_camera(camera, &animator.rig.sites_m());
     }
     let mut states: Vec<_> = sources.iter().map(|_| animator.state()).collect();
-    let frame_path = |k: usize| if args.all { args.out.join(format!("frame_{k:05}.png")) } else { args.out.clone() };
-    prepare_outputs(&args, times.len(), frame_path)?;
+    let mut frames = Frames::open(&args, times.len(), (width, height))?;
     let mut pose = Pose::default();
+    let mut clock = FrameClock::default();
     for k in 0..times.len() {
+        let start = Instant::now();
         let rows: Vec<&[f64]> = resampled.iter().map(|t| t.row(k)).collect();
         let panes = frame_panes(&args, &mut animator, &sources, &rows, &mut states, &mut pose)?;
         let scene = Scene {
@@ -193,9 +197,14 @@ pub fn run(args: RenderArgs) -> anyhow::Result<ExitCode> {
             background: [0.92, 0.92, 0.92],
             cutaway: args.cutaway.then(|| CutAway::midsagittal(&animator.mesh)),
         };
+        let posed = Instant::now();
         let image = renderer.render_image(Some(&gpu_mesh), &scene, &target)?;
-        image.write_png(&frame_path(k))?;
+        let rendered = Instant::now();
+        frames.put(k, image)?;
+        clock.add(start, posed, rendered);
     }
+    frames.finish()?;
+    clock.report(&args);
     report(&args, &sources, &states, times.len(), (width, height));
     Ok(ExitCode::SUCCESS)
 }
@@ -275,18 +284,6 @@ fn sources_and_timeline(
     Ok((sources, timeline))
 }
 
-/// Refuses to overwrite any of the `frames` outputs without --force; with
-/// --all, creates the output folder.
-fn prepare_outputs(args: &RenderArgs, frames: usize, frame_path: impl Fn(usize) -> PathBuf) -> anyhow::Result<()> {
-    for k in 0..if args.all { frames } else { 1 } {
-        super::refuse_overwrite(&frame_path(k), args.force)?;
-    }
-    if args.all {
-        std::fs::create_dir_all(&args.out).with_context(|| format!("{}: cannot create", args.out.display()))?;
-    }
-    Ok(())
-}
-
 /// The panes of one frame: each source posed from its `rows` entry, side by
 /// side, or one face (the first source's) carrying every marker cloud.
 fn frame_panes(
@@ -342,9 +339,16 @@ fn report(args: &RenderArgs, sources: &[Source], states: &[RigState], frames: us
     );
 }
 
-/// The times to draw: every 1/60 s with --all, --time, else --frame N of the timeline.
+/// The times to draw: every 1/60 s with --all (for an mp4 with --audio, as
+/// many frames as the audio lasts, rounded to the nearest frame), --time,
+/// else --frame N of the timeline.
 pub(super) fn frame_times(args: &RenderArgs, timeline: &[f64]) -> anyhow::Result<Vec<f64>> {
-    Ok(if args.all {
+    let fps = talkface::video::FPS as f64;
+    Ok(if let (true, Some(audio)) = (is_video(args), &args.audio) {
+        let secs = talkface::audio::read_wav(audio, 0)?.duration_secs();
+        let n = ((secs * fps).round() as usize).max(1);
+        (0..n).map(|k| k as f64 / fps).collect()
+    } else if args.all {
         let end = timeline.last().copied().unwrap_or(0.0);
         (0..).map(|k| k as f64 / 60.0).take_while(|t| *t <= end + 1e-9).collect()
     } else if let Some(t) = args.time {
@@ -353,4 +357,123 @@ pub(super) fn frame_times(args: &RenderArgs, timeline: &[f64]) -> anyhow::Result
         let n = args.frame.unwrap_or(0);
         vec![*timeline.get(n).with_context(|| format!("--frame {n}: the timeline has {} frames", timeline.len()))?]
     })
+}
+
+/// True when `render` writes a video: --all with an --out ending in .mp4.
+pub(super) fn is_video(args: &RenderArgs) -> bool {
+    args.all && args.out.extension().is_some_and(|e| e.eq_ignore_ascii_case("mp4"))
+}
+
+/// Frames queued for the encoder threads: at most this many wait, so
+/// rendering runs ahead of encoding by a few frames and no further.
+const QUEUE_FRAMES: usize = 3;
+
+/// Where `render`'s frames go: one PNG written in place, or frames queued
+/// to encoder threads (PNGs in a folder, several threads; an mp4, one).
+pub(super) enum Frames {
+    One(PathBuf),
+    Queue(FrameQueue<anyhow::Error>),
+}
+
+/// One encoder thread's end of the queue.
+enum Sink {
+    PngFolder(PathBuf),
+    Video(VideoWriter),
+}
+
+impl FrameSink for Sink {
+    type Error = anyhow::Error;
+    fn frame(&mut self, k: usize, image: talkface::image::Image) -> anyhow::Result<()> {
+        match self {
+            Sink::PngFolder(dir) => image.write_png(&dir.join(format!("frame_{k:05}.png")))?,
+            Sink::Video(v) => v.frame(&image)?,
+        }
+        Ok(())
+    }
+    fn finish(self) -> anyhow::Result<()> {
+        match self {
+            Sink::PngFolder(_) => Ok(()),
+            Sink::Video(v) => Ok(v.finish()?),
+        }
+    }
+}
+
+impl Frames {
+    /// Refuses to overwrite any of the `frames` outputs without --force; with
+    /// --all, creates the output folder, or starts ffmpeg on the mp4.
+    pub(super) fn open(args: &RenderArgs, frames: usize, (width, height): (u32, u32)) -> anyhow::Result<Frames> {
+        if is_video(args) || !args.all {
+            super::refuse_overwrite(&args.out, args.force)?;
+        }
+        if is_video(args) {
+            let params = VideoParams { width, height, frames, audio: args.audio.clone() };
+            let sink = Sink::Video(VideoWriter::create(&args.out, params)?);
+            return Ok(Frames::Queue(FrameQueue::spawn(QUEUE_FRAMES, vec![sink])));
+        }
+        if !args.all {
+            return Ok(Frames::One(args.out.clone()));
+        }
+        for k in 0..frames {
+            super::refuse_overwrite(&args.out.join(format!("frame_{k:05}.png")), args.force)?;
+        }
+        std::fs::create_dir_all(&args.out).with_context(|| format!("{}: cannot create", args.out.display()))?;
+        let sinks = (0..png_threads()).map(|_| Sink::PngFolder(args.out.clone())).collect();
+        Ok(Frames::Queue(FrameQueue::spawn(QUEUE_FRAMES, sinks)))
+    }
+
+    pub(super) fn put(&mut self, k: usize, image: talkface::image::Image) -> anyhow::Result<()> {
+        match self {
+            Frames::One(path) => Ok(image.write_png(path)?),
+            Frames::Queue(q) => q.send(k, image),
+        }
+    }
+
+    /// Waits for the encoders (the mp4 is in place once this returns).
+    pub(super) fn finish(self) -> anyhow::Result<()> {
+        match self {
+            Frames::One(_) => Ok(()),
+            Frames::Queue(q) => q.finish(),
+        }
+    }
+}
+
+/// PNG encoder threads: one per core, at least 2 so that one encodes while
+/// another writes, at most 4.
+fn png_threads() -> usize {
+    std::thread::available_parallelism().map(|n| n.get()).unwrap_or(2).clamp(2, 4)
+}
+
+/// Where a sequence's time went: posing (CPU), GPU render with readback,
+/// and handing the frame to the encoders (waiting when the queue is full).
+#[derive(Default)]
+pub(super) struct FrameClock {
+    frames: usize,
+    pose: Duration,
+    render: Duration,
+    queue: Duration,
+    first: Option<Instant>,
+}
+
+impl FrameClock {
+    pub(super) fn add(&mut self, start: Instant, posed: Instant, rendered: Instant) {
+        self.first.get_or_insert(start);
+        self.frames += 1;
+        self.pose += posed - start;
+        self.render += rendered - posed;
+        self.queue += rendered.elapsed();
+    }
+
+    /// With --all, one note on stderr: frames/s and the split.
+    pub(super) fn report(&self, args: &RenderArgs) {
+        let Some(first) = self.first.filter(|_| args.all) else { return };
+        let total = first.elapsed().as_secs_f64();
+        eprintln!(
+            "talkface: note: {} frames in {total:.1} s ({:.1} frames/s, encoding included): posing {:.1} s, GPU render + readback {:.1} s, waiting for the encoders {:.1} s",
+            self.frames,
+            self.frames as f64 / total.max(1e-9),
+            self.pose.as_secs_f64(),
+            self.render.as_secs_f64(),
+            self.queue.as_secs_f64() + (total - (self.pose + self.render + self.queue).as_secs_f64()).max(0.0),
+        );
+    }
 }

@@ -48,4 +48,5 @@ mod validation_split;
 mod viewer;
 mod viewer_rig_edit;
 mod viewer_train;
+mod video;
 mod wav_variants;
