@@ -50,4 +50,5 @@ mod viewer;
 mod viewer_export;
 mod viewer_rig_edit;
 mod viewer_train;
+mod video;
 mod wav_variants;
