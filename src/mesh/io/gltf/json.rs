@@ -28,6 +28,15 @@ pub(crate) struct Root {
     pub buffers: Vec<Buffer>,
     #[serde(default)]
     pub extensions_required: Vec<String>,
+    #[serde(default)]
+    pub images: Vec<Image>,
+    #[serde(default)]
+    pub extensions_used: Vec<String>,
+}
+
+#[derive(Debug, Default, Deserialize)]
+pub(crate) struct Image {
+    pub uri: Option<String>,
 }
 
 #[derive(Debug, Default, Deserialize)]
@@ -51,6 +60,7 @@ pub(crate) struct Node {
     pub translation: Option<[f64; 3]>,
     pub rotation: Option<[f64; 4]>,
     pub scale: Option<[f64; 3]>,
+    pub weights: Option<Vec<f32>>,
 }
 
 #[derive(Debug, Default, Deserialize)]
@@ -148,6 +158,35 @@ pub(crate) struct BufferView {
 pub(crate) struct Buffer {
     pub byte_length: u64,
     pub uri: Option<String>,
+}
+
+/// Parses the glTF JSON into [`Root`]. JSON allows integers written as
+/// `1.0` or `1e0`, which serde refuses for integer fields: when the strict
+/// parse fails, integral numbers are rewritten as integers and the parse
+/// retried (the first error is kept when that fails too).
+pub(crate) fn parse_root(text: &str) -> Result<Root, serde_json::Error> {
+    let first = match serde_json::from_str::<Root>(text) {
+        Ok(root) => return Ok(root),
+        Err(e) => e,
+    };
+    let Ok(mut value) = serde_json::from_str::<Value>(text) else { return Err(first) };
+    integral_floats_as_integers(&mut value);
+    serde_json::from_value(value).map_err(|_| first)
+}
+
+/// Rewrites every float that is an exact integer (within 2^53) as an integer.
+fn integral_floats_as_integers(v: &mut Value) {
+    match v {
+        Value::Number(n) if n.is_f64() => {
+            let x = n.as_f64().unwrap_or(f64::NAN);
+            if x.fract() == 0.0 && x.abs() <= 9_007_199_254_740_992.0 {
+                *v = if x >= 0.0 { Value::from(x as u64) } else { Value::from(x as i64) };
+            }
+        }
+        Value::Array(a) => a.iter_mut().for_each(integral_floats_as_integers),
+        Value::Object(o) => o.values_mut().for_each(integral_floats_as_integers),
+        _ => {}
+    }
 }
 
 pub(crate) const GLB_MAGIC: &[u8; 4] = b"glTF";
@@ -379,6 +418,12 @@ impl AccessorData {
 /// Reads accessor `index` (sparse substitution applied, no bufferView =
 /// zeros) as f64, checking every bound. `max_count` bounds the allocation.
 pub(crate) fn read_accessor(root: &Root, buffers: &[Vec<u8>], index: usize, max_count: usize) -> Result<AccessorData, String> {
+    read_accessor_as(root, buffers, index, max_count, true)
+}
+
+/// [`read_accessor`], with normalized integers mapped to [0, 1] / [-1, 1]
+/// (`normalize`) or kept as the raw integers (what min and max describe).
+pub(crate) fn read_accessor_as(root: &Root, buffers: &[Vec<u8>], index: usize, max_count: usize, normalize: bool) -> Result<AccessorData, String> {
     let what = format!("accessor {index}");
     let acc = root.accessors.get(index).ok_or_else(|| format!("{what} does not exist"))?;
     let csize = component_size(acc.component_type)
@@ -420,7 +465,7 @@ pub(crate) fn read_accessor(root: &Root, buffers: &[Vec<u8>], index: usize, max_
         }
         read_elements(bytes, stride, acc.byte_offset, count, elem, &what, |i, e| {
             for k in 0..comps {
-                values[i * comps + k] = read_component(&e[k * csize..], acc.component_type, acc.normalized);
+                values[i * comps + k] = read_component(&e[k * csize..], acc.component_type, acc.normalized && normalize);
             }
         })?;
     }
@@ -453,7 +498,7 @@ pub(crate) fn read_accessor(root: &Root, buffers: &[Vec<u8>], index: usize, max_
         read_elements(vbytes, None, sp.values.byte_offset, n, elem, &format!("{what}.values"), |i, e| {
             let at = idx[i] * comps;
             for k in 0..comps {
-                values[at + k] = read_component(&e[k * csize..], acc.component_type, acc.normalized);
+                values[at + k] = read_component(&e[k * csize..], acc.component_type, acc.normalized && normalize);
             }
         })?;
     }

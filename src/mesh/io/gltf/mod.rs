@@ -6,7 +6,8 @@
 //! marked; every root node when there are no scenes; every mesh when there are
 //! no nodes) into one [`CpuMesh`], with node transforms applied to positions,
 //! normals and morph deltas (a mirroring transform flips the winding).
-//! Attributes: POSITION (required), NORMAL (smooth normals are computed when
+//! Attributes: POSITION (a primitive without it is skipped, as the spec
+//! says), NORMAL (smooth normals are computed when
 //! absent), TEXCOORD_0, COLOR_0 (RGB or RGBA, float or normalized integers);
 //! indices are generated when absent; triangle strips and fans become
 //! triangle lists; points and lines are an error. Sparse accessors and
@@ -15,7 +16,11 @@
 //! targets of different meshes with the same name are merged. Materials give
 //! the base colour factor, roughness, metallic and double-sidedness
 //! (textures are ignored). A primitive is named by `extras.name`, else
-//! `extras.part`, else its material's name, else `<mesh>_<index>`.
+//! `extras.part`, else its material's name, else `<mesh>_<index>`. Default
+//! morph weights are the node's `weights`, else the mesh's. Only buffers that
+//! a mesh accessor reads are loaded; an external URI (buffer or image) must
+//! stay inside the glTF's folder, `..`, percent-encoding and symlinks
+//! included ([`external_file`]). Integers written as `1.0` are accepted.
 //!
 //! **Export** ([`to_glb`], [`write_glb`], [`write_gltf`]) writes one mesh
 //! with one node, one material per primitive, f32 positions (with min/max),
@@ -101,18 +106,22 @@ pub(crate) fn read_limited(path: &Path, max_bytes: u64) -> Result<Vec<u8>, MeshE
 /// `base_dir` (none: external buffers are an error); `path` names the file in errors.
 pub fn from_bytes(bytes: &[u8], base_dir: Option<&Path>, path: &Path, limits: &ImportLimits) -> Result<CpuMesh, MeshError> {
     let err = |msg: String| MeshError::Gltf { path: path.to_path_buf(), msg };
-    let (root, buffers) = parse_document(bytes, base_dir, path, limits.max_file_bytes)?;
+    let (root, buffers, _) = parse_document(bytes, base_dir, path, limits.max_file_bytes, BufferUse::Meshes)?;
     let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
     Importer { root: &root, buffers: &buffers, limits, vertices: 0, triangles: 0, deltas: 0 }.run(&stem).map_err(err)
 }
 
-/// Parses the container and JSON and loads every buffer (shared with the checker).
+/// Parses the container and JSON and loads the buffers `usage` names (shared
+/// with the checker). For [`BufferUse::Meshes`] a buffer that cannot be
+/// loaded is an error; for [`BufferUse::Accessors`] it stays empty and is
+/// listed (index, message) so that the checker can go on with the rest.
 pub(crate) fn parse_document(
     bytes: &[u8],
     base_dir: Option<&Path>,
     path: &Path,
     max_file_bytes: u64,
-) -> Result<(Root, Vec<Vec<u8>>), MeshError> {
+    usage: BufferUse,
+) -> Result<(Root, Vec<Vec<u8>>, Vec<(usize, String)>), MeshError> {
     let err = |msg: String| MeshError::Gltf { path: path.to_path_buf(), msg };
     let (json_bytes, bin) = if bytes.starts_with(json::GLB_MAGIC) {
         let glb = json::parse_glb(bytes).map_err(err)?;
@@ -124,7 +133,7 @@ pub(crate) fn parse_document(
     // glTF JSON is UTF-8; serde_json checks only the strings it keeps.
     let json_text = std::str::from_utf8(json_bytes)
         .map_err(|e| err(format!("invalid glTF JSON: {}", crate::io::not_utf8_message(json_bytes, &e))))?;
-    let root: Root = serde_json::from_str(json_text).map_err(|e| err(format!("invalid glTF JSON: {e}")))?;
+    let root: Root = json::parse_root(json_text).map_err(|e| err(format!("invalid glTF JSON: {e}")))?;
     match &root.asset {
         None => return Err(err("no `asset` object: not a glTF 2.0 file".into())),
         Some(a) if !a.version.starts_with("2.") => {
@@ -137,14 +146,78 @@ pub(crate) fn parse_document(
             return Err(err(format!("the file requires extension {ext}, which talkface does not read")));
         }
     }
-    let buffers = load_buffers(&root, bin, base_dir, path, max_file_bytes)?;
-    Ok((root, buffers))
+    for (i, im) in root.images.iter().enumerate() {
+        if let (Some(uri), Some(base)) = (&im.uri, base_dir) {
+            // Images are never read; a file path among them must still stay inside the folder.
+            if !uri.starts_with("data:") && !uri.contains("://") {
+                external_file(base, uri).map_err(|e| err(format!("image {i}: {e}")))?;
+            }
+        }
+    }
+    let (buffers, failed) = load_buffers(&root, bin, base_dir, path, max_file_bytes, usage)?;
+    Ok((root, buffers, failed))
 }
 
-fn load_buffers(root: &Root, bin: Option<&[u8]>, base_dir: Option<&Path>, path: &Path, max_bytes: u64) -> Result<Vec<Vec<u8>>, MeshError> {
-    let err = |msg: String| MeshError::Gltf { path: path.to_path_buf(), msg };
+/// Which buffers [`parse_document`] loads: those the mesh primitives' accessors
+/// read (the importer), or those any accessor reads (the checker). Other
+/// buffers (images, unused ones, even `http://` ones) are not loaded and stay empty.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) enum BufferUse {
+    Meshes,
+    Accessors,
+}
+
+/// One flag per buffer: read by an accessor (of a mesh primitive, for [`BufferUse::Meshes`]).
+fn used_buffers(root: &Root, usage: BufferUse) -> Vec<bool> {
+    let accessors: Vec<usize> = match usage {
+        BufferUse::Accessors => (0..root.accessors.len()).collect(),
+        BufferUse::Meshes => {
+            let prims = root.meshes.iter().flat_map(|m| &m.primitives);
+            prims
+                .flat_map(|p| p.attributes.values().chain(p.indices.as_ref()).chain(p.targets.iter().flat_map(|t| t.values())))
+                .copied()
+                .collect()
+        }
+    };
+    let mut used = vec![false; root.buffers.len()];
+    let mut mark = |view: usize| {
+        if let Some(f) = root.buffer_views.get(view).and_then(|v| used.get_mut(v.buffer)) {
+            *f = true;
+        }
+    };
+    for a in accessors.iter().filter_map(|&a| root.accessors.get(a)) {
+        a.buffer_view.into_iter().for_each(&mut mark);
+        if let Some(sp) = &a.sparse {
+            mark(sp.indices.buffer_view);
+            mark(sp.values.buffer_view);
+        }
+    }
+    used
+}
+
+type Buffers = (Vec<Vec<u8>>, Vec<(usize, String)>);
+
+fn load_buffers(root: &Root, bin: Option<&[u8]>, base_dir: Option<&Path>, path: &Path, max_bytes: u64, usage: BufferUse) -> Result<Buffers, MeshError> {
+    let used = used_buffers(root, usage);
     let mut out = Vec::with_capacity(root.buffers.len());
+    let mut failed = Vec::new();
     for (i, b) in root.buffers.iter().enumerate() {
+        let data = if used[i] { load_buffer(i, b, bin, base_dir, path, max_bytes) } else { Ok(Vec::new()) };
+        match data {
+            Ok(d) => out.push(d),
+            Err(e) if usage == BufferUse::Accessors => {
+                failed.push((i, e.to_string()));
+                out.push(Vec::new());
+            }
+            Err(e) => return Err(e),
+        }
+    }
+    Ok((out, failed))
+}
+
+fn load_buffer(i: usize, b: &json::Buffer, bin: Option<&[u8]>, base_dir: Option<&Path>, path: &Path, max_bytes: u64) -> Result<Vec<u8>, MeshError> {
+    let err = |msg: String| MeshError::Gltf { path: path.to_path_buf(), msg };
+    {
         let data = match &b.uri {
             None => {
                 let bin = bin.ok_or_else(|| err(format!("buffer {i} has no uri and there is no GLB BIN chunk")))?;
@@ -155,12 +228,8 @@ fn load_buffers(root: &Root, bin: Option<&[u8]>, base_dir: Option<&Path>, path: 
             }
             Some(uri) if uri.starts_with("data:") => decode_data_uri(uri).map_err(|e| err(format!("buffer {i}: {e}")))?,
             Some(uri) => {
-                let rel = percent_decode(uri);
-                if rel.contains("://") || rel.starts_with('/') || rel.starts_with('\\') {
-                    return Err(err(format!("buffer {i}: uri `{uri}` is not a relative file path")));
-                }
                 let base = base_dir.ok_or_else(|| err(format!("buffer {i}: external uri `{uri}` but no folder to look in")))?;
-                let file = base.join(&rel);
+                let file = external_file(base, uri).map_err(|e| err(format!("buffer {i}: {e}")))?;
                 read_limited(&file, max_bytes).map_err(|e| match e {
                     MeshError::Io { error, .. } => err(format!("buffer {i}: cannot read `{}`: {error}", file.display())),
                     other => other,
@@ -170,9 +239,40 @@ fn load_buffers(root: &Root, bin: Option<&[u8]>, base_dir: Option<&Path>, path: 
         if (data.len() as u64) < b.byte_length {
             return Err(err(format!("buffer {i}: byteLength {} but only {} bytes of data", b.byte_length, data.len())));
         }
-        out.push(data);
+        Ok(data)
     }
-    Ok(out)
+}
+
+/// The file an external (not `data:`) URI names under `base`, the glTF's
+/// folder: percent-decoded, relative, and inside `base` both as written (no
+/// `..` climbing above it) and once symlinks are resolved (when it exists).
+pub(crate) fn external_file(base: &Path, uri: &str) -> Result<PathBuf, String> {
+    use std::path::Component;
+    let rel = percent_decode(uri);
+    let drive = rel.as_bytes().get(1) == Some(&b':') && rel.as_bytes()[0].is_ascii_alphabetic();
+    if rel.contains("://") || rel.starts_with('/') || rel.starts_with('\\') || drive {
+        return Err(format!("uri `{uri}` is not a relative file path"));
+    }
+    let outside = || format!("uri `{uri}` resolves outside the glTF file's folder");
+    let mut depth = 0i64;
+    for c in Path::new(&rel).components() {
+        match c {
+            Component::ParentDir => depth -= 1,
+            Component::Normal(_) => depth += 1,
+            Component::CurDir => {}
+            Component::RootDir | Component::Prefix(_) => return Err(outside()),
+        }
+        if depth < 0 {
+            return Err(outside());
+        }
+    }
+    let file = base.join(&rel);
+    if let (Ok(real), Ok(real_base)) = (file.canonicalize(), base.canonicalize()) {
+        if !real.starts_with(&real_base) {
+            return Err(outside());
+        }
+    }
+    Ok(file)
 }
 
 /// Decodes a `data:[<mime>][;base64],<payload>` URI.
@@ -252,6 +352,8 @@ fn node_matrix(n: &json::Node) -> Mat4 {
 struct Instance {
     mesh: usize,
     world: Mat4,
+    /// The node's morph weights, which override the mesh's.
+    weights: Option<Vec<f32>>,
 }
 
 struct Importer<'a> {
@@ -266,7 +368,11 @@ struct Importer<'a> {
 
 impl Importer<'_> {
     fn run(mut self, stem: &str) -> Result<CpuMesh, String> {
-        let instances = self.instances()?;
+        let mut instances = self.instances()?;
+        if instances.is_empty() && self.root.scenes.is_empty() {
+            // Nodes without a mesh and no scene: the meshes are not placed, so take them as they are.
+            instances = (0..self.root.meshes.len()).map(|mesh| Instance { mesh, world: IDENTITY, weights: None }).collect();
+        }
         if instances.is_empty() {
             return Err("the scene holds no mesh".into());
         }
@@ -299,11 +405,16 @@ impl Importer<'_> {
                         return Err(format!("more than {max_targets} morph targets in all (merged by name over the meshes)"));
                     }
                     out.target_names.push(name.clone());
-                    let w = mesh.weights.as_ref().filter(|w| w.len() == n_targets).map_or(0.0, |w| w[ti]);
+                    let weights = inst.weights.as_ref().filter(|w| w.len() == n_targets).or(mesh.weights.as_ref());
+                    let w = weights.filter(|w| w.len() == n_targets).map_or(0.0, |w| w[ti]);
                     out.default_weights.push(if w.is_finite() { w } else { 0.0 });
                 }
             }
             for (pi, p) in mesh.primitives.iter().enumerate() {
+                // A primitive without POSITION is not drawn (glTF 2.0, 3.7.2.1).
+                if !p.attributes.contains_key("POSITION") {
+                    continue;
+                }
                 let label = format!("mesh {} ({mesh_label}) primitive {pi}", inst.mesh);
                 let prim = self.primitive(p, &inst.world, &label).map_err(|e| format!("{label}: {e}"))?;
                 let mut prim = prim;
@@ -311,6 +422,9 @@ impl Importer<'_> {
                 per_prim_targets.push((out.primitives.len(), names.clone()));
                 out.primitives.push(prim);
             }
+        }
+        if out.primitives.is_empty() {
+            return Err("no mesh primitive in the scene has a POSITION attribute".into());
         }
         // Align every primitive's targets with the merged names (a primitive
         // gets zero deltas for the names its mesh lacks).
@@ -352,7 +466,7 @@ impl Importer<'_> {
             }
             (0..root.nodes.len()).filter(|&i| !is_child[i]).collect()
         } else {
-            return (0..root.meshes.len()).map(|mesh| Ok(Instance { mesh, world: IDENTITY })).collect();
+            return (0..root.meshes.len()).map(|mesh| Ok(Instance { mesh, world: IDENTITY, weights: None })).collect();
         };
         let mut out = Vec::new();
         // Every node pushed counts (pushes, not pops, so that the stack is bounded too).
@@ -378,7 +492,7 @@ impl Importer<'_> {
                 if m >= root.meshes.len() {
                     return Err(format!("node {ni}: mesh {m} does not exist ({} meshes)", root.meshes.len()));
                 }
-                out.push(Instance { mesh: m, world });
+                out.push(Instance { mesh: m, world, weights: node.weights.clone() });
             }
             visits += node.children.len();
             if visits > MAX_NODE_VISITS {
@@ -861,6 +975,84 @@ mod tests {
         assert_eq!(e, "t.glb: GLB header says 8 bytes, less than the 12-byte header itself");
         let e = crate::mesh::io::gltf_check::check_bytes(&glb, None, Path::new("t.glb")).unwrap_err().to_string();
         assert!(e.contains("less than the 12-byte header"), "{e}");
+    }
+
+    fn check(doc: &Value) -> crate::mesh::io::gltf_check::CheckReport {
+        crate::mesh::io::gltf_check::check_bytes(&serde_json::to_vec(doc).unwrap(), None, Path::new("t.gltf")).unwrap()
+    }
+
+    /// Issue 17: JSON allows integers written as `1.0` or `3e0`; a 1.5 stays an error.
+    #[test]
+    fn gltf_integers_written_as_floats() {
+        let text = r#"{ "asset": { "version": "2.0" }, "meshes": [{ "primitives": [{ "attributes": { "POSITION": 0.0 }, "mode": 4.0 }] }],
+            "accessors": [{ "componentType": 5126.0, "count": 3e0, "type": "VEC3" }] }"#;
+        let m = from_bytes(text.as_bytes(), None, Path::new("t.gltf"), &ImportLimits::default()).unwrap();
+        assert_eq!(m.primitives[0].positions_m.len(), 3);
+        let bad = text.replace("3e0", "3.5");
+        let e = from_bytes(bad.as_bytes(), None, Path::new("t.gltf"), &ImportLimits::default()).unwrap_err().to_string();
+        assert!(e.contains("invalid glTF JSON") && e.contains("line 2"), "{e}");
+    }
+
+    /// Issue 17: a primitive without POSITION is skipped (the spec: not drawn),
+    /// a warning for the checker; a scene of only such primitives is an error.
+    #[test]
+    fn gltf_primitive_without_position_is_skipped() {
+        let doc = json!({ "asset": { "version": "2.0" }, "meshes": [{ "primitives": [{ "attributes": {} }, prim(0, 0, 0)] }], "accessors": [zeros(3)] });
+        assert_eq!(import(&doc).unwrap().primitives.len(), 1);
+        let r = check(&doc);
+        assert!(r.warnings.iter().any(|w| w.contains("has no POSITION and is skipped")), "{r:?}");
+        assert!(!r.errors.iter().any(|e| e.contains("POSITION")), "{r:?}");
+        let doc = json!({ "asset": { "version": "2.0" }, "meshes": [{ "primitives": [{ "attributes": {} }] }] });
+        assert!(import(&doc).unwrap_err().contains("no mesh primitive in the scene has a POSITION"));
+    }
+
+    /// Issue 17: a buffer no mesh accessor reads is not loaded, whatever its URI.
+    #[test]
+    fn gltf_unused_buffers_are_not_loaded() {
+        let doc = json!({ "asset": { "version": "2.0" }, "meshes": [{ "primitives": [prim(0, 0, 0)] }], "accessors": [zeros(3)],
+            "buffers": [{ "byteLength": 4, "uri": "http://example.com/b.bin" }, { "byteLength": 4 }, { "byteLength": 4, "uri": "../../x.bin" }] });
+        import(&doc).unwrap();
+        let mut used = doc.clone();
+        used["bufferViews"] = json!([{ "buffer": 0, "byteLength": 4 }]);
+        used["accessors"][1] = json!({ "bufferView": 0, "componentType": 5126, "count": 1, "type": "SCALAR" });
+        used["meshes"][0]["primitives"][0]["attributes"]["_X"] = json!(1);
+        assert!(import(&used).unwrap_err().contains("is not a relative file path"));
+    }
+
+    /// Issue 17: KHR_mesh_quantization's integer POSITION passes the checker,
+    /// whose min/max are the raw integers (here normalised shorts up to 32767).
+    #[test]
+    fn gltf_check_quantized_positions_raw_min_max() {
+        let bin: Vec<u8> = [0i16, 0, 0, 0, 32767, 0, 0, 0, 0, 32767, 0, 0].iter().flat_map(|v| v.to_le_bytes()).collect();
+        let uri = format!("data:application/octet-stream;base64,{}", crate::mesh::io::base64::encode(&bin));
+        let doc = json!({ "asset": { "version": "2.0" }, "extensionsUsed": ["KHR_mesh_quantization"], "extensionsRequired": ["KHR_mesh_quantization"],
+            "meshes": [{ "primitives": [{ "attributes": { "POSITION": 0 } }] }],
+            "accessors": [{ "bufferView": 0, "componentType": 5122, "normalized": true, "count": 3, "type": "VEC3", "min": [0, 0, 0], "max": [32767, 32767, 0] }],
+            "bufferViews": [{ "buffer": 0, "byteLength": 24, "byteStride": 8 }], "buffers": [{ "byteLength": 24, "uri": uri }] });
+        assert_eq!(import(&doc).unwrap().primitives[0].positions_m[1], [1.0, 0.0, 0.0]);
+        let r = check(&doc);
+        assert!(r.errors.is_empty(), "{:?}", r.errors);
+        let mut plain = doc.clone();
+        plain["extensionsUsed"] = json!([]);
+        plain["extensionsRequired"] = json!([]);
+        assert!(check(&plain).errors.iter().any(|e| e.contains("componentType SHORT")), "{:?}", check(&plain).errors);
+    }
+
+    /// Issue 17: a morph NORMAL without a base NORMAL, and node weights of the
+    /// wrong length, are errors (as the reference validator says).
+    #[test]
+    fn gltf_check_morph_base_and_node_weights() {
+        let p = json!({ "attributes": { "POSITION": 0 }, "targets": [{ "POSITION": 0, "NORMAL": 0 }] });
+        let doc = json!({ "asset": { "version": "2.0" }, "meshes": [{ "primitives": [p], "weights": [0.5] }], "accessors": [zeros(3)],
+            "nodes": [{ "mesh": 0, "weights": [0.25, 1.0] }] });
+        let r = check(&doc);
+        assert!(r.errors.iter().any(|e| e.contains("targets[0].NORMAL: a morph NORMAL without a base NORMAL attribute")), "{:?}", r.errors);
+        assert!(r.errors.iter().any(|e| e.contains("nodes[0]: node weights has 2 values for the 1 morph targets")), "{:?}", r.errors);
+        let mut ok = doc.clone();
+        ok["nodes"][0]["weights"] = json!([0.25]);
+        assert_eq!(import(&ok).unwrap().default_weights, [0.25], "node weights override the mesh's");
+        ok["nodes"][0]["weights"] = Value::Null;
+        assert_eq!(import(&ok).unwrap().default_weights, [0.5]);
     }
 
     #[test]
