@@ -58,7 +58,10 @@ pub fn check_bytes(bytes: &[u8], base_dir: Option<&Path>, path: &Path) -> Result
     let mut bin_len = None;
     let json_bytes: &[u8] = if bytes.starts_with(json::GLB_MAGIC) {
         let glb = json::parse_glb(bytes).map_err(err)?;
-        r.errors.extend(glb.notes.iter().cloned());
+        // Bytes after the declared length are legal (the validator warns, GLB_EXTRA_DATA).
+        for n in &glb.notes {
+            if n.contains("differs from the file size") { r.warnings.push(n.clone()) } else { r.errors.push(n.clone()) }
+        }
         if let Some(pos) = glb.json.iter().rposition(|&c| c == b'}') {
             if glb.json[pos + 1..].iter().any(|&c| c != b' ') {
                 r.errors.push("GLB JSON chunk is padded with something other than spaces".into());
@@ -70,13 +73,23 @@ pub fn check_bytes(bytes: &[u8], base_dir: Option<&Path>, path: &Path) -> Result
         bytes
     };
     let value: Value = serde_json::from_slice(json_bytes).map_err(|e| err(format!("invalid glTF JSON: {e}")))?;
-    let (root, buffers) = crate::mesh::io::gltf::parse_document(bytes, base_dir, path, u64::MAX)?;
+    let (root, buffers, failed) = crate::mesh::io::gltf::parse_document(bytes, base_dir, path, u64::MAX, crate::mesh::io::gltf::BufferUse::Accessors)?;
     if let (Some(b0), Some(n)) = (root.buffers.first(), bin_len) {
         if b0.uri.is_none() && (n as u64) >= b0.byte_length + 4 {
-            r.errors.push(format!("GLB BIN chunk has {n} bytes, more than 3 over buffer 0's byteLength {}", b0.byte_length));
+            // Legal but wasteful (the validator warns, BUFFER_GLB_CHUNK_TOO_BIG).
+            r.warnings.push(format!("GLB BIN chunk has {n} bytes, more than 3 over buffer 0's byteLength {}", b0.byte_length));
         }
     }
-    Checker { root: &root, value: &value, buffers: &buffers, r: &mut r, budget: CHECK_MAX_VALUES }.run();
+    // A buffer that cannot be read is one error; accessors on it are checked structurally only.
+    let mut unreadable = vec![false; root.buffers.len()];
+    for (i, e) in failed {
+        let prefix = format!("{}: ", path.display());
+        let msg = e.strip_prefix(&prefix).unwrap_or(&e).to_string();
+        // A .gltf buffer without a uri has no data to check; the validator does not flag it.
+        if msg.contains("has no uri and there is no GLB BIN chunk") { r.warnings.push(msg) } else { r.errors.push(msg) }
+        unreadable[i] = true;
+    }
+    Checker { root: &root, value: &value, buffers: &buffers, unreadable: &unreadable, r: &mut r, budget: CHECK_MAX_VALUES }.run();
     Ok(r)
 }
 
@@ -91,6 +104,8 @@ struct Checker<'a> {
     root: &'a Root,
     value: &'a Value,
     buffers: &'a [Vec<u8>],
+    /// Buffers that could not be loaded (already reported).
+    unreadable: &'a [bool],
     r: &'a mut CheckReport,
     /// Values left to decode (see [`CHECK_MAX_VALUES`]).
     budget: usize,
@@ -115,13 +130,21 @@ impl Checker<'_> {
     fn decode(&mut self, i: usize, what: &str) -> Option<Result<json::AccessorData, String>> {
         let root = self.root;
         let a = &root.accessors[i];
+        let views = a.buffer_view.into_iter().chain(a.sparse.iter().flat_map(|s| [s.indices.buffer_view, s.values.buffer_view]));
+        let on_unreadable = views.filter_map(|v| root.buffer_views.get(v)).any(|v| self.unreadable.get(v.buffer) == Some(&true));
         let comps = json::type_components(&a.type_).unwrap_or(1) as u64;
         let values = a.count.min(CHECK_MAX_ELEMENTS as u64 + 1).saturating_mul(comps);
         if values > self.budget as u64 {
             self.warn(format!("{what}: {} values past the checker's decoding budget; its values are not checked", values));
             return None;
         }
-        let d = json::read_accessor(root, self.buffers, i, CHECK_MAX_ELEMENTS);
+        // Without a bufferView or sparse values there is no data (all zeros),
+        // and the reference validator does not hold min/max against it.
+        if on_unreadable || (a.buffer_view.is_none() && a.sparse.is_none()) {
+            return None;
+        }
+        // Raw values: min and max hold the stored integers, not normalised ones.
+        let d = json::read_accessor_as(root, self.buffers, i, CHECK_MAX_ELEMENTS, false);
         if let Ok(d) = &d {
             self.budget -= d.values.len();
         }
@@ -154,8 +177,10 @@ impl Checker<'_> {
                 self.error(format!("bufferViews[{i}].byteLength is 0"));
             }
             if let Some(s) = v.byte_stride {
-                if !(4..=252).contains(&s) || s % 4 != 0 {
-                    self.error(format!("bufferViews[{i}].byteStride {s} must be a multiple of 4 in 4..=252"));
+                if !(4..=252).contains(&s) {
+                    self.error(format!("bufferViews[{i}].byteStride {s} is outside 4..=252"));
+                } else if s % 4 != 0 {
+                    self.error(format!("bufferViews[{i}].byteStride {s} is not a multiple of 4"));
                 }
             }
         }
@@ -175,7 +200,8 @@ impl Checker<'_> {
             return;
         };
         let Some(comps) = json::type_components(&a.type_) else {
-            self.error(format!("{what}.type `{}` is not valid", a.type_));
+            // The validator warns (VALUE_NOT_IN_LIST): an unknown type may be a later version's.
+            self.warn(format!("{what}.type `{}` is not valid; not checked", a.type_));
             return;
         };
         if a.count == 0 {
@@ -325,6 +351,11 @@ impl Checker<'_> {
         Some(a.count)
     }
 
+    /// Whether the file uses KHR_mesh_quantization (integer vertex attributes).
+    fn quantized(&self) -> bool {
+        self.root.extensions_used.iter().chain(&self.root.extensions_required).any(|e| e == "KHR_mesh_quantization")
+    }
+
     fn meshes(&mut self) {
         let root = self.root;
         self.r.meshes = root.meshes.len();
@@ -383,10 +414,13 @@ impl Checker<'_> {
             self.error(format!("{what} has {} morph targets, primitive 0 has {n_targets}", p.targets.len()));
         }
         let Some(&pos) = p.attributes.get("POSITION") else {
-            self.error(format!("{what} has no POSITION"));
+            // Legal: such a primitive is not drawn (the importer skips it).
+            self.warn(format!("{what} has no POSITION and is skipped"));
             return;
         };
-        let Some(count) = self.attribute(&format!("{what}.POSITION"), pos, &["VEC3"], &[5126], Use::Vertex) else {
+        let q = self.quantized();
+        let position_types: &[u32] = if q { &[5126, 5120, 5121, 5122, 5123] } else { &[5126] };
+        let Some(count) = self.attribute(&format!("{what}.POSITION"), pos, &["VEC3"], position_types, Use::Vertex) else {
             return;
         };
         self.r.vertices += count as usize;
@@ -399,12 +433,17 @@ impl Checker<'_> {
         }
         match p.indices {
             Some(ii) => self.indices(what, ii, mode, count),
-            None if mode == 4 && count % 3 != 0 => self.error(format!("{what}: {count} vertices without indices is not a multiple of 3")),
+            // The validator warns (MESH_PRIMITIVE_INCOMPATIBLE_MODE); the importer refuses it.
+            None if mode == 4 && count % 3 != 0 => self.warn(format!("{what}: {count} vertices without indices is not a multiple of 3")),
             None => {}
         }
         for (ti, t) in p.targets.iter().enumerate() {
             for (name, &ai) in t {
-                self.target_attribute(&format!("{what}.targets[{ti}].{name}"), name, ai, count);
+                let w = format!("{what}.targets[{ti}].{name}");
+                if !p.attributes.contains_key(name) {
+                    self.error(format!("{w}: a morph {name} without a base {name} attribute"));
+                }
+                self.target_attribute(&w, name, ai, count);
             }
         }
     }
@@ -413,11 +452,15 @@ impl Checker<'_> {
     fn vertex_attribute(&mut self, what: &str, name: &str, ai: usize, count: u64) {
         let root = self.root;
         let w = format!("{what}.{name}");
+        // KHR_mesh_quantization adds normalised (byte, short) normals and tangents, and (byte, short) UVs.
+        let q = self.quantized();
+        let dirs: &[u32] = if q { &[5126, 5120, 5122] } else { &[5126] };
+        let uvs: &[u32] = if q { &[5126, 5120, 5121, 5122, 5123] } else { &[5126, 5121, 5123] };
         let c = match name {
             "POSITION" => return,
-            "NORMAL" => self.attribute(&w, ai, &["VEC3"], &[5126], Use::Vertex),
-            "TANGENT" => self.attribute(&w, ai, &["VEC4"], &[5126], Use::Vertex),
-            n if n.starts_with("TEXCOORD_") => self.attribute(&w, ai, &["VEC2"], &[5126, 5121, 5123], Use::Vertex),
+            "NORMAL" => self.attribute(&w, ai, &["VEC3"], dirs, Use::Vertex),
+            "TANGENT" => self.attribute(&w, ai, &["VEC4"], dirs, Use::Vertex),
+            n if n.starts_with("TEXCOORD_") => self.attribute(&w, ai, &["VEC2"], uvs, Use::Vertex),
             n if n.starts_with("COLOR_") => self.attribute(&w, ai, &["VEC3", "VEC4"], &[5126, 5121, 5123], Use::Vertex),
             n if n.starts_with("JOINTS_") => self.attribute(&w, ai, &["VEC4"], &[5121, 5123], Use::Vertex),
             n if n.starts_with("WEIGHTS_") => self.attribute(&w, ai, &["VEC4"], &[5126, 5121, 5123], Use::Vertex),
@@ -432,7 +475,8 @@ impl Checker<'_> {
                 self.error(format!("{w} has {c} elements, POSITION has {count}"));
             }
             let acc = &root.accessors[ai];
-            if matches!(acc.component_type, 5121 | 5123) && !acc.normalized && (name.starts_with("TEXCOORD_") || name.starts_with("COLOR_")) {
+            let unnormalized_ok = q && name.starts_with("TEXCOORD_");
+            if matches!(acc.component_type, 5121 | 5123) && !acc.normalized && !unnormalized_ok && (name.starts_with("TEXCOORD_") || name.starts_with("COLOR_")) {
                 self.error(format!("{w}: integer {} must be normalized", name));
             }
         }
@@ -442,7 +486,7 @@ impl Checker<'_> {
     fn indices(&mut self, what: &str, ii: usize, mode: u32, count: u64) {
         let Some(c) = self.attribute(&format!("{what}.indices"), ii, &["SCALAR"], &[5121, 5123, 5125], Use::Index) else { return };
         if mode == 4 && c % 3 != 0 {
-            self.error(format!("{what}.indices: {c} is not a multiple of 3 for triangles"));
+            self.warn(format!("{what}.indices: {c} is not a multiple of 3 for triangles"));
         }
         let ct = self.root.accessors[ii].component_type;
         if let Some(Ok(d)) = self.decode(ii, &format!("{what}.indices")) {
@@ -485,6 +529,12 @@ impl Checker<'_> {
             if let Some(m) = node.mesh {
                 if m >= root.meshes.len() {
                     self.error(format!("nodes[{i}].mesh {m} does not exist"));
+                }
+            }
+            if let (Some(w), Some(mesh)) = (&node.weights, node.mesh.and_then(|m| root.meshes.get(m))) {
+                let targets = mesh.primitives.first().map_or(0, |p| p.targets.len());
+                if w.len() != targets {
+                    self.error(format!("nodes[{i}]: node weights has {} values for the {targets} morph targets of its mesh", w.len()));
                 }
             }
             if node.matrix.is_some() && (node.translation.is_some() || node.rotation.is_some() || node.scale.is_some()) {
