@@ -180,7 +180,7 @@ fn import(a: ImportArgs) -> anyhow::Result<ExitCode> {
 fn preview_cmd(a: PreviewArgs) -> anyhow::Result<ExitCode> {
     super::refuse_overwrite(&a.out, a.force)?;
     let mesh = gltf::load(&a.mesh)?;
-    let weights = mesh.weights_from_pairs(&a.morphs).with_context(|| a.mesh.display().to_string())?;
+    let weights = preview_weights(&mesh, &a.morphs).with_context(|| a.mesh.display().to_string())?;
     let posed = mesh.apply_morph_weights(&weights)?;
     let (mut target, mut distance) = if a.face { face_framing(&mesh) } else { (None, None) };
     if let Some(t) = &a.target {
@@ -210,6 +210,19 @@ fn preview_cmd(a: PreviewArgs) -> anyhow::Result<ExitCode> {
     image.write_png(&a.out)?;
     eprintln!("{}: {}x{} ({} view{})", a.out.display(), image.width, image.height, views.len(), if views.len() == 1 { "" } else { "s" });
     Ok(ExitCode::SUCCESS)
+}
+
+/// The mesh's default weights (glTF `mesh.weights`), with the `--morph` pairs set over them.
+fn preview_weights(mesh: &CpuMesh, pairs: &[(String, f32)]) -> Result<Vec<f32>, talkface::mesh::MeshError> {
+    let given = mesh.weights_from_pairs(pairs)?;
+    let mut w = mesh.default_weights.clone();
+    w.resize(given.len(), 0.0);
+    for (name, _) in pairs {
+        if let Some(i) = mesh.target_index(name) {
+            w[i] = given[i];
+        }
+    }
+    Ok(w)
 }
 
 /// Target and distance that frame the front of the head (the upper 60% of the
