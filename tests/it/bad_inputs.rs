@@ -620,3 +620,53 @@ fn missing_files() {
         assert_eq!(l.matches(&reason).count(), 1, "the reason `{reason}` is not there exactly once: {l}");
     }
 }
+
+/// Issue 17: an external buffer URI that leaves the glTF's own folder (`..`,
+/// percent-encoded `..`, an absolute path, a symlink out of it) is refused
+/// with one line naming the file and the URI; the same data under the folder imports.
+#[test]
+fn gltf_uri_outside_folder() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let (json, bin) = glb_parts(&good_glb());
+    let secret = write(d, "secret.bin", &bin);
+    let inner = d.join("inner");
+    let with_uri = |name: &str, uri: &str| {
+        let mut j = json.clone();
+        j["buffers"][0]["uri"] = uri.into();
+        write(&inner, name, serde_json::to_vec(&j).unwrap())
+    };
+    write(&inner, "inside.bin", &bin);
+    std::fs::create_dir_all(inner.join("sub")).unwrap();
+    gltf::load(&with_uri("inside.gltf", "inside.bin")).unwrap();
+    gltf::load(&with_uri("dot_dot_inside.gltf", "./sub/../inside.bin")).unwrap();
+    #[cfg(unix)]
+    std::os::unix::fs::symlink(&secret, inner.join("link.bin")).unwrap();
+    let mut cases = vec![
+        ("dot_dot.gltf", "../secret.bin"),
+        ("percent.gltf", "%2E%2E/secret.bin"),
+        ("etc_passwd.gltf", "../../../../../../../../etc/passwd"),
+        ("deep.gltf", "a/../../secret.bin"),
+    ];
+    if cfg!(unix) {
+        cases.push(("symlink.gltf", "link.bin"));
+    }
+    for (name, uri) in cases {
+        let p = with_uri(name, uri);
+        let e = gltf::load(&p).unwrap_err();
+        let l = check(name, &e, matches!(e, MeshError::Gltf { .. }), &p, &os(&["mesh", "info", s(&p)]));
+        assert!(l.contains(&format!("uri `{uri}` resolves outside the glTF file's folder")), "{name}: {l}");
+        let out = d.join(format!("{name}.glb"));
+        let (code, _, stderr) = common::run_talkface(&os(&["mesh", "import", "--gltf", s(&p), "--out", s(&out)]));
+        assert_eq!(code, 2, "{name}: mesh import: {stderr}");
+        assert!(stderr.trim().lines().count() == 1 && stderr.contains(s(&p)) && stderr.contains(uri), "{name}: {stderr}");
+        assert!(!out.exists(), "{name}: mesh import wrote {}", out.display());
+        let png = d.join(format!("{name}.png"));
+        let (code, _, stderr) = common::run_talkface(&os(&["render", "--mesh", s(&p), "--out", s(&png)]));
+        assert_eq!(code, 2, "{name}: render: {stderr}");
+        assert!(stderr.trim().lines().count() == 1 && stderr.contains(s(&p)) && stderr.contains(uri), "{name}: {stderr}");
+    }
+    let p = with_uri("absolute.gltf", s(&secret));
+    let e = gltf::load(&p).unwrap_err().to_string();
+    assert!(e.contains(s(&p)) && e.contains("is not a relative file path"), "{e}");
+}

@@ -22,6 +22,7 @@ mod estimators;
 mod features_reference;
 mod figure;
 mod folds;
+mod gltf_suite;
 mod layering;
 mod mesh;
 mod mfcc_reference;
