@@ -199,3 +199,43 @@ fn validator_suite() {
     );
     assert!(problems.is_empty(), "{} problems:\n{}", problems.len(), problems.join("\n"));
 }
+
+/// Issue 17: `mesh preview` poses the mesh with its default weights
+/// (`mesh.weights`); `--morph NAME=0` sets one back. Before, the default
+/// weights were ignored, so the first two images were the same.
+#[test]
+fn preview_uses_default_weights() {
+    use talkface::mesh::{CpuMesh, MorphTarget, Primitive};
+    let dir = tempfile::tempdir().unwrap();
+    let quad = |w: f32| CpuMesh {
+        name: "quad".into(),
+        primitives: vec![Primitive {
+            name: "skin".into(),
+            positions_m: vec![[-0.1, -0.1, 0.0], [0.1, -0.1, 0.0], [0.1, 0.1, 0.0], [-0.1, 0.1, 0.0]],
+            normals: vec![[0.0, 0.0, 1.0]; 4],
+            indices: vec![0, 1, 2, 0, 2, 3],
+            targets: vec![MorphTarget { position_deltas_m: vec![[0.0; 3], [0.0; 3], [0.1, 0.1, 0.0], [0.0; 3]], normal_deltas: None }],
+            ..Default::default()
+        }],
+        target_names: vec!["pull".into()],
+        default_weights: vec![w],
+        ..Default::default()
+    };
+    let png = |w: f32, morph: Option<&str>| {
+        let glb = dir.path().join(format!("w{w}.glb"));
+        if !glb.exists() {
+            gltf::write_glb(&quad(w), &glb, &gltf::ExportOptions::default()).unwrap();
+        }
+        let out = dir.path().join(format!("w{w}_{}.png", morph.is_some()));
+        let mut args = vec!["mesh", "preview", glb.to_str().unwrap(), "--out", out.to_str().unwrap(), "--width", "64", "--height", "64"];
+        if let Some(m) = morph {
+            args.extend(["--morph", m]);
+        }
+        let (code, _, stderr) = common::run_talkface(&args.iter().map(std::ffi::OsStr::new).collect::<Vec<_>>());
+        assert_eq!(code, 0, "{stderr}");
+        std::fs::read(out).unwrap()
+    };
+    let rest = png(0.0, None);
+    assert_ne!(png(1.0, None), rest, "the default weight 1 must pull the corner out");
+    assert_eq!(png(1.0, Some("pull=0")), rest, "--morph pull=0 sets the default weight back");
+}
