@@ -23,6 +23,7 @@ mod export;
 mod features_reference;
 mod figure;
 mod folds;
+mod gltf_suite;
 mod layering;
 mod mesh;
 mod mfcc_reference;
