@@ -10,7 +10,7 @@ use clap::Args;
 use nalgebra::DMatrix;
 
 use talkface::animate::{Animator, DeformMode, Pose};
-use talkface::corpus::{tracks, Track};
+use talkface::corpus::Track;
 use talkface::features::FrameTimes;
 use talkface::animate::rig::{MarkerLayout, RigOptions, RigState};
 use talkface::mesh::CpuMesh;
@@ -111,21 +111,7 @@ pub(super) fn select_columns(track: &Track, columns: &[String]) -> anyhow::Resul
     Ok(Track::from_columns(track.path.clone(), track.times_s.clone(), columns.to_vec(), data))
 }
 
-/// The corpus of a `<corpus>/tracks/<id>.csv` path, from its manifest alone
-/// (`None` when there is none or it does not parse).
-fn corpus_of_tracks(tracks: &Path) -> Option<talkface::corpus::Corpus> {
-    let dir = tracks.parent().filter(|d| d.file_name().is_some_and(|n| n == "tracks"))?.parent()?;
-    let text = std::fs::read_to_string(dir.join("corpus.toml")).ok()?;
-    talkface::corpus::Corpus::from_manifest_str(&text, dir).ok()
-}
-
-fn load_tracks(path: &Path) -> anyhow::Result<Track> {
-    if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("c3d")) {
-        Ok(talkface::corpus::c3d::read_c3d(path)?.0)
-    } else {
-        Ok(tracks::read_csv(path)?)
-    }
-}
+use super::inputs::{corpus_of_tracks, load_tracks};
 
 /// The frontal framing turned to the profile from the speaker's left
 /// (+X), aimed at the mouth, for the cut-away view.
@@ -219,20 +205,10 @@ fn print_rig_notes(animator: &Animator) {
     }
 }
 
-/// The face mesh and its marker sites: --mesh (with --landmarks or the file
-/// beside it), else the built-in face (its own landmarks unless --landmarks).
+/// The face mesh and its marker sites (see [`super::inputs::load_face`]).
 fn load_face(args: &RenderArgs) -> anyhow::Result<(CpuMesh, Option<talkface::mesh::io::landmarks::Landmarks>)> {
-    Ok(match &args.mesh {
-        Some(p) => default_face::load_mesh(p, args.landmarks.as_deref())?,
-        None => {
-            let (m, l) = default_face::load()?;
-            let l = match &args.landmarks {
-                Some(p) => talkface::mesh::io::landmarks::Landmarks::load(p)?,
-                None => l,
-            };
-            (m, Some(l))
-        }
-    })
+    let (mesh, landmarks, _) = super::inputs::load_face(args.mesh.as_deref(), args.landmarks.as_deref())?;
+    Ok((mesh, landmarks))
 }
 
 /// The marker layout and its neutral pose: the model's columns and mean

@@ -293,6 +293,7 @@ fn bad_exports_are_one_line() {
         (vec!["--model", s(&model), "--audio", s(&audio), "--format", "c3d", "--out", s(&existing)], "already exists"),
         (vec!["--audio", s(&audio), "--format", "c3d", "--out", s(&out)], "--audio needs --model"),
         (vec!["--model", s(&model), "--audio", s(&audio), "--estimator", "tcn", "--format", "c3d", "--out", s(&out)], "no such estimator"),
+        (vec!["--model", s(&model), "--audio", s(&audio), "--format", "mp4", "--out", s(&out)], "writes an .mp4 file"),
     ];
     for (args, want) in cases {
         let (code, _, err) = export(&args);

@@ -47,7 +47,8 @@ impl WeightTrack {
 pub fn load_weight_animations(path: &Path) -> Result<Vec<WeightTrack>, MeshError> {
     let err = |msg: String| MeshError::Gltf { path: path.to_path_buf(), msg };
     let bytes = super::read_limited(path, super::ImportLimits::default().max_file_bytes)?;
-    let (root, buffers) = super::parse_document(&bytes, path.parent(), path, super::ImportLimits::default().max_file_bytes)?;
+    let (root, buffers, _) =
+        super::parse_document(&bytes, path.parent(), path, super::ImportLimits::default().max_file_bytes, super::BufferUse::Accessors)?;
     let json_bytes = if bytes.starts_with(json::GLB_MAGIC) { json::parse_glb(&bytes).map_err(err)?.json } else { &bytes[..] };
     let doc: Value = serde_json::from_slice(json_bytes.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(json_bytes))
         .map_err(|e| err(format!("invalid glTF JSON: {e}")))?;
