@@ -7,10 +7,8 @@ use std::collections::BTreeMap;
 use std::process::ExitCode;
 
 use anyhow::Context;
-use nalgebra::DMatrix;
 
 use talkface::corpus::{Corpus, Track};
-use talkface::features::FrameTimes;
 use talkface::animate::blendshapes::BlendPoser;
 use talkface::corpus::blendshapes::is_weight_units;
 use talkface::mesh::CpuMesh;
@@ -18,7 +16,7 @@ use talkface::synth::default_face;
 use talkface::model::FaceModel;
 use talkface::render::{Camera, MeshPose, Pane, Renderer, Scene};
 
-use super::render_cmd::{frame_times, select_columns, to_track, FrameClock, Frames, Layout, RenderArgs};
+use super::render_cmd::{frame_times, sources_and_timeline, FrameClock, Frames, Layout, RenderArgs};
 
 /// True when the face should be posed by weights: the model's units are
 /// weights, or (without a model) the corpus's are, or (without a corpus
@@ -52,20 +50,9 @@ pub(crate) fn run(
     for note in poser.map.notes() {
         eprintln!("talkface: note: {note}");
     }
-    let mut sources: Vec<(&str, Track)> = Vec::new();
-    if let Some(t) = measured {
-        sources.push(("measured", select_columns(t, &columns)?));
-    }
-    let mut timeline: Vec<f64> = measured.map(|t| t.times_s.clone()).unwrap_or_default();
-    if let (Some(m), Some(audio)) = (model, &args.audio) {
-        let f = talkface::features::features_of_wav(audio, 0, &m.meta.features, &FrameTimes::Fixed)?;
-        let inputs = DMatrix::from_row_slice(f.frames(), f.dims(), &f.data);
-        for est in m.estimators() {
-            let x = talkface::pipeline::estimate(m, &inputs, est)?;
-            sources.push((est.name(), to_track(audio, &f.times_s, &columns, &x)));
-        }
-        timeline = f.times_s.clone();
-    }
+    // The same sources as `render`'s (measured, then each estimator).
+    let (sources, timeline) = sources_and_timeline(args, model, measured, &columns)?;
+    let sources: Vec<(&str, Track)> = sources.into_iter().map(|s| (s.name, s.track)).collect();
     let times = frame_times(args, &timeline)?;
     let resampled: Vec<Track> = sources.iter().map(|(_, t)| t.resample_at(&times)).collect();
     let renderer = Renderer::headless(4)?;

@@ -85,9 +85,9 @@ pub struct RenderArgs {
 }
 
 /// One source of face vectors on its own timeline.
-struct Source {
-    name: &'static str,
-    track: Track,
+pub(super) struct Source {
+    pub name: &'static str,
+    pub track: Track,
 }
 
 pub(super) fn to_track(path: &Path, times: &[f64], columns: &[String], x: &DMatrix<f64>) -> Track {
@@ -237,7 +237,7 @@ fn marker_layout(
 /// The measured track and each of the model's estimates for --audio, in
 /// `columns`, and the timeline to pick frames from (the model's frames when
 /// there are estimates, else the track's).
-fn sources_and_timeline(
+pub(super) fn sources_and_timeline(
     args: &RenderArgs,
     model: Option<&FaceModel>,
     measured: Option<&Track>,
