@@ -192,7 +192,19 @@ pub struct TalkfaceApp {
 impl TalkfaceApp {
     pub fn new(cc: &eframe::CreationContext<'_>, options: ViewerOptions) -> Self {
         let state: State = cc.storage.and_then(|s| eframe::get_value(s, eframe::APP_KEY)).unwrap_or_default();
-        let render_state = cc.wgpu_render_state.clone();
+        Self::with_parts(&cc.egui_ctx, state, cc.wgpu_render_state.clone(), options)
+    }
+
+    /// The app from its parts, without eframe's creation context: what
+    /// [`Self::new`] does once it has read the saved state. Test harnesses
+    /// that drive [`Self::frame_ui`] themselves build it this way (the
+    /// integration tests do not link eframe's accessibility bridge).
+    pub fn with_parts(
+        ctx: &egui::Context,
+        state: State,
+        render_state: Option<egui_wgpu::RenderState>,
+        options: ViewerOptions,
+    ) -> Self {
         let (mesh, landmarks) = default_face::load().expect("the built-in face is valid");
         let face = FaceView::new(render_state.clone(), mesh, Some(landmarks), default_face::NAME);
         let playback = if options.muted { Playback::muted("muted (--muted)") } else { Playback::open() };
@@ -221,7 +233,7 @@ impl TalkfaceApp {
         // eframe restores the saved window geometry whatever the builder
         // says: a size asked for on the command line is set once more here.
         if let Some([w, h]) = options.window_size {
-            cc.egui_ctx.send_viewport_cmd(egui::ViewportCommand::InnerSize(egui::vec2(w, h)));
+            ctx.send_viewport_cmd(egui::ViewportCommand::InnerSize(egui::vec2(w, h)));
         }
         if let Some(reason) = &app.playback.muted_reason {
             app.status = reason.clone();
@@ -807,6 +819,18 @@ impl TalkfaceApp {
 
 impl eframe::App for TalkfaceApp {
     fn ui(&mut self, ui: &mut egui::Ui, _frame: &mut eframe::Frame) {
+        self.frame_ui(ui);
+    }
+
+    fn save(&mut self, storage: &mut dyn eframe::Storage) {
+        eframe::set_value(storage, eframe::APP_KEY, &self.state);
+    }
+}
+
+impl TalkfaceApp {
+    /// One frame of the whole app in `ui`, the root `Ui` of the pass
+    /// (eframe's, or a harness's full-screen one).
+    pub fn frame_ui(&mut self, ui: &mut egui::Ui) {
         let ctx = ui.ctx().clone();
         self.handle_keys(&ctx);
         self.handle_drops(&ctx);
@@ -837,10 +861,6 @@ impl eframe::App for TalkfaceApp {
         if self.clock.playing {
             ctx.request_repaint();
         }
-    }
-
-    fn save(&mut self, storage: &mut dyn eframe::Storage) {
-        eframe::set_value(storage, eframe::APP_KEY, &self.state);
     }
 }
 

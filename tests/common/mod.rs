@@ -221,6 +221,9 @@ pub fn site_landmark(lm: &talkface::mesh::io::landmarks::Landmarks, s: talkface:
 /// in CI). Without one the test prints that it skipped, unless
 /// `TALKFACE_REQUIRE_RENDER=1` (set by `.ci/run`), where it fails.
 #[cfg(feature = "viewer")]
+#[cfg(feature = "viewer")]
+pub mod viewer;
+
 pub fn gpu_available(samples: u32) -> bool {
     match talkface::render::Renderer::headless(samples) {
         Ok(_) => true,

@@ -353,10 +353,7 @@ fn the_viewer_poses_a_blendshape_corpus_by_weights() {
         muted: true,
         ..Default::default()
     };
-    let mut h = egui_kittest::Harness::builder()
-        .with_size(egui::vec2(1280.0, 800.0))
-        .wgpu()
-        .build_eframe(move |cc| talkface::ui::TalkfaceApp::new(cc, options));
+    let mut h = common::viewer::app_harness(options, true);
     h.state_mut().clock_mut().freeze(std::time::Instant::now());
     h.run();
     assert!(h.state().errors().is_empty(), "{:?}", h.state().errors());

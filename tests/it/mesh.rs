@@ -553,10 +553,15 @@ fn procedural_head_is_deterministic_and_matches_the_committed_assets() {
     let (code, _, err) = common::run_talkface(&["mesh".as_ref(), "procedural".as_ref(), "--out".as_ref(), out.as_os_str()]);
     assert_eq!(code, 0, "{err}");
     let generated = std::fs::read(&out).unwrap();
-    // Same bytes in this process as in the CLI's, and as committed.
-    assert_eq!(procedural::glb_bytes().unwrap(), generated, "generation is not deterministic");
+    // The committed bytes came from an earlier process, so this also checks
+    // that generation is deterministic (it once ran a second time in this
+    // process as well: 7 s of CI for nothing the comparison misses).
     let committed = std::fs::read(assets.join("default_face.glb")).expect("assets/default_face.glb");
-    assert!(committed == generated, "assets/default_face.glb differs from `talkface mesh procedural` output: regenerate it");
+    assert!(
+        committed == generated,
+        "assets/default_face.glb differs from `talkface mesh procedural` output: regenerate it \
+         (or generation is not deterministic: run it twice and compare)"
+    );
     let lm_generated = std::fs::read_to_string(dir.path().join("default_face.landmarks.toml")).unwrap();
     let lm_committed = std::fs::read_to_string(assets.join("default_face.landmarks.toml")).unwrap();
     assert_eq!(lm_generated, lm_committed, "assets/default_face.landmarks.toml differs: regenerate it");

@@ -15,13 +15,13 @@ use talkface::corpus::{Corpus, HoldOut};
 use talkface::model::{Quiet, TrainParams};
 use talkface::synth::{self, SynthParams};
 use talkface::ui::state::FaceLayout;
-use talkface::ui::{TalkfaceApp, ViewerOptions};
+use talkface::ui::ViewerOptions;
 
 fn setup(dir: &Path) -> (PathBuf, PathBuf) {
     common::synth_corpus_and_model(dir, "spk1.tfmodel")
 }
 
-fn harness<'a>(corpus: &Path, model: &Path) -> Harness<'a, TalkfaceApp> {
+fn harness<'a>(corpus: &Path, model: &Path) -> Harness<'a, common::viewer::AppUnderTest> {
     let options = ViewerOptions {
         corpus: Some(corpus.to_owned()),
         utterance: Some("spk1_s01_t3".into()),
@@ -29,10 +29,7 @@ fn harness<'a>(corpus: &Path, model: &Path) -> Harness<'a, TalkfaceApp> {
         muted: true,
         ..Default::default()
     };
-    let mut h = Harness::builder()
-        .with_size(egui::vec2(1280.0, 800.0))
-        .wgpu()
-        .build_eframe(move |cc| TalkfaceApp::new(cc, options));
+    let mut h = common::viewer::app_harness(options, true);
     h.state_mut().clock_mut().freeze(Instant::now());
     h.run();
     h
@@ -194,7 +191,7 @@ fn a_face_view_that_cannot_draw_says_why_and_the_rest_works() {
         muted: true,
         ..Default::default()
     };
-    let mut h = Harness::builder().with_size(egui::vec2(1280.0, 800.0)).build_eframe(move |cc| TalkfaceApp::new(cc, options));
+    let mut h = common::viewer::app_harness(options, false);
     h.state_mut().clock_mut().freeze(Instant::now());
     h.run();
     assert!(h.query_by_label_contains("face view: no GPU").is_some(), "the face pane does not say why it is empty");
@@ -225,7 +222,7 @@ fn a_real_corpus_without_a_model_is_placed_with_its_orientation() {
         muted: true,
         ..Default::default()
     };
-    let mut h = Harness::builder().with_size(egui::vec2(1280.0, 800.0)).wgpu().build_eframe(move |cc| TalkfaceApp::new(cc, options));
+    let mut h = common::viewer::app_harness(options, true);
     h.state_mut().clock_mut().freeze(Instant::now());
     h.run();
     assert!(h.state().errors().is_empty(), "{:?}", h.state().errors());

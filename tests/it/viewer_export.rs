@@ -7,11 +7,10 @@ use crate::common;
 
 use std::time::Duration;
 
-use egui_kittest::Harness;
 use egui_kittest::kittest::Queryable;
 use talkface::export::job::Format;
 use talkface::mesh::io::gltf;
-use talkface::ui::{TalkfaceApp, ViewerOptions};
+use talkface::ui::ViewerOptions;
 
 #[test]
 fn file_menu_exports_the_shown_motion() {
@@ -19,7 +18,7 @@ fn file_menu_exports_the_shown_motion() {
     let (c, m) = common::synth_corpus_and_model(dir.path(), "spk1.tfmodel");
     let options =
         ViewerOptions { corpus: Some(c), utterance: Some("spk1_s01_t3".into()), models: vec![m], muted: true, ..Default::default() };
-    let mut h = Harness::builder().with_size(egui::vec2(1280.0, 800.0)).build_eframe(move |cc| TalkfaceApp::new(cc, options));
+    let mut h = common::viewer::app_harness(options, false);
     h.run();
     assert!(h.state().errors().is_empty(), "{:?}", h.state().errors());
     h.get_by_label("File").click();

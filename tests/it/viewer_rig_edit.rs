@@ -18,7 +18,7 @@ use talkface::animate::rig::file::{self as rig_file, RigFile};
 use talkface::render::Camera;
 use talkface::synth::{self, SynthParams};
 use talkface::ui::state::State;
-use talkface::ui::{TalkfaceApp, ViewerOptions};
+use talkface::ui::ViewerOptions;
 
 /// A one-speaker synthetic corpus (no model: the measured face alone).
 fn corpus(dir: &Path) -> PathBuf {
@@ -28,15 +28,15 @@ fn corpus(dir: &Path) -> PathBuf {
     c
 }
 
-fn harness<'a>(corpus: &Path) -> Harness<'a, TalkfaceApp> {
+fn harness<'a>(corpus: &Path) -> Harness<'a, common::viewer::AppUnderTest> {
     let options = ViewerOptions { corpus: Some(corpus.to_owned()), utterance: Some("spk1_s01_t2".into()), muted: true, ..Default::default() };
-    let mut h = Harness::builder().with_size(egui::vec2(1280.0, 800.0)).wgpu().build_eframe(move |cc| TalkfaceApp::new(cc, options));
+    let mut h = common::viewer::app_harness(options, true);
     h.state_mut().clock_mut().freeze(Instant::now());
     h.run();
     h
 }
 
-fn menu_toggle(h: &mut Harness<'_, TalkfaceApp>, item: &str) {
+fn menu_toggle(h: &mut Harness<'_, common::viewer::AppUnderTest>, item: &str) {
     h.get_by_label("View").click();
     h.run();
     h.get_by_label(item).click();
@@ -91,7 +91,7 @@ fn labels_toggle_from_the_view_menu() {
 }
 
 /// Presses at `from`, moves in steps to `to`, releases there.
-fn drag(h: &mut Harness<'_, TalkfaceApp>, from: egui::Pos2, to: egui::Pos2) {
+fn drag(h: &mut Harness<'_, common::viewer::AppUnderTest>, from: egui::Pos2, to: egui::Pos2) {
     h.hover_at(from);
     h.run();
     h.drag_at(from);

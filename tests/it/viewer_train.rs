@@ -197,17 +197,18 @@ mod viewer {
     use talkface::corpus::Corpus;
     use talkface::model::Estimator;
     use talkface::ui::train_panel::{TrainEvent, TrainPanel};
-    use talkface::ui::{TalkfaceApp, ViewerOptions};
+    use talkface::ui::ViewerOptions;
 
     use super::{files_under, synth_corpus};
+    use crate::common;
 
     const TRAIN: &str = "Train the paper's models (neural + linear)";
 
     /// The whole viewer on `corpus`, no model given, muted; without wgpu
     /// (the face pane says so), so these run on any machine.
-    fn app<'a>(corpus: &Path) -> Harness<'a, TalkfaceApp> {
+    fn app<'a>(corpus: &Path) -> Harness<'a, common::viewer::AppUnderTest> {
         let options = ViewerOptions { corpus: Some(corpus.to_owned()), muted: true, ..Default::default() };
-        let mut h = Harness::builder().with_size(egui::vec2(1280.0, 800.0)).build_eframe(move |cc| TalkfaceApp::new(cc, options));
+        let mut h = common::viewer::app_harness(options, false);
         h.state_mut().clock_mut().freeze(Instant::now());
         h.run();
         h
