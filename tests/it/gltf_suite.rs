@@ -4,9 +4,12 @@
 //!
 //! Asserted: no file panics; every file the validator finds no error in that
 //! holds a triangle mesh imports, or is refused for a reason listed in
-//! [`REFUSED`]; and every checker error that claims a validator rule (mapped
-//! by [`validator_code`]) is one the validator reports for the same file,
-//! while on a file without validator errors the checker finds none at all.
+//! [`REFUSED`]; every checker error that claims a validator rule (mapped
+//! by [`validator_codes`]) is one the validator reports for the same file,
+//! while on a file without validator errors the checker finds none at all;
+//! and, the converse, every error the validator reports under a rule the
+//! checker claims (outside the parts talkface does not read, [`unclaimed`])
+//! the checker reports too, but for those listed in [`MISSED`].
 
 use crate::common;
 
@@ -35,8 +38,10 @@ const REFUSED: &[(&str, &str, &str)] = &[
 /// code are structural findings with no one-to-one validator rule.
 const CODES: &[(&str, &str)] = &[
     ("below min", "ACCESSOR_ELEMENT_OUT_OF_MIN_BOUND"),
+    ("min must be the smallest value", "ACCESSOR_MIN_MISMATCH"),
     ("but the smallest value is", "ACCESSOR_MIN_MISMATCH"),
     ("above max", "ACCESSOR_ELEMENT_OUT_OF_MAX_BOUND"),
+    ("max must be the largest value", "ACCESSOR_MAX_MISMATCH"),
     ("but the largest value is", "ACCESSOR_MAX_MISMATCH"),
     ("is not finite", "ACCESSOR_INVALID_FLOAT"),
     ("must have min and max", "MESH_PRIMITIVE_POSITION_ACCESSOR_WITHOUT_BOUNDS"),
@@ -57,6 +62,7 @@ const CODES: &[(&str, &str)] = &[
     ("lie outside buffer", "BUFFER_VIEW_TOO_LONG"),
     ("elements end at byte", "ACCESSOR_TOO_LONG"),
     ("is outside 4..=252", "VALUE_NOT_IN_RANGE"),
+    ("].byteLength is 0", "VALUE_NOT_IN_RANGE"),
     ("].byteStride", "VALUE_MULTIPLE_OF"),
     ("is not a multiple of the component size", "ACCESSOR_OFFSET_ALIGNMENT"),
     ("elements are not aligned to 4 bytes", "MESH_PRIMITIVE_ACCESSOR_UNALIGNED"),
@@ -71,8 +77,25 @@ const DIFFERENT: &[(&str, &str, &str)] = &[
     ("base/data/accessor_data/get_elements_matrix.gltf", "ACCESSOR_TOO_LONG", "matrix padding of the last element"),
 ];
 
-fn validator_code(msg: &str) -> Option<&'static str> {
-    CODES.iter().find(|(pat, _)| msg.contains(pat)).map(|&(_, code)| code)
+/// Validator errors of a claimed rule that the checker does not report on
+/// purpose: (file, code, reason).
+const MISSED: &[(&str, &str, &str)] = &[];
+
+/// The validator codes a checker error claims (none for a structural finding).
+fn validator_codes(msg: &str) -> Vec<&'static str> {
+    CODES.iter().filter(|(pat, _)| msg.contains(pat)).map(|&(_, code)| code).collect()
+}
+
+/// Where the checker claims no rule at all: the parts of a glTF talkface
+/// does not read (materials, textures, images, samplers, skins, cameras and
+/// extensions), by the validator's JSON pointer. A code such as
+/// UNRESOLVED_REFERENCE is claimed everywhere else.
+fn unclaimed(pointer: &str) -> bool {
+    const PARTS: &[&str] = &["/materials", "/textures", "/images", "/samplers", "/skins", "/cameras", "/extensions"];
+    PARTS.iter().any(|p| pointer.starts_with(p))
+        || pointer.contains("/extensions/")
+        || pointer.ends_with("/camera")
+        || pointer.ends_with("/skin")
 }
 
 fn suite_dir() -> Option<PathBuf> {
@@ -100,15 +123,19 @@ fn files(dir: &Path, out: &mut Vec<PathBuf>) {
     }
 }
 
-/// The validator's report: its error count and every code with its severity.
-fn report(file: &Path) -> (u64, Vec<(String, u64)>) {
+/// The validator's report: its error count and every message's code,
+/// severity (0 = error) and JSON pointer.
+fn report(file: &Path) -> (u64, Vec<(String, u64, String)>) {
     let name = format!("{}.report.json", file.file_name().unwrap().to_string_lossy());
     let r: Value = serde_json::from_slice(&std::fs::read(file.with_file_name(name)).unwrap()).unwrap();
     let codes = r["issues"]["messages"]
         .as_array()
         .unwrap()
         .iter()
-        .map(|m| (m["code"].as_str().unwrap().to_string(), m["severity"].as_u64().unwrap()))
+        .map(|m| {
+            let pointer = m["pointer"].as_str().unwrap_or("").to_string();
+            (m["code"].as_str().unwrap().to_string(), m["severity"].as_u64().unwrap(), pointer)
+        })
         .collect();
     (r["issues"]["numErrors"].as_u64().unwrap(), codes)
 }
@@ -132,7 +159,7 @@ struct Outcome {
     mesh: bool,
     import: Result<(), String>,
     check: Result<Vec<String>, String>,
-    codes: Vec<(String, u64)>,
+    codes: Vec<(String, u64, String)>,
 }
 
 fn run_file(dir: &Path, file: &Path) -> Result<Outcome, String> {
@@ -150,16 +177,40 @@ fn disagreements(o: &Outcome) -> Vec<String> {
     let Ok(errors) = &o.check else { return vec![] };
     let mut out = Vec::new();
     for e in errors {
-        let code = validator_code(e);
-        if DIFFERENT.iter().any(|&(f, c, _)| f == o.name && Some(c) == code) {
-            continue;
+        let codes = validator_codes(e);
+        if codes.is_empty() && o.valid {
+            out.push(format!("{}: checker error `{e}` on a file the validator finds valid", o.name));
         }
-        match code {
-            Some(c) if !o.codes.iter().any(|(k, _)| k == c) => out.push(format!("{}: checker says {c} (`{e}`), the validator does not", o.name)),
-            None if o.valid => out.push(format!("{}: checker error `{e}` on a file the validator finds valid", o.name)),
-            _ => {}
+        for c in codes {
+            let different = DIFFERENT.iter().any(|&(f, d, _)| f == o.name && d == c);
+            if !different && !o.codes.iter().any(|(k, _, _)| k == c) {
+                out.push(format!("{}: checker says {c} (`{e}`), the validator does not", o.name));
+            }
         }
     }
+    out
+}
+
+/// The converse: validator errors (severity 0) of a rule the checker claims
+/// that the checker does not report for the same file.
+fn misses(o: &Outcome) -> Vec<String> {
+    let found: Vec<&str> = match &o.check {
+        Ok(errors) => errors.iter().flat_map(|e| validator_codes(e)).collect(),
+        Err(_) => return vec![],
+    };
+    let mut out = Vec::new();
+    for (code, severity, pointer) in &o.codes {
+        let claimed = CODES.iter().any(|&(_, c)| c == code) && !unclaimed(pointer);
+        if *severity != 0 || !claimed || found.contains(&code.as_str()) {
+            continue;
+        }
+        if MISSED.iter().any(|&(f, c, _)| f == o.name && c == code) {
+            continue;
+        }
+        out.push(format!("{}: the validator reports {code}, the checker does not", o.name));
+    }
+    out.sort();
+    out.dedup();
     out
 }
 
@@ -190,6 +241,7 @@ fn validator_suite() {
             (Err(_), false) => *refused.entry("no mesh").or_default() += 1,
         }
         problems.extend(disagreements(o));
+        problems.extend(misses(o));
     }
     let valid_mesh = outcomes.iter().filter(|o| o.valid && o.mesh).count();
     let valid_mesh_ok = outcomes.iter().filter(|o| o.valid && o.mesh && o.import.is_ok()).count();

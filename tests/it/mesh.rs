@@ -245,9 +245,9 @@ fn import_flattens_nodes_and_reads_strips_sparse_and_zero_accessors() {
         "accessors": [
             {"bufferView": 0, "componentType": 5126, "count": 3, "type": "VEC3", "min": [0,0,0], "max": [1,1,0]},
             {"bufferView": 1, "componentType": 5126, "count": 4, "type": "VEC3", "min": [0,0,0], "max": [1,1,0]},
-            {"componentType": 5126, "count": 3, "type": "VEC3",
+            {"componentType": 5126, "count": 3, "type": "VEC3", "min": [0,0,0], "max": [0,0,0.5],
              "sparse": {"count": 1, "indices": {"bufferView": 2, "componentType": 5123}, "values": {"bufferView": 3}}},
-            {"componentType": 5126, "count": 3, "type": "VEC3"},
+            {"componentType": 5126, "count": 3, "type": "VEC3", "min": [0,0,0], "max": [0,0,0]},
             {"bufferView": 4, "componentType": 5121, "normalized": true, "count": 3, "type": "VEC4"},
             {"bufferView": 4, "componentType": 5121, "normalized": true, "count": 3, "type": "VEC4"}
         ],

@@ -13,7 +13,8 @@
 //! unsigned, in range, a multiple of 3 for triangles and never the restart
 //! value; morph targets of one count per mesh, each as long as POSITION, with
 //! `mesh.weights` and `mesh.extras.targetNames` of that length; nodes, scenes,
-//! meshes and materials referenced by valid indices, without cycles.
+//! meshes and materials referenced by valid indices, without cycles;
+//! animation channels' samplers and target nodes, and samplers' accessors.
 
 use std::path::Path;
 
@@ -189,6 +190,37 @@ impl Checker<'_> {
         }
         self.meshes();
         self.nodes();
+        self.animations();
+    }
+
+    /// References of every animation (talkface reads its `weights`
+    /// channels): channel samplers, target nodes, sampler accessors.
+    fn animations(&mut self) {
+        let (n_nodes, n_accessors) = (self.root.nodes.len(), self.root.accessors.len());
+        let index = |v: &Value| v.as_u64().map(|i| i as usize);
+        let mut missing = Vec::new();
+        for (ai, anim) in self.value["animations"].as_array().into_iter().flatten().enumerate() {
+            let n_samplers = anim["samplers"].as_array().map_or(0, Vec::len);
+            for (ci, ch) in anim["channels"].as_array().into_iter().flatten().enumerate() {
+                let what = format!("animations[{ai}].channels[{ci}]");
+                if let Some(s) = index(&ch["sampler"]).filter(|&s| s >= n_samplers) {
+                    missing.push(format!("{what}.sampler {s} does not exist"));
+                }
+                if let Some(n) = index(&ch["target"]["node"]).filter(|&n| n >= n_nodes) {
+                    missing.push(format!("{what}.target.node {n} does not exist"));
+                }
+            }
+            for (si, sampler) in anim["samplers"].as_array().into_iter().flatten().enumerate() {
+                for key in ["input", "output"] {
+                    if let Some(a) = index(&sampler[key]).filter(|&a| a >= n_accessors) {
+                        missing.push(format!("animations[{ai}].samplers[{si}].{key}: accessor {a} does not exist"));
+                    }
+                }
+            }
+        }
+        for m in missing {
+            self.error(m);
+        }
     }
 
     fn accessor(&mut self, i: usize) {
@@ -298,14 +330,14 @@ impl Checker<'_> {
             }
             if let Some(m) = a.min.as_ref().and_then(|m| m.get(k)) {
                 if lo < m - f32_tol(*m) {
-                    self.error(format!("{what}: component {k} has value {lo} below min {m}"));
+                    self.error(format!("{what}: component {k} has value {lo} below min {m} (min must be the smallest value)"));
                 } else if lo > m + f32_tol(*m) {
                     self.error(format!("{what}: min[{k}] = {m} but the smallest value is {lo}"));
                 }
             }
             if let Some(m) = a.max.as_ref().and_then(|m| m.get(k)) {
                 if hi > m + f32_tol(*m) {
-                    self.error(format!("{what}: component {k} has value {hi} above max {m}"));
+                    self.error(format!("{what}: component {k} has value {hi} above max {m} (max must be the largest value)"));
                 } else if hi < m - f32_tol(*m) {
                     self.error(format!("{what}: max[{k}] = {m} but the largest value is {hi}"));
                 }
@@ -516,7 +548,7 @@ impl Checker<'_> {
         if name == "POSITION" {
             let a = &root.accessors[ai.min(root.accessors.len().saturating_sub(1))];
             if ai < root.accessors.len() && (a.min.is_none() || a.max.is_none()) {
-                self.warn(format!("{w}: accessor {ai} has no min/max"));
+                self.error(format!("{w}: accessor {ai} must have min and max"));
             }
         }
     }
