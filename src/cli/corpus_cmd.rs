@@ -44,6 +44,10 @@ pub fn run(args: CorpusArgs) -> anyhow::Result<ExitCode> {
     if !corpus.missing_values.is_empty() {
         println!("missing_value: {:?} read as missing", corpus.missing_values);
     }
+    let labelled = corpus.utterances.iter().filter(|u| u.labels_path.is_some()).count();
+    if labelled > 0 {
+        println!("labels: {labelled} of {} utterances have a TextGrid (labels/)", corpus.utterances.len());
+    }
     if args.full {
         let mut total = 0.0;
         let mut jumps_total = 0;
@@ -64,6 +68,9 @@ pub fn run(args: CorpusArgs) -> anyhow::Result<ExitCode> {
                 track.sources.len(),
                 missing
             );
+            if let Some(grid) = corpus.load_labels(u)? {
+                println!("    labels: {}", tier_summary(&grid));
+            }
             let jumps = track.jumps(args.jump_z, args.jump_range);
             for j in jumps.iter().take(10) {
                 println!(
@@ -84,4 +91,11 @@ pub fn run(args: CorpusArgs) -> anyhow::Result<ExitCode> {
         println!("total audio {total:.1} s; {jumps_total} implausible jumps (--jump-z {}, --jump-range {})", args.jump_z, args.jump_range);
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// "tier words: 8 intervals, tier phones: 33 intervals".
+fn tier_summary(grid: &talkface::corpus::textgrid::TextGrid) -> String {
+    let unit = |t: &talkface::corpus::textgrid::Tier| if t.kind() == "IntervalTier" { "intervals" } else { "points" };
+    let tiers: Vec<String> = grid.tiers.iter().map(|t| format!("tier {}: {} {}", t.name, t.len(), unit(t))).collect();
+    if tiers.is_empty() { "no tiers".into() } else { tiers.join(", ") }
 }

@@ -7,6 +7,7 @@
 pub mod blendshapes;
 pub mod c3d;
 pub mod sites;
+pub mod textgrid;
 pub mod tracks;
 
 use std::collections::{BTreeMap, HashMap};
@@ -36,6 +37,8 @@ pub enum CorpusError {
     Track { path: PathBuf, msg: String },
     #[error(transparent)]
     Audio(#[from] AudioError),
+    #[error(transparent)]
+    Labels(#[from] textgrid::TextGridError),
 }
 
 #[derive(Debug, Deserialize)]
@@ -115,6 +118,8 @@ pub struct Utterance {
     pub split: Option<Role>,
     pub audio_path: PathBuf,
     pub track_path: PathBuf,
+    /// FORMAT.md v1.1: `labels/<id>.TextGrid`, when the corpus has one.
+    pub labels_path: Option<PathBuf>,
 }
 
 /// Which take of each sentence the paper's protocol holds out.
@@ -223,7 +228,7 @@ impl Corpus {
             path: manifest_path.clone(),
             msg: crate::io::not_utf8_message(&bytes, &e),
         })?;
-        let (corpus, regions_at) = Self::parse_manifest(text, dir, &manifest_path, &mut |id| {
+        let (mut corpus, regions_at) = Self::parse_manifest(text, dir, &manifest_path, &mut |id| {
             let audio_path = dir.join("audio").join(format!("{id}.wav"));
             if !audio_path.is_file() {
                 return Err(format!("utterance `{id}`: missing audio file {}", audio_path.display()));
@@ -241,6 +246,10 @@ impl Corpus {
             Ok((audio_path, track_path))
         })?;
         corpus.check_regions_in_tracks(text, regions_at)?;
+        for u in &mut corpus.utterances {
+            let labels = ["TextGrid", "textgrid"].map(|ext| dir.join("labels").join(format!("{}.{ext}", u.id)));
+            u.labels_path = labels.into_iter().find(|p| p.is_file());
+        }
         Ok(corpus)
     }
 
@@ -510,6 +519,19 @@ impl Corpus {
     pub fn load_audio(&self, u: &Utterance, channel: usize) -> Result<Signal, CorpusError> {
         Ok(audio::read_wav(&u.audio_path, channel)?)
     }
+
+    /// Reads and checks an utterance's TextGrid (`None` without one): its
+    /// labels must end within the audio (+ one face frame, for writers
+    /// that round the end up to a frame).
+    pub fn load_labels(&self, u: &Utterance) -> Result<Option<textgrid::TextGrid>, CorpusError> {
+        let Some(path) = &u.labels_path else { return Ok(None) };
+        let grid = textgrid::read(path)?;
+        let audio_s = audio::wav::WavBlocks::open(&u.audio_path, 0)?.declared_secs();
+        if let Some(audio_s) = audio_s {
+            grid.check_within(audio_s, 1.0 / self.frame_rate_hz, path)?;
+        }
+        Ok(Some(grid))
+    }
 }
 
 /// Makes a manifest error at a byte offset of the manifest.
@@ -573,7 +595,8 @@ fn manifest_utterances(
         let split = u.split.as_ref().map(|s| manifest_role(s, err)).transpose()?;
         let (audio_path, track_path) = locate(&id).map_err(|msg| err(id_at, msg))?;
         let (speaker, sentence, text) = (u.speaker.clone(), u.sentence.clone(), u.text.clone());
-        utterances.push(Utterance { id, speaker, sentence, take: take as u32, text, split, audio_path, track_path });
+        let labels_path = None;
+        utterances.push(Utterance { id, speaker, sentence, take: take as u32, text, split, audio_path, track_path, labels_path });
     }
     Ok(utterances)
 }

@@ -45,6 +45,7 @@ mod stats_reference;
 mod study;
 mod synth;
 mod synth_pipeline;
+mod textgrid;
 mod track_glitches;
 mod validation_split;
 mod viewer;

@@ -1,0 +1,158 @@
+//! Praat TextGrids (src/corpus/textgrid.rs) against an independent reader,
+//! praatio (tests/reference/textgrid_ref.py), and bad ones through the CLI.
+
+use crate::common;
+
+use std::path::{Path, PathBuf};
+
+use serde_json::Value;
+use talkface::corpus::textgrid::{self, Interval, Point, Tier, TierItems, TextGrid};
+
+fn script() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/reference/textgrid_ref.py")
+}
+
+/// praatio's reading of `files` ({path: grid}).
+fn praatio_read(files: &[PathBuf]) -> Value {
+    let out = std::process::Command::new("python3").arg(script()).arg("read").args(files).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    serde_json::from_slice(&out.stdout).unwrap()
+}
+
+/// praatio's long and short rewrites of `file`, and the long one in UTF-16 (LE and BE).
+fn praatio_variants(file: &Path, out: &Path) -> Vec<PathBuf> {
+    std::fs::create_dir_all(out).unwrap();
+    let status = std::process::Command::new("python3").arg(script()).arg("variants").arg(file).arg(out).status().unwrap();
+    assert!(status.success());
+    ["long", "short", "long_utf16le", "long_utf16be"].iter().map(|n| out.join(format!("{n}.TextGrid"))).collect()
+}
+
+fn close(a: f64, b: &Value) -> bool {
+    (a - b.as_f64().unwrap()).abs() <= 1e-9
+}
+
+/// talkface's grid against praatio's JSON of the same file.
+fn agree(file: &Path, g: &TextGrid, r: &Value) {
+    let what = file.display();
+    assert!(r.get("error").is_none(), "{what}: praatio refused it: {}", r["error"]);
+    assert!(close(g.start_s, &r["xmin"]) && close(g.end_s, &r["xmax"]), "{what}: span");
+    let tiers = r["tiers"].as_array().unwrap();
+    assert_eq!(g.tiers.len(), tiers.len(), "{what}: tiers");
+    for (t, rt) in g.tiers.iter().zip(tiers) {
+        assert_eq!(t.name, rt["name"].as_str().unwrap(), "{what}");
+        assert_eq!(t.kind(), rt["kind"].as_str().unwrap(), "{what}: {}", t.name);
+        assert!(close(t.start_s, &rt["xmin"]) && close(t.end_s, &rt["xmax"]), "{what}: {} span", t.name);
+        let entries = rt["entries"].as_array().unwrap();
+        assert_eq!(t.len(), entries.len(), "{what}: {} items", t.name);
+        match &t.items {
+            TierItems::Intervals(v) => {
+                for (iv, e) in v.iter().zip(entries) {
+                    let ok = close(iv.start_s, &e[0]) && close(iv.end_s, &e[1]) && iv.label == e[2].as_str().unwrap();
+                    assert!(ok, "{what}: {} {iv:?} vs {e}", t.name);
+                }
+            }
+            TierItems::Points(v) => {
+                for (p, e) in v.iter().zip(entries) {
+                    assert!(close(p.time_s, &e[0]) && p.label == e[1].as_str().unwrap(), "{what}: {} {p:?} vs {e}", t.name);
+                }
+            }
+        }
+    }
+}
+
+/// A grid with what trips readers up: non-ASCII IPA and SAMPA labels, a
+/// quote, an empty label, a point tier, a tier that starts late.
+fn tricky() -> TextGrid {
+    let iv = |a: f64, b: f64, l: &str| Interval { start_s: a, end_s: b, label: l.into() };
+    TextGrid {
+        start_s: 0.0,
+        end_s: 1.5,
+        tiers: vec![
+            Tier {
+                name: "phones".into(),
+                start_s: 0.0,
+                end_s: 1.5,
+                items: TierItems::Intervals(vec![iv(0.0, 0.2, ""), iv(0.2, 0.45, "ʃ"), iv(0.45, 0.9, "a:"), iv(0.9, 1.5, "say \"hi\"")]),
+            },
+            Tier { name: "wörter".into(), start_s: 0.2, end_s: 1.5, items: TierItems::Intervals(vec![iv(0.2, 1.5, "Schah")]) },
+            Tier {
+                name: "events".into(),
+                start_s: 0.0,
+                end_s: 1.5,
+                items: TierItems::Points(vec![Point { time_s: 0.3, label: "click".into() }, Point { time_s: 1.25, label: String::new() }]),
+            },
+        ],
+    }
+}
+
+#[test]
+fn reads_as_praatio_does_on_every_shared_textgrid_and_its_variants() {
+    let Some(shared) = common::shared_dir("textgrid") else { return };
+    if !common::python_modules("textgrid", &["praatio"]) {
+        return;
+    }
+    let labels = shared.join("data/vtl-synth/labels");
+    let mut files: Vec<PathBuf> = std::fs::read_dir(&labels).unwrap().map(|e| e.unwrap().path()).collect();
+    files.sort();
+    assert_eq!(files.len(), 50, "{}", labels.display());
+    let dir = tempfile::tempdir().unwrap();
+    // praatio rewrites two shared grids and talkface's own tricky one in the
+    // long, short and UTF-16 forms; every file is read by both readers.
+    let own = dir.path().join("tricky.TextGrid");
+    tricky().write(&own).unwrap();
+    let mut all = files.clone();
+    for (k, f) in [&files[0], &files[49], &own].into_iter().enumerate() {
+        all.extend(praatio_variants(f, &dir.path().join(format!("v{k}"))));
+    }
+    all.push(own.clone());
+    let reference = praatio_read(&all);
+    for f in &all {
+        let g = textgrid::read(f).unwrap_or_else(|e| panic!("{e}"));
+        agree(f, &g, &reference[f.to_str().unwrap()]);
+    }
+    assert_eq!(textgrid::read(&own).unwrap(), tricky(), "the writer's file reads back to the grid");
+    // Both UTF-16 byte orders were among them.
+    assert!(std::fs::read(dir.path().join("v2/long_utf16be.TextGrid")).unwrap().starts_with(&[0xFE, 0xFF]));
+    println!("textgrid: {} files agree with praatio", all.len());
+}
+
+/// A one-speaker synthetic corpus with `labels/<first id>.TextGrid` = `bytes`.
+fn corpus_with_labels(dir: &Path, bytes: &[u8]) -> (PathBuf, PathBuf) {
+    use talkface::synth::{self, SynthParams};
+    let params = SynthParams { speakers: 1, sentences: 1, takes: 2, ..SynthParams::default() };
+    let c = dir.join("corpus");
+    synth::write_corpus(&synth::generate(&params).unwrap(), &c, false).unwrap();
+    let corpus = talkface::corpus::Corpus::open(&c).unwrap();
+    let id = &corpus.utterances[0].id;
+    std::fs::create_dir_all(c.join("labels")).unwrap();
+    let path = c.join("labels").join(format!("{id}.TextGrid"));
+    std::fs::write(&path, bytes).unwrap();
+    (c, path)
+}
+
+#[test]
+fn bad_textgrids_are_one_line_naming_the_file_with_exit_2() {
+    let good = tricky().to_long_text();
+    let cases: Vec<(&str, Vec<u8>, &str)> = vec![
+        ("overlap", good.replacen("xmin = 0.45", "xmin = 0.4", 1).into_bytes(), "overlaps the interval before it"),
+        ("beyond the audio", good.replace("1.5", "99").into_bytes(), "beyond the audio"),
+        ("Latin-1", good.replace("wörter", "w\u{1}rter").bytes().map(|b| if b == 1 { 0xF6 } else { b }).collect(), "not UTF-8"),
+        ("truncated", good.as_bytes()[..good.len() / 2].to_vec(), "the file ends where"),
+    ];
+    for (name, bytes, want) in cases {
+        let dir = tempfile::tempdir().unwrap();
+        let (c, path) = corpus_with_labels(dir.path(), &bytes);
+        let (code, _, err) = common::run_talkface(&["corpus".as_ref(), c.as_os_str(), "--full".as_ref()]);
+        assert_eq!(code, 2, "{name}: {err}");
+        let lines: Vec<&str> = err.lines().filter(|l| !l.trim().is_empty()).collect();
+        assert_eq!(lines.len(), 1, "{name}: {err}");
+        assert!(lines[0].contains(path.to_str().unwrap()) && lines[0].contains(want), "{name}: {err}");
+    }
+    // The good one is listed with its tiers.
+    let dir = tempfile::tempdir().unwrap();
+    let (c, _) = corpus_with_labels(dir.path(), good.as_bytes());
+    let (code, out, err) = common::run_talkface(&["corpus".as_ref(), c.as_os_str(), "--full".as_ref()]);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.contains("labels: tier phones: 4 intervals, tier wörter: 1 intervals, tier events: 2 points"), "{out}");
+    assert!(out.contains("labels: 1 of 2 utterances have a TextGrid"), "{out}");
+}
