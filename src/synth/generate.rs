@@ -64,6 +64,7 @@ pub(crate) fn utterance(params: &SynthParams, speaker_index: usize, speaker: &Sp
     }
 
     let id = format!("{}_s{:02}_t{}", speaker.id, sentence + 1, take);
+    let labels = super::labels::textgrid(&plan, s.text, audio.duration_secs());
     Ok(SynthUtterance {
         id,
         speaker: speaker.id.clone(),
@@ -77,6 +78,7 @@ pub(crate) fn utterance(params: &SynthParams, speaker_index: usize, speaker: &Sp
         times_s,
         markers_mm,
         controls,
+        labels,
     })
 }
 

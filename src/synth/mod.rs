@@ -102,6 +102,7 @@ mod articulation;
 mod face;
 mod generate;
 mod phonemes;
+mod labels;
 mod plan;
 mod speaker;
 mod write;
@@ -260,6 +261,8 @@ pub struct SynthUtterance {
     /// frames × (3 · [`N_MARKERS`]), row-major: x, y, z of each marker in [`MARKERS`] order (mm).
     pub markers_mm: Vec<f64>,
     pub controls: FrameControls,
+    /// The plan's `words` and `phones` tiers (ARPAbet), on the audio's clock.
+    pub labels: crate::corpus::textgrid::TextGrid,
 }
 
 impl SynthUtterance {

@@ -51,9 +51,22 @@ pub(crate) struct Accent {
     pub width_s: f64,
 }
 
+/// One phoneme's stretch of the plan (a stop's closure and release
+/// together): what the synthetic corpus's `phones` tier labels.
+#[derive(Debug, Clone)]
+pub(crate) struct PhoneSpan {
+    pub start_s: f64,
+    pub end_s: f64,
+    pub symbol: &'static str,
+    /// Index of the word in the sentence.
+    pub word: usize,
+}
+
 #[derive(Debug, Clone)]
 pub(crate) struct Plan {
     pub segments: Vec<Segment>,
+    /// The phonemes between the leading and trailing silences, in order.
+    pub phones: Vec<PhoneSpan>,
     pub duration_secs: f64,
     pub speech_start_s: f64,
     pub speech_end_s: f64,
@@ -97,9 +110,11 @@ pub(crate) fn plan(sentence: &Sentence, speaker: &Speaker, style: &TakeStyle, rn
     let mut accents = Vec::new();
     let mut seen_stress = 0;
     let n_stress = tokens.iter().filter(|t| t.stressed).count();
+    let mut phones = Vec::with_capacity(tokens.len());
     for tok in &tokens {
         let dur = token_duration(tok, tok.word == last_word, rate, rng);
         phoneme_segments(tok.phoneme, t, dur, speaker, style, &mut segments);
+        phones.push(PhoneSpan { start_s: t, end_s: t + dur, symbol: tok.phoneme.symbol, word: tok.word });
         if tok.stressed {
             seen_stress += 1;
             // The first and the last stressed syllables are always accented.
@@ -120,6 +135,7 @@ pub(crate) fn plan(sentence: &Sentence, speaker: &Speaker, style: &TakeStyle, rn
     let f0_base_hz = speaker.f0_hz * (style.f0_shift_st / 12.0).exp2();
     Ok(Plan {
         segments,
+        phones,
         duration_secs: t + tail,
         speech_start_s,
         speech_end_s,

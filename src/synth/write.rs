@@ -179,7 +179,8 @@ pub fn write_corpus(corpus: &SynthCorpus, dir: &Path, force: bool) -> Result<Wri
     }
     let audio_dir = dir.join("audio");
     let tracks_dir = dir.join("tracks");
-    for d in [&audio_dir, &tracks_dir] {
+    let labels_dir = dir.join("labels");
+    for d in [&audio_dir, &tracks_dir, &labels_dir] {
         std::fs::create_dir_all(d).map_err(io_err(d))?;
     }
     let mut files = 0;
@@ -195,6 +196,7 @@ pub fn write_corpus(corpus: &SynthCorpus, dir: &Path, force: bool) -> Result<Wri
         let data = SynthCorpus::wav_bytes(u).map_err(|e| SynthError::Wav { path: wav.clone(), msg: e.to_string() })?;
         put(&wav, &data)?;
         put(&tracks_dir.join(format!("{}.csv", u.id)), SynthCorpus::track_csv(u).as_bytes())?;
+        put(&labels_dir.join(format!("{}.TextGrid", u.id)), u.labels.to_long_text().as_bytes())?;
     }
     put(&dir.join("SOURCE.md"), corpus.source_md().as_bytes())?;
     put(&dir.join("corpus.toml"), corpus.manifest_toml().as_bytes())?;

@@ -59,11 +59,12 @@ fn same_seed_same_bytes_other_seed_differs() {
     synth::write_corpus(&synth::generate(&small(7)).unwrap(), &b, false).unwrap();
     synth::write_corpus(&synth::generate(&small(8)).unwrap(), &c, false).unwrap();
     let (fa, fb, fc) = (files(&a), files(&b), files(&c));
-    assert_eq!(fa.len(), 2 * 8 + 2, "{:?}", fa.iter().map(|f| &f.0).collect::<Vec<_>>());
+    // audio, tracks and labels of 8 utterances, SOURCE.md and corpus.toml.
+    assert_eq!(fa.len(), 3 * 8 + 2, "{:?}", fa.iter().map(|f| &f.0).collect::<Vec<_>>());
     assert!(fa == fb, "same seed, different bytes");
     assert_eq!(fa.iter().map(|f| &f.0).collect::<Vec<_>>(), fc.iter().map(|f| &f.0).collect::<Vec<_>>());
     for ((name, x), (_, y)) in fa.iter().zip(&fc) {
-        if name.ends_with(".wav") || name.ends_with(".csv") {
+        if name.ends_with(".wav") || name.ends_with(".csv") || name.ends_with(".TextGrid") {
             assert_ne!(x, y, "{name}: same bytes for seeds 7 and 8");
         }
     }

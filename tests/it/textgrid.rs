@@ -105,6 +105,7 @@ fn reads_as_praatio_does_on_every_shared_textgrid_and_its_variants() {
         all.extend(praatio_variants(f, &dir.path().join(format!("v{k}"))));
     }
     all.push(own.clone());
+    all.extend(synth_labels(&dir.path().join("synth")));
     let reference = praatio_read(&all);
     for f in &all {
         let g = textgrid::read(f).unwrap_or_else(|e| panic!("{e}"));
@@ -114,6 +115,31 @@ fn reads_as_praatio_does_on_every_shared_textgrid_and_its_variants() {
     // Both UTF-16 byte orders were among them.
     assert!(std::fs::read(dir.path().join("v2/long_utf16be.TextGrid")).unwrap().starts_with(&[0xFE, 0xFF]));
     println!("textgrid: {} files agree with praatio", all.len());
+}
+
+/// `talkface synth`'s labels (2 sentences): each grid read through the
+/// corpus, its words those of the sentence's text and its phones tier
+/// covering the audio without gaps; returns their paths.
+fn synth_labels(dir: &Path) -> Vec<PathBuf> {
+    use talkface::synth::{self, SynthParams};
+    let params = SynthParams { speakers: 1, sentences: 2, takes: 1, ..SynthParams::default() };
+    synth::write_corpus(&synth::generate(&params).unwrap(), dir, false).unwrap();
+    let corpus = talkface::corpus::Corpus::open(dir).unwrap();
+    let mut out = Vec::new();
+    for u in &corpus.utterances {
+        let g = corpus.load_labels(u).unwrap().expect("synth writes labels/<id>.TextGrid");
+        let duration_s = corpus.load_audio(u, 0).unwrap().duration_secs();
+        assert!((g.end_s - duration_s).abs() < 1e-9, "{}: grid to {} s, audio {duration_s} s", u.id, g.end_s);
+        let words: Vec<&str> = g.tier("words").unwrap().intervals().iter().map(|i| i.label.as_str()).filter(|l| !l.is_empty()).collect();
+        let text: Vec<&str> = u.text.split(|c: char| !c.is_alphanumeric()).filter(|w| !w.is_empty()).collect();
+        assert_eq!(words, text, "{}", u.id);
+        let phones = g.tier("phones").unwrap().intervals();
+        assert!(phones.len() > words.len() + 2, "{}", u.id);
+        assert!(phones.windows(2).all(|w| w[0].end_s == w[1].start_s), "{}: gaps", u.id);
+        assert_eq!((phones[0].start_s, phones[0].label.as_str(), phones.last().unwrap().label.as_str()), (0.0, "", ""), "{}", u.id);
+        out.push(u.labels_path.clone().unwrap());
+    }
+    out
 }
 
 /// A one-speaker synthetic corpus with `labels/<first id>.TextGrid` = `bytes`.
@@ -154,5 +180,5 @@ fn bad_textgrids_are_one_line_naming_the_file_with_exit_2() {
     let (code, out, err) = common::run_talkface(&["corpus".as_ref(), c.as_os_str(), "--full".as_ref()]);
     assert_eq!(code, 0, "{err}");
     assert!(out.contains("labels: tier phones: 4 intervals, tier wörter: 1 intervals, tier events: 2 points"), "{out}");
-    assert!(out.contains("labels: 1 of 2 utterances have a TextGrid"), "{out}");
+    assert!(out.contains("labels: 2 of 2 utterances have a TextGrid"), "{out}");
 }
