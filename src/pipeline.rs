@@ -465,6 +465,14 @@ fn pool_folds(speaker: &str, folds: &[FoldDetail]) -> Vec<EstimatorResult> {
 
 /// Scores a trained model on the corpus's test takes of its speaker.
 pub fn evaluate_model(model: &FaceModel, model_path: &Path, corpus: &Corpus, hold_out: HoldOut) -> Result<(Report, Vec<String>), PipelineError> {
+    let data = model_data(model, model_path, corpus, hold_out)?;
+    let results = score(model, &data)?;
+    Ok((Report::new(&corpus.name, results), data.warnings))
+}
+
+/// The model's speaker's data in `corpus`, in the model's column order and
+/// regions, with at least one held-out take.
+pub fn model_data(model: &FaceModel, model_path: &Path, corpus: &Corpus, hold_out: HoldOut) -> Result<SpeakerData, PipelineError> {
     let data = SpeakerData::load(corpus, &model.meta.speaker, &model.meta.features, hold_out)?;
     // The model's columns must all be in the corpus for this speaker.
     let missing: Vec<&String> = model.meta.columns.iter().filter(|c| !data.meta.columns.contains(c)).collect();
@@ -492,8 +500,7 @@ pub fn evaluate_model(model: &FaceModel, model_path: &Path, corpus: &Corpus, hol
     }
     data.meta.columns = model.meta.columns.clone();
     data.meta.regions = model.meta.regions.clone();
-    let results = score(model, &data)?;
-    Ok((Report::new(&corpus.name, results), data.warnings))
+    Ok(data)
 }
 
 /// The feature settings `talkface train` uses on `corpus` by default: the
@@ -599,5 +606,91 @@ mod tests {
         let r = kept_regions(&regions, &a, &[0, 3], "S", &mut warnings);
         assert_eq!((r.len(), r[0].name.as_str(), r[0].columns.clone()), (1, "lips", vec![0, 1]));
         assert_eq!(warnings, ["speaker S: region `none` has no columns left: not scored"]);
+    }
+}
+
+/// Held-out scores by label class (`eval --by-label TIER`).
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct LabelReport {
+    pub speaker: String,
+    pub tier: String,
+    pub alphabet: crate::eval::labels::Alphabet,
+    /// Held-out takes with labels (those without are not counted).
+    pub utterances: usize,
+    /// Their frames (a frame outside every interval of the tier is in no class).
+    pub frames: usize,
+    /// Per estimator (model order): its class scores.
+    pub estimators: Vec<(String, Vec<crate::eval::labels::ClassScore>)>,
+}
+
+/// `model`'s held-out scores on `data` (in the model's column order) by
+/// the class of each frame's label in tier `tier` of the utterances'
+/// TextGrids; `alphabet` `None` detects it from the labels.
+pub fn score_by_label(
+    model: &FaceModel,
+    data: &SpeakerData,
+    corpus: &Corpus,
+    tier: &str,
+    classes: &crate::eval::labels::PhoneClasses,
+    alphabet: Option<crate::eval::labels::Alphabet>,
+) -> Result<LabelReport, PipelineError> {
+    use crate::eval::labels::{ClassPool, detect_alphabet};
+    let mut labelled = Vec::new();
+    for u in data.test_utterances() {
+        let Some(cu) = corpus.utterances.iter().find(|c| c.id == u.id) else { continue };
+        let Some(grid) = corpus.load_labels(cu)? else { continue };
+        let path = cu.labels_path.clone().unwrap_or_default();
+        let Some(t) = grid.tier(tier).cloned() else {
+            let names: Vec<&str> = grid.tiers.iter().map(|t| t.name.as_str()).collect();
+            return Err(PipelineError::Data(format!("{}: no tier `{tier}` (tiers: {})", path.display(), names.join(", "))));
+        };
+        labelled.push((u, t));
+    }
+    if labelled.is_empty() {
+        return Err(PipelineError::Data(format!(
+            "{}: no held-out take of speaker {} has a TextGrid (labels/<id>.TextGrid)",
+            corpus.manifest_path.display(),
+            data.meta.speaker
+        )));
+    }
+    let alphabet = alphabet.unwrap_or_else(|| detect_alphabet(labelled.iter().flat_map(|(_, t)| t.intervals().iter().map(|i| i.label.as_str()))));
+    let mut estimators = Vec::new();
+    for est in model.estimators() {
+        let mut pool = ClassPool::default();
+        for (u, t) in &labelled {
+            let x = estimate(model, &u.inputs, est)?;
+            pool.add(t, &u.times_s, &u.measured, &x, classes, alphabet);
+        }
+        estimators.push((est.name().to_string(), pool.scores(&classes.order)));
+    }
+    let frames = labelled.iter().map(|(u, _)| u.times_s.len()).sum();
+    Ok(LabelReport { speaker: data.meta.speaker.clone(), tier: tier.to_string(), alphabet, utterances: labelled.len(), frames, estimators })
+}
+
+impl LabelReport {
+    /// The table: one row per class, frames then RMSE and r of each estimator.
+    pub fn table(&self, units: &str) -> String {
+        let mut rows = vec![std::iter::once("class".to_string())
+            .chain(std::iter::once("frames".into()))
+            .chain(self.estimators.iter().flat_map(|(e, _)| [format!("{e} RMSE ({units})"), format!("{e} r")]))
+            .collect::<Vec<_>>()];
+        let classes: Vec<&crate::eval::labels::ClassScore> = self.estimators.first().map(|(_, s)| s.iter().collect()).unwrap_or_default();
+        for (i, c) in classes.iter().enumerate() {
+            let mut row = vec![c.class.clone(), c.frames.to_string()];
+            for (_, scores) in &self.estimators {
+                let s = &scores[i];
+                row.push(s.rmse.map_or("-".into(), |v| format!("{v:.3}")));
+                row.push(s.r.map_or("-".into(), |v| format!("{v:.3}")));
+            }
+            rows.push(row);
+        }
+        format!(
+            "by label: tier {} ({}), speaker {}, {} held-out takes\n{}",
+            self.tier,
+            self.alphabet.name(),
+            self.speaker,
+            self.utterances,
+            crate::eval::format_table(&rows, 1)
+        )
     }
 }

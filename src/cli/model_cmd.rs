@@ -389,6 +389,17 @@ pub struct EvalCmd {
     /// is scored once; Table 3 pools the folds.
     #[arg(long, value_name = "K|all", conflicts_with = "model")]
     pub folds: Option<Folds>,
+    /// Also score the held-out takes by label class: each frame takes the
+    /// class of its label in this tier of labels/<id>.TextGrid (e.g. phones).
+    #[arg(long, value_name = "TIER", conflicts_with = "folds")]
+    pub by_label: Option<String>,
+    /// Phone alphabet of the tier's labels: sampa, ipa or arpabet (default: detected).
+    #[arg(long, value_name = "NAME", requires = "by_label")]
+    pub alphabet: Option<talkface::eval::labels::Alphabet>,
+    /// A TOML file that extends the phone-class table: `[sampa]` (or
+    /// `[ipa]`, `[arpabet]`) with `class = ["symbol", ...]`.
+    #[arg(long, value_name = "FILE", requires = "by_label")]
+    pub label_classes: Option<PathBuf>,
     #[command(flatten)]
     pub train: TrainArgs,
 }
@@ -398,6 +409,11 @@ pub fn eval(args: EvalCmd) -> anyhow::Result<ExitCode> {
         super::refuse_overwrite(path, args.force)?;
     }
     let corpus = Corpus::open(&args.corpus)?;
+    let classes = match &args.label_classes {
+        Some(p) => talkface::eval::labels::PhoneClasses::with_file(p)?,
+        None => Default::default(),
+    };
+    let mut scored: Vec<(FaceModel, PathBuf)> = Vec::new();
     let (report, warnings) = match &args.model {
         Some(path) => {
             let model = FaceModel::load(path)?;
@@ -419,7 +435,9 @@ pub fn eval(args: EvalCmd) -> anyhow::Result<ExitCode> {
                     );
                 }
             }
-            pipeline::evaluate_model(&model, path, &corpus, args.train.test_take)?
+            let out = pipeline::evaluate_model(&model, path, &corpus, args.train.test_take)?;
+            scored.push((model, path.clone()));
+            out
         }
         None => {
             let params = args.train.params();
@@ -428,7 +446,8 @@ pub fn eval(args: EvalCmd) -> anyhow::Result<ExitCode> {
             match args.folds {
                 Some(folds) => pipeline::cross_validate(&corpus, &params, &config, folds, &bars)?,
                 None => {
-                    let (report, _, warnings) = pipeline::experiment(&corpus, &params, &config, args.train.test_take, &bars)?;
+                    let (report, models, warnings) = pipeline::experiment(&corpus, &params, &config, args.train.test_take, &bars)?;
+                    scored.extend(models.into_iter().map(|m| (m, args.corpus.join("corpus.toml"))));
                     (report, warnings)
                 }
             }
@@ -436,8 +455,21 @@ pub fn eval(args: EvalCmd) -> anyhow::Result<ExitCode> {
     };
     warn_all(&warnings);
     print!("{}", report.table());
+    let mut by_label = Vec::new();
+    if let Some(tier) = &args.by_label {
+        for (model, path) in &scored {
+            let data = pipeline::model_data(model, path, &corpus, args.train.test_take)?;
+            let r = pipeline::score_by_label(model, &data, &corpus, tier, &classes, args.alphabet)?;
+            print!("\n{}", r.table(&corpus.units));
+            by_label.push(r);
+        }
+    }
     if let Some(path) = &args.json {
-        let mut text = serde_json::to_string_pretty(&report.json())?;
+        let mut json = report.json();
+        if args.by_label.is_some() {
+            json["by_label"] = serde_json::to_value(&by_label)?;
+        }
+        let mut text = serde_json::to_string_pretty(&json)?;
         text.push('\n');
         talkface::io::write_bytes_atomic(path, text.as_bytes()).with_context(|| format!("{}: cannot write", path.display()))?;
     }

@@ -410,6 +410,7 @@ impl Report {
     }
 }
 
+pub mod labels;
 pub mod stats;
 
 #[cfg(test)]

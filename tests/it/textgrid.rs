@@ -182,3 +182,50 @@ fn bad_textgrids_are_one_line_naming_the_file_with_exit_2() {
     assert!(out.contains("labels: tier phones: 4 intervals, tier wörter: 1 intervals, tier events: 2 points"), "{out}");
     assert!(out.contains("labels: 2 of 2 utterances have a TextGrid"), "{out}");
 }
+
+/// `eval --by-label phones` on a synthetic corpus (its labels from
+/// `talkface synth`): the class table and its JSON, frames that add up to
+/// the held-out frames, and one line with exit 2 for a tier that is not
+/// there or a corpus without labels.
+#[test]
+fn eval_by_label_scores_each_phone_class() {
+    let dir = tempfile::tempdir().unwrap();
+    let (c, m) = common::synth_corpus_and_model(dir.path(), "m.tfmodel");
+    let json = dir.path().join("e.json");
+    let args = |extra: &[&str]| {
+        let mut a: Vec<std::ffi::OsString> = vec!["eval".into(), "--corpus".into(), c.clone().into(), "--model".into(), m.clone().into()];
+        a.extend(extra.iter().map(|s| s.into()));
+        a
+    };
+    let run = |a: Vec<std::ffi::OsString>| common::run_talkface(&a.iter().map(|s| s.as_os_str()).collect::<Vec<_>>());
+    let (code, out, err) = run(args(&["--by-label", "phones", "--json", json.to_str().unwrap()]));
+    assert_eq!(code, 0, "{err}");
+    assert!(out.contains("by label: tier phones (arpabet), speaker spk1"), "{out}");
+    let v: Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
+    let r = &v["by_label"][0];
+    assert_eq!(r["tier"], "phones");
+    let ests = r["estimators"].as_array().unwrap();
+    assert_eq!(ests.iter().map(|e| e[0].as_str().unwrap()).collect::<Vec<_>>(), ["neural", "linear"]);
+    // Every held-out frame lies in one interval of the phones tier (it
+    // covers the audio), so the classes' frames add up to the held-out frames.
+    let held_out = r["frames"].as_u64().unwrap();
+    assert_eq!(r["utterances"], 2, "two held-out takes (t3 of two sentences)");
+    let classes = ests[0][1].as_array().unwrap();
+    assert_eq!(classes.iter().map(|c| c["frames"].as_u64().unwrap()).sum::<u64>(), held_out);
+    for name in ["silence", "bilabial"] {
+        assert!(classes.iter().any(|c| c["class"] == name), "{name}: {classes:?}");
+    }
+    for c in classes {
+        assert!(c["rmse"].as_f64().unwrap() >= 0.0);
+        assert!(c["r"].as_f64().is_none_or(|r| (-1.0..=1.0).contains(&r)), "{c}");
+    }
+    let (code, _, err) = run(args(&["--by-label", "syllables"]));
+    assert_eq!(code, 2, "{err}");
+    assert!(err.trim().lines().count() == 1 && err.contains(".TextGrid: no tier `syllables` (tiers: words, phones)"), "{err}");
+    for entry in std::fs::read_dir(c.join("labels")).unwrap() {
+        std::fs::remove_file(entry.unwrap().path()).unwrap();
+    }
+    let (code, _, err) = run(args(&["--by-label", "phones"]));
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("no held-out take of speaker spk1 has a TextGrid"), "{err}");
+}
