@@ -623,28 +623,25 @@ pub struct LabelReport {
     pub estimators: Vec<(String, Vec<crate::eval::labels::ClassScore>)>,
 }
 
-/// `model`'s held-out scores on `data` (in the model's column order) by
-/// the class of each frame's label in tier `tier` of the utterances'
-/// TextGrids; `alphabet` `None` detects it from the labels.
-pub fn score_by_label(
-    model: &FaceModel,
+/// The tier `tier` of each held-out take's TextGrid in `data` (takes
+/// without one are left out; a grid without the tier is an error naming
+/// it), and the alphabet: `alphabet`, else detected from their labels.
+pub fn held_out_tiers(
     data: &SpeakerData,
     corpus: &Corpus,
     tier: &str,
-    classes: &crate::eval::labels::PhoneClasses,
     alphabet: Option<crate::eval::labels::Alphabet>,
-) -> Result<LabelReport, PipelineError> {
-    use crate::eval::labels::{ClassPool, detect_alphabet};
+) -> Result<(Vec<(String, crate::corpus::textgrid::Tier)>, crate::eval::labels::Alphabet), PipelineError> {
     let mut labelled = Vec::new();
     for u in data.test_utterances() {
         let Some(cu) = corpus.utterances.iter().find(|c| c.id == u.id) else { continue };
         let Some(grid) = corpus.load_labels(cu)? else { continue };
-        let path = cu.labels_path.clone().unwrap_or_default();
         let Some(t) = grid.tier(tier).cloned() else {
             let names: Vec<&str> = grid.tiers.iter().map(|t| t.name.as_str()).collect();
+            let path = cu.labels_path.clone().unwrap_or_default();
             return Err(PipelineError::Data(format!("{}: no tier `{tier}` (tiers: {})", path.display(), names.join(", "))));
         };
-        labelled.push((u, t));
+        labelled.push((u.id.clone(), t));
     }
     if labelled.is_empty() {
         return Err(PipelineError::Data(format!(
@@ -653,18 +650,28 @@ pub fn score_by_label(
             data.meta.speaker
         )));
     }
-    let alphabet = alphabet.unwrap_or_else(|| detect_alphabet(labelled.iter().flat_map(|(_, t)| t.intervals().iter().map(|i| i.label.as_str()))));
+    let labels = labelled.iter().flat_map(|(_, t)| t.intervals().iter().map(|i| i.label.as_str()));
+    let alphabet = alphabet.unwrap_or_else(|| crate::eval::labels::detect_alphabet(labels));
+    Ok((labelled, alphabet))
+}
+
+/// `model`'s held-out scores on `data` (in the model's column order) by
+/// the class of each frame's label (`spec`).
+pub fn score_by_label(model: &FaceModel, data: &SpeakerData, corpus: &Corpus, spec: &crate::eval::labels::LabelSpec) -> Result<LabelReport, PipelineError> {
+    let (labelled, alphabet) = held_out_tiers(data, corpus, &spec.tier, spec.alphabet)?;
+    let takes: Vec<(&UtteranceData, &crate::corpus::textgrid::Tier)> =
+        labelled.iter().filter_map(|(id, t)| data.test_utterances().find(|u| &u.id == id).map(|u| (u, t))).collect();
     let mut estimators = Vec::new();
     for est in model.estimators() {
-        let mut pool = ClassPool::default();
-        for (u, t) in &labelled {
+        let mut pool = crate::eval::labels::ClassPool::default();
+        for (u, t) in &takes {
             let x = estimate(model, &u.inputs, est)?;
-            pool.add(t, &u.times_s, &u.measured, &x, classes, alphabet);
+            pool.add(t, &u.times_s, &u.measured, &x, &spec.classes, alphabet);
         }
-        estimators.push((est.name().to_string(), pool.scores(&classes.order)));
+        estimators.push((est.name().to_string(), pool.scores(&spec.classes.order)));
     }
-    let frames = labelled.iter().map(|(u, _)| u.times_s.len()).sum();
-    Ok(LabelReport { speaker: data.meta.speaker.clone(), tier: tier.to_string(), alphabet, utterances: labelled.len(), frames, estimators })
+    let frames = takes.iter().map(|(u, _)| u.times_s.len()).sum();
+    Ok(LabelReport { speaker: data.meta.speaker.clone(), tier: spec.tier.clone(), alphabet, utterances: takes.len(), frames, estimators })
 }
 
 impl LabelReport {

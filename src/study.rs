@@ -19,6 +19,8 @@ use crate::corpus::{Corpus, HoldOut, Role};
 use crate::eval::{self, EstimatorResult, Report, UtteranceScore};
 use crate::features::FeatureConfig;
 use crate::model::{Estimator, Fitted, ModelError, Pca, Progress, TrainParams};
+use crate::corpus::textgrid::Tier;
+use crate::eval::labels::{Alphabet, ClassPool, ClassScore, LabelSpec};
 use crate::pipeline::{self, PipelineError, SpeakerData};
 
 /// What to try.
@@ -29,6 +31,8 @@ pub struct StudyGrid {
     pub estimators: Vec<Estimator>,
     /// Context sizes ±k of the estimators that stack context.
     pub contexts: Vec<usize>,
+    /// Also score every row by label class (`study --by-label TIER`).
+    pub by_label: Option<LabelSpec>,
 }
 
 impl StudyGrid {
@@ -74,6 +78,8 @@ pub struct StudyRow {
     /// Why the estimator could not be fitted (too few training frames for
     /// its weights, say): the row has no scores.
     pub skipped: Option<String>,
+    /// With [`StudyGrid::by_label`]: the held-out scores by label class.
+    pub by_label: Vec<ClassScore>,
 }
 
 /// All the rows, in grid order (speaker, feature set, estimator, context).
@@ -114,6 +120,11 @@ pub fn run(
                 warnings.extend(data.warnings.iter().cloned());
             }
             check_context_fits(&speaker, &data, &combos)?;
+            let tiers = match &grid.by_label {
+                Some(spec) => Some(pipeline::held_out_tiers(&data, corpus, &spec.tier, spec.alphabet)?),
+                None => None,
+            };
+            let labels = grid.by_label.as_ref().zip(tiers.as_ref()).map(|(spec, (t, a))| Labels { tiers: t, spec, alphabet: *a });
             let set = data.train_set()?;
             let pca = params.pca.fit(&set.targets).map_err(|e| speaker_error(&speaker, e))?;
             let split = params.split_of(&set).map_err(|e| speaker_error(&speaker, e))?;
@@ -132,7 +143,7 @@ pub fn run(
                     Err(ModelError::Data(why)) => {
                         warnings.push(format!("speaker {speaker}: {label} {} ±{context} not fitted: {why}", est.name()));
                         let result = EstimatorResult::new(&speaker, est, pca.k, pca.variance_explained, &data.meta.regions, Vec::new());
-                        let row = StudyRow { features: label.clone(), context, train_secs: 0.0, result, skipped: Some(why) };
+                        let row = StudyRow { features: label.clone(), context, train_secs: 0.0, result, skipped: Some(why), by_label: Vec::new() };
                         on_row(&row);
                         rows.push(row);
                         continue;
@@ -140,13 +151,14 @@ pub fn run(
                     Err(e) => return Err(speaker_error(&speaker, e)),
                 };
                 let train_secs = t0.elapsed().as_secs_f64();
-                let scores = score_held_out(&speaker, &data, &fitted, &pca, k, params, config.frame_rate_hz)?;
+                let (scores, by_label) = score_held_out(&speaker, &data, &fitted, &pca, k, params, config.frame_rate_hz, labels.as_ref())?;
                 let row = StudyRow {
                     features: label.clone(),
                     context,
                     train_secs,
                     result: EstimatorResult::new(&speaker, est, pca.k, pca.variance_explained, &data.meta.regions, scores),
                     skipped: None,
+                    by_label,
                 };
                 on_row(&row);
                 rows.push(row);
@@ -177,8 +189,17 @@ fn check_context_fits(speaker: &str, data: &SpeakerData, combos: &[(Estimator, u
     }
 }
 
+/// The held-out takes' label tiers of one speaker, for by-label scores.
+struct Labels<'a> {
+    tiers: &'a [(String, Tier)],
+    spec: &'a LabelSpec,
+    alphabet: Alphabet,
+}
+
 /// The fitted estimator's scores on the speaker's held-out takes: predict,
-/// recover (x = U p + mu), smooth, score (the paper's protocol).
+/// recover (x = U p + mu), smooth, score (the paper's protocol); with
+/// `labels`, also by label class.
+#[allow(clippy::too_many_arguments)]
 fn score_held_out(
     speaker: &str,
     data: &SpeakerData,
@@ -187,8 +208,10 @@ fn score_held_out(
     context_k: usize,
     params: &TrainParams,
     frame_rate_hz: f64,
-) -> Result<Vec<UtteranceScore>, PipelineError> {
+    labels: Option<&Labels>,
+) -> Result<(Vec<UtteranceScore>, Vec<ClassScore>), PipelineError> {
     let mut scores = Vec::new();
+    let mut pool = ClassPool::default();
     for u in data.test_utterances() {
         let coefs = fitted
             .predict(&u.inputs, context_k)
@@ -196,8 +219,12 @@ fn score_held_out(
         let mut x = pca.reconstruct(&coefs);
         pipeline::smooth(&mut x, &params.smoothing, frame_rate_hz)?;
         scores.push(eval::score_utterance(&u.id, &u.measured, &x, &data.meta.regions));
+        if let Some((l, (_, tier))) = labels.and_then(|l| l.tiers.iter().find(|(id, _)| id == &u.id).map(|t| (l, t))) {
+            pool.add(tier, &u.times_s, &u.measured, &x, &l.spec.classes, l.alphabet);
+        }
     }
-    Ok(scores)
+    let by_label = labels.map(|l| pool.scores(&l.spec.classes.order)).unwrap_or_default();
+    Ok((scores, by_label))
 }
 
 fn speaker_error(speaker: &str, e: ModelError) -> PipelineError {
@@ -218,6 +245,42 @@ impl Study {
             Some(b) if b.result.global.unwrap().mean >= r.result.global.unwrap().mean => Some(b),
             _ => Some(r),
         })
+    }
+
+    /// With `--by-label`: per speaker, the class table of the paper's
+    /// neural row (LSP) beside the speaker's row with the best mean global r
+    /// (picked on the held-out takes, like the table's best row).
+    pub fn by_label_table(&self, units: &str) -> String {
+        let mut out = String::new();
+        let mut speakers: Vec<&str> = self.rows.iter().map(|r| r.result.speaker.as_str()).collect();
+        speakers.dedup();
+        for sp in speakers {
+            let best = self.rows.iter().filter(|r| r.result.speaker == sp && r.result.global.is_some()).fold(None, |b: Option<&StudyRow>, r| {
+                match b {
+                    Some(b) if b.result.global.unwrap().mean >= r.result.global.unwrap().mean => Some(b),
+                    _ => Some(r),
+                }
+            });
+            let mut shown: Vec<&StudyRow> = self.paper_neural(sp).into_iter().chain(best).filter(|r| !r.by_label.is_empty()).collect();
+            shown.dedup_by(|a, b| std::ptr::eq(*a, *b));
+            let Some(first) = shown.first() else { continue };
+            let name = |r: &StudyRow| format!("{} {} ±{}", r.features, r.result.estimator.name(), r.context);
+            let mut rows = vec![["class".to_string(), "frames".into()]
+                .into_iter()
+                .chain(shown.iter().flat_map(|r| [format!("{} RMSE ({units})", name(r)), "r".into()]))
+                .collect::<Vec<_>>()];
+            for (i, c) in first.by_label.iter().enumerate() {
+                let mut row = vec![c.class.clone(), c.frames.to_string()];
+                for r in &shown {
+                    let s = &r.by_label[i];
+                    row.push(s.rmse.map_or("-".into(), |v| format!("{v:.3}")));
+                    row.push(s.r.map_or("-".into(), |v| format!("{v:.3}")));
+                }
+                rows.push(row);
+            }
+            out.push_str(&format!("\nby label, speaker {sp}:\n{}", eval::format_table(&rows, 1)));
+        }
+        out
     }
 
     /// The paper's neural row on the paper's features (LSP), if in the grid.
@@ -318,6 +381,9 @@ impl Study {
                     }
                     if let Some(why) = &row.skipped {
                         obj.insert("skipped".into(), why.clone().into());
+                    }
+                    if !row.by_label.is_empty() {
+                        obj.insert("by_label".into(), serde_json::to_value(&row.by_label).unwrap_or_default());
                     }
                 }
             }

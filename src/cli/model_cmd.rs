@@ -409,10 +409,7 @@ pub fn eval(args: EvalCmd) -> anyhow::Result<ExitCode> {
         super::refuse_overwrite(path, args.force)?;
     }
     let corpus = Corpus::open(&args.corpus)?;
-    let classes = match &args.label_classes {
-        Some(p) => talkface::eval::labels::PhoneClasses::with_file(p)?,
-        None => Default::default(),
-    };
+    let by_label = label_spec(args.by_label.as_deref(), args.alphabet, args.label_classes.as_deref())?;
     let mut scored: Vec<(FaceModel, PathBuf)> = Vec::new();
     let (report, warnings) = match &args.model {
         Some(path) => {
@@ -455,19 +452,19 @@ pub fn eval(args: EvalCmd) -> anyhow::Result<ExitCode> {
     };
     warn_all(&warnings);
     print!("{}", report.table());
-    let mut by_label = Vec::new();
-    if let Some(tier) = &args.by_label {
+    let mut label_reports = Vec::new();
+    if let Some(spec) = &by_label {
         for (model, path) in &scored {
             let data = pipeline::model_data(model, path, &corpus, args.train.test_take)?;
-            let r = pipeline::score_by_label(model, &data, &corpus, tier, &classes, args.alphabet)?;
+            let r = pipeline::score_by_label(model, &data, &corpus, spec)?;
             print!("\n{}", r.table(&corpus.units));
-            by_label.push(r);
+            label_reports.push(r);
         }
     }
     if let Some(path) = &args.json {
         let mut json = report.json();
-        if args.by_label.is_some() {
-            json["by_label"] = serde_json::to_value(&by_label)?;
+        if by_label.is_some() {
+            json["by_label"] = serde_json::to_value(&label_reports)?;
         }
         let mut text = serde_json::to_string_pretty(&json)?;
         text.push('\n');
@@ -577,4 +574,18 @@ mod tests {
         assert_eq!(args.params().neural.hidden, 7);
         assert_eq!(args.params().smoothing.cutoff_hz, None);
     }
+}
+
+/// `--by-label TIER [--alphabet] [--label-classes F]` of eval and study.
+pub fn label_spec(
+    tier: Option<&str>,
+    alphabet: Option<talkface::eval::labels::Alphabet>,
+    classes: Option<&std::path::Path>,
+) -> anyhow::Result<Option<talkface::eval::labels::LabelSpec>> {
+    let Some(tier) = tier else { return Ok(None) };
+    let classes = match classes {
+        Some(p) => talkface::eval::labels::PhoneClasses::with_file(p)?,
+        None => Default::default(),
+    };
+    Ok(Some(talkface::eval::labels::LabelSpec { tier: tier.to_string(), classes, alphabet }))
 }

@@ -43,6 +43,16 @@ pub struct StudyArgs {
     /// Replace the JSON and PNG files if they exist.
     #[arg(long)]
     pub force: bool,
+    /// Also score every row by label class (see `eval --by-label`); the
+    /// table shows the paper's neural row and each speaker's best row.
+    #[arg(long, value_name = "TIER")]
+    pub by_label: Option<String>,
+    /// Phone alphabet of the tier's labels: sampa, ipa or arpabet (default: detected).
+    #[arg(long, value_name = "NAME", requires = "by_label")]
+    pub alphabet: Option<talkface::eval::labels::Alphabet>,
+    /// A TOML file that extends the phone-class table (see `eval --by-label`).
+    #[arg(long, value_name = "FILE", requires = "by_label")]
+    pub label_classes: Option<PathBuf>,
     #[command(flatten)]
     pub train: TrainArgs,
 }
@@ -58,7 +68,8 @@ pub fn run(args: StudyArgs) -> anyhow::Result<ExitCode> {
     let corpus = Corpus::open(&args.corpus)?;
     let base = args.train.features_for(&corpus);
     let params = args.train.params();
-    let grid = StudyGrid { feature_sets: args.feature_sets.clone(), estimators: args.grid_estimators.clone(), contexts: args.contexts.clone() };
+    let by_label = super::model_cmd::label_spec(args.by_label.as_deref(), args.alphabet, args.label_classes.as_deref())?;
+    let grid = StudyGrid { feature_sets: args.feature_sets.clone(), estimators: args.grid_estimators.clone(), contexts: args.contexts.clone(), by_label };
     grid.check(&base)?;
     let combos = grid.combos().len() * grid.feature_sets.len();
     eprintln!("study: {} feature sets x {} estimator/context pairs per speaker", grid.feature_sets.len(), grid.combos().len());
@@ -82,6 +93,9 @@ pub fn run(args: StudyArgs) -> anyhow::Result<ExitCode> {
     })?;
     super::model_cmd::warn_all(&warnings);
     print!("{}", result.table());
+    if grid.by_label.is_some() {
+        print!("{}", result.by_label_table(&corpus.units));
+    }
     println!("({:.0} s in all)", t0.elapsed().as_secs_f64());
     if let Some(path) = &args.json {
         let mut text = serde_json::to_string_pretty(&result.json())?;

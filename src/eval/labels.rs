@@ -124,11 +124,20 @@ const ARPABET: Table = &[
 const ARPABET_ONLY: &[&str] = &["aa", "ae", "ah", "ao", "aw", "ay", "eh", "er", "ey", "ih", "iy", "ow", "oy", "uh", "uw", "sh", "zh", "ch", "jh", "th", "dh", "ng", "hh", "ax"];
 
 /// Symbol -> class, per alphabet: the default table plus a user's file.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct PhoneClasses {
     maps: BTreeMap<&'static str, BTreeMap<String, String>>,
     /// Classes in table order (the defaults, then any a file adds).
     pub order: Vec<String>,
+}
+
+/// What `--by-label` asks for: the tier, the class table, the alphabet
+/// (`None`: detected from the labels).
+#[derive(Debug, Clone, PartialEq)]
+pub struct LabelSpec {
+    pub tier: String,
+    pub classes: PhoneClasses,
+    pub alphabet: Option<Alphabet>,
 }
 
 #[derive(Debug, thiserror::Error)]

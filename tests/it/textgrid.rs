@@ -229,3 +229,26 @@ fn eval_by_label_scores_each_phone_class() {
     assert_eq!(code, 2, "{err}");
     assert!(err.contains("no held-out take of speaker spk1 has a TextGrid"), "{err}");
 }
+
+/// `study --by-label phones`: every row of the JSON carries its class
+/// scores, and the table shows them for the paper's neural row and the best.
+#[test]
+fn study_by_label_scores_every_row() {
+    let dir = tempfile::tempdir().unwrap();
+    let (c, _) = common::synth_corpus_and_model(dir.path(), "m.tfmodel");
+    let json = dir.path().join("s.json");
+    let args = ["study", "--corpus", c.to_str().unwrap(), "--feature-sets", "lsp", "--grid-estimators", "linear,ridge", "--contexts", "3", "--by-label", "phones", "--json", json.to_str().unwrap()];
+    let (code, out, err) = common::run_talkface(&args.iter().map(std::ffi::OsStr::new).collect::<Vec<_>>());
+    assert_eq!(code, 0, "{err}");
+    assert!(out.contains("by label, speaker spk1:") && out.contains("lsp ridge ±3 RMSE (mm)"), "{out}");
+    let v: Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
+    let results = v["results"].as_array().unwrap();
+    assert_eq!(results.len(), 2);
+    for r in results {
+        let classes = r["by_label"].as_array().unwrap();
+        assert!(classes.iter().any(|c| c["class"] == "bilabial"), "{r}");
+    }
+    // The two rows pool the same frames.
+    let frames = |r: &Value| r["by_label"].as_array().unwrap().iter().map(|c| c["frames"].as_u64().unwrap()).sum::<u64>();
+    assert_eq!(frames(&results[0]), frames(&results[1]));
+}
