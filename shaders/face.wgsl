@@ -60,9 +60,22 @@ fn cut_away(world: vec3<f32>) {
     }
 }
 
+// The whole face. No `discard` in this entry point: a shader that may
+// discard makes a software rasteriser (llvmpipe, lavapipe) test depth only
+// after shading, so every hidden fragment (the teeth, the gums, the back of
+// the head) would be shaded; `fs_cut` is the cut-away's.
 @fragment
 fn fs_main(in: VertexOut, @builtin(front_facing) front: bool) -> @location(0) vec4<f32> {
+    return shade(in, front);
+}
+
+@fragment
+fn fs_cut(in: VertexOut, @builtin(front_facing) front: bool) -> @location(0) vec4<f32> {
     cut_away(in.world);
+    return shade(in, front);
+}
+
+fn shade(in: VertexOut, front: bool) -> vec4<f32> {
     var n = normalize(in.normal);
     if (!front) {
         n = -n;
@@ -102,6 +115,11 @@ fn vs_lines(v: VertexIn) -> VertexOut {
 
 @fragment
 fn fs_lines(in: VertexOut) -> @location(0) vec4<f32> {
+    return output(vec3<f32>(0.30, 0.25, 0.24));
+}
+
+@fragment
+fn fs_lines_cut(in: VertexOut) -> @location(0) vec4<f32> {
     cut_away(in.world);
     return output(vec3<f32>(0.30, 0.25, 0.24));
 }

@@ -16,7 +16,7 @@ use talkface::synth::default_face;
 use talkface::model::FaceModel;
 use talkface::render::{Camera, MeshPose, Pane, Renderer, Scene};
 
-use super::render_cmd::{frame_times, sources_and_timeline, FrameClock, Frames, Layout, RenderArgs};
+use super::render_cmd::{frame_times, sources_and_timeline, Frames, Layout, RenderArgs, Sequence};
 
 /// True when the face should be posed by weights: the model's units are
 /// weights, or (without a model) the corpus's are, or (without a corpus
@@ -55,13 +55,22 @@ pub(crate) fn run(
     let sources: Vec<(&str, Track)> = sources.into_iter().map(|s| (s.name, s.track)).collect();
     let times = frame_times(args, &timeline)?;
     let resampled: Vec<Track> = sources.iter().map(|(_, t)| t.resample_at(&times)).collect();
-    let renderer = Renderer::headless(4)?;
+    let mut renderer = Renderer::headless(4)?;
     let panes_needed = if args.layout == Layout::Side { sources.len() } else { 1 };
     let gpu_mesh = renderer.upload(&poser.mesh, panes_needed, None)?;
-    let target = renderer.target(width, height)?;
     let camera = Camera::framing_face(&poser.mesh, &poser.moving_vertices_m(0.002));
-    let mut frames = Frames::open(args, times.len(), (width, height))?;
-    let mut clock = FrameClock::default();
+    let cutaway = args.cutaway.then(|| talkface::render::CutAway::midsagittal(&poser.mesh));
+    let scene_of = |panes| Scene {
+        panes,
+        camera,
+        show_mesh: !args.no_mesh,
+        show_wireframe: args.wireframe,
+        show_markers: false,
+        background: [0.92, 0.92, 0.92],
+        cutaway,
+    };
+    let frames = Frames::open(args, times.len(), (width, height))?;
+    let mut seq = Sequence::start(&mut renderer, &gpu_mesh, scene_of(vec![]), panes_needed, frames, (width, height))?;
     let (mut positions, mut normals) = (Vec::new(), Vec::new());
     for k in 0..times.len() {
         let start = std::time::Instant::now();
@@ -72,23 +81,9 @@ pub(crate) fn run(
         }
         // Overlay: one face (measured if given, else the first estimate); weights have no markers to overlay.
         panes.truncate(panes_needed.max(1));
-        let scene = Scene {
-            panes,
-            camera,
-            show_mesh: !args.no_mesh,
-            show_wireframe: args.wireframe,
-            show_markers: false,
-            background: [0.92, 0.92, 0.92],
-            cutaway: args.cutaway.then(|| talkface::render::CutAway::midsagittal(&poser.mesh)),
-        };
-        let posed = std::time::Instant::now();
-        let image = renderer.render_image(Some(&gpu_mesh), &scene, &target)?;
-        let rendered = std::time::Instant::now();
-        frames.put(k, image)?;
-        clock.add(start, posed, rendered);
+        seq.frame(&renderer, &gpu_mesh, &scene_of(panes), start)?;
     }
-    frames.finish()?;
-    clock.report(args);
+    seq.finish(&renderer, args)?;
     let what: Vec<&str> = sources.iter().map(|(n, _)| *n).collect();
     println!(
         "{}: {} frame(s) {width}x{height} of {} on {mesh_name} (morph weights of {} channels, {} unmapped)",

@@ -16,7 +16,7 @@ use talkface::animate::rig::{MarkerLayout, RigOptions, RigState};
 use talkface::mesh::CpuMesh;
 use talkface::synth::default_face;
 use talkface::model::FaceModel;
-use talkface::render::{Camera, CutAway, MarkerCloud, MeshPose, Palette, Pane, Renderer, Scene};
+use talkface::render::{Camera, CutAway, FramePipeline, GpuMesh, MarkerCloud, MeshPose, Palette, Pane, Renderer, Scene};
 use talkface::video::{FrameQueue, FrameSink, VideoParams, VideoWriter};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -158,39 +158,34 @@ pub fn run(args: RenderArgs) -> anyhow::Result<ExitCode> {
     print_rig_notes(&animator);
     let times = frame_times(&args, &timeline)?;
     let resampled: Vec<Track> = sources.iter().map(|s| s.track.resample_at(&times)).collect();
-    let renderer = Renderer::headless(4)?;
+    let mut renderer = Renderer::headless(4)?;
     let panes_needed = if args.layout == Layout::Side { sources.len() } else { 1 };
     let gpu_mesh = renderer.upload(&animator.mesh, panes_needed, None)?;
-    let target = renderer.target(width, height)?;
     let mut camera = Camera::framing_face(&animator.mesh, &animator.rig.sites_m());
     if args.cutaway {
         camera = profile_camera(camera, &animator.rig.sites_m());
     }
+    let cutaway = args.cutaway.then(|| CutAway::midsagittal(&animator.mesh));
+    let scene_of = |panes| Scene {
+        panes,
+        camera,
+        show_mesh: !args.no_mesh,
+        show_wireframe: args.wireframe,
+        show_markers: !args.no_markers,
+        background: [0.92, 0.92, 0.92],
+        cutaway,
+    };
+    let frames = Frames::open(&args, times.len(), (width, height))?;
+    let mut seq = Sequence::start(&mut renderer, &gpu_mesh, scene_of(vec![]), panes_needed, frames, (width, height))?;
     let mut states: Vec<_> = sources.iter().map(|_| animator.state()).collect();
-    let mut frames = Frames::open(&args, times.len(), (width, height))?;
     let mut pose = Pose::default();
-    let mut clock = FrameClock::default();
     for k in 0..times.len() {
         let start = Instant::now();
         let rows: Vec<&[f64]> = resampled.iter().map(|t| t.row(k)).collect();
         let panes = frame_panes(&args, &mut animator, &sources, &rows, &mut states, &mut pose)?;
-        let scene = Scene {
-            panes,
-            camera,
-            show_mesh: !args.no_mesh,
-            show_wireframe: args.wireframe,
-            show_markers: !args.no_markers,
-            background: [0.92, 0.92, 0.92],
-            cutaway: args.cutaway.then(|| CutAway::midsagittal(&animator.mesh)),
-        };
-        let posed = Instant::now();
-        let image = renderer.render_image(Some(&gpu_mesh), &scene, &target)?;
-        let rendered = Instant::now();
-        frames.put(k, image)?;
-        clock.add(start, posed, rendered);
+        seq.frame(&renderer, &gpu_mesh, &scene_of(panes), start)?;
     }
-    frames.finish()?;
-    clock.report(&args);
+    seq.finish(&renderer, &args)?;
     report(&args, &sources, &states, times.len(), (width, height));
     Ok(ExitCode::SUCCESS)
 }
@@ -417,6 +412,56 @@ impl Frames {
 /// another writes, at most 4.
 fn png_threads() -> usize {
     std::thread::available_parallelism().map(|n| n.get()).unwrap_or(2).clamp(2, 4)
+}
+
+/// Frames in flight between the renderer and the readback (see
+/// [`FramePipeline`]): frame k+1 is drawn while frame k is read back.
+const FRAMES_IN_FLIGHT: usize = 2;
+
+/// A sequence being drawn: scenes in, images out to [`Frames`] in order,
+/// with the clock of where the time went.
+pub(super) struct Sequence {
+    pipeline: FramePipeline,
+    frames: Frames,
+    clock: FrameClock,
+    next_out: usize,
+}
+
+impl Sequence {
+    /// Chooses back-face culling on the neutral face (`neutral` with every
+    /// pane neutral; it stays off where it would change that picture) and
+    /// makes the ring of targets.
+    pub(super) fn start(renderer: &mut Renderer, mesh: &GpuMesh, neutral: Scene, panes: usize, frames: Frames, (width, height): (u32, u32)) -> anyhow::Result<Sequence> {
+        let target = renderer.target(width, height)?;
+        let panes = (0..panes.max(1)).map(|_| Pane { pose: MeshPose::Neutral, markers: vec![] }).collect();
+        renderer.cull_back_faces_if_unseen(mesh, &Scene { panes, show_markers: false, ..neutral }, &target)?;
+        let pipeline = FramePipeline::new(renderer, width, height, FRAMES_IN_FLIGHT)?;
+        Ok(Sequence { pipeline, frames, clock: FrameClock::default(), next_out: 0 })
+    }
+
+    /// Draws the next frame (posed since `start`); hands on the frame whose readback finished.
+    pub(super) fn frame(&mut self, renderer: &Renderer, mesh: &GpuMesh, scene: &Scene, start: Instant) -> anyhow::Result<()> {
+        let posed = Instant::now();
+        let done = self.pipeline.push(renderer, Some(mesh), scene)?;
+        let rendered = Instant::now();
+        if let Some(image) = done {
+            self.frames.put(self.next_out, image)?;
+            self.next_out += 1;
+        }
+        self.clock.add(start, posed, rendered);
+        Ok(())
+    }
+
+    /// The frames still in flight, then the encoders' end; the note on the time.
+    pub(super) fn finish(mut self, renderer: &Renderer, args: &RenderArgs) -> anyhow::Result<()> {
+        for image in self.pipeline.drain(renderer)? {
+            self.frames.put(self.next_out, image)?;
+            self.next_out += 1;
+        }
+        self.frames.finish()?;
+        self.clock.report(args);
+        Ok(())
+    }
 }
 
 /// Where a sequence's time went: posing (CPU), GPU render with readback,

@@ -12,6 +12,7 @@
 pub mod context;
 mod mesh;
 mod pipelines;
+mod sequence;
 mod target;
 
 use glam::{Mat4, Vec3};
@@ -20,6 +21,7 @@ use wgpu::util::DeviceExt;
 pub use context::{one_line, scoped_on, ColorPath, ErrorLog, GpuCaps, GpuContext};
 pub use mesh::{GpuInfluences, GpuMesh};
 pub use pipelines::{FrameUniforms, MarkerInstance, MaterialUniforms};
+pub use sequence::FramePipeline;
 pub use target::{read_texture_rgba, OffscreenTarget, COLOR_FORMAT, DEPTH_FORMAT, SAMPLES};
 
 use crate::image::Image;
@@ -259,6 +261,8 @@ pub struct Renderer {
     pipelines: pipelines::Pipelines,
     frame_buf: wgpu::Buffer,
     frame_group: wgpu::BindGroup,
+    /// Faces seen from behind are not drawn (see [`Renderer::cull_back_faces_if_unseen`]).
+    cull_back_faces: bool,
 }
 
 impl Renderer {
@@ -285,7 +289,31 @@ impl Renderer {
             });
             (pipelines, frame_buf, frame_group)
         })?;
-        Ok(Self { ctx, pipelines, frame_buf, frame_group })
+        Ok(Self { ctx, pipelines, frame_buf, frame_group, cull_back_faces: false })
+    }
+
+    /// True when faces seen from behind are skipped (off unless
+    /// [`Renderer::cull_back_faces_if_unseen`] turned it on).
+    pub fn culls_back_faces(&self) -> bool {
+        self.cull_back_faces
+    }
+
+    /// Turns back-face culling on when it does not change `scene` (a
+    /// sequence's neutral frame, say): the scene is drawn both ways into
+    /// `target` and culling stays on only if at most 0.1 % of the pixels
+    /// differ by more than 8 levels (MSAA samples at silhouettes, where a
+    /// back face ties with its front neighbour). A mesh wound inside out, or
+    /// one seen through an opening from behind, shows back faces over whole
+    /// areas and keeps them. Culling halves the triangles a software
+    /// rasteriser fills and depth-tests; the cut-away never culls.
+    pub fn cull_back_faces_if_unseen(&mut self, mesh: &GpuMesh, scene: &Scene, target: &OffscreenTarget) -> Result<bool, RenderError> {
+        self.cull_back_faces = false;
+        let all = self.render_image(Some(mesh), scene, target)?;
+        self.cull_back_faces = true;
+        let culled = self.render_image(Some(mesh), scene, target)?;
+        let differing = all.rgba.chunks_exact(4).zip(culled.rgba.chunks_exact(4)).filter(|(a, b)| a.iter().zip(b.iter()).any(|(x, y)| x.abs_diff(*y) > 8)).count();
+        self.cull_back_faces = differing * 1000 <= all.rgba.len() / 4;
+        Ok(self.cull_back_faces)
     }
 
     /// What the device can do (and so which paths this renderer takes).
@@ -455,12 +483,16 @@ impl Renderer {
             pass.set_vertex_buffer(1, slot.normals.slice(..));
             pass.set_vertex_buffer(2, prim.colors.slice(..));
             if scene.show_mesh {
-                pass.set_pipeline(&self.pipelines.face);
+                pass.set_pipeline(match (scene.cutaway.is_some(), self.cull_back_faces) {
+                    (true, _) => &self.pipelines.face_cut,
+                    (false, true) => &self.pipelines.face_culled,
+                    (false, false) => &self.pipelines.face,
+                });
                 pass.set_index_buffer(prim.indices.slice(..), wgpu::IndexFormat::Uint32);
                 pass.draw_indexed(0..prim.index_count, 0, 0..1);
             }
             if scene.show_wireframe && prim.edge_count > 0 {
-                pass.set_pipeline(&self.pipelines.lines);
+                pass.set_pipeline(if scene.cutaway.is_some() { &self.pipelines.lines_cut } else { &self.pipelines.lines });
                 pass.set_index_buffer(prim.edges.slice(..), wgpu::IndexFormat::Uint32);
                 pass.draw_indexed(0..prim.edge_count, 0, 0..1);
             }

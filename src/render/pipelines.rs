@@ -1,4 +1,4 @@
-//! Uniform layouts and the three pipelines: lit face triangles, wireframe
+//! Uniform layouts and the pipelines: lit face triangles, wireframe
 //! lines, marker billboards. WGSL lives in `shaders/`; each module is put
 //! together here from `frame.wgsl` (shared uniforms and colour output) and
 //! the pipeline's own file, and the face's from one of two deformation
@@ -58,7 +58,14 @@ pub(crate) struct Pipelines {
     pub frame_layout: wgpu::BindGroupLayout,
     pub material_layout: wgpu::BindGroupLayout,
     pub face: wgpu::RenderPipeline,
+    /// `face` with back faces culled ([`super::Renderer::cull_back_faces_if_unseen`]).
+    pub face_culled: wgpu::RenderPipeline,
     pub lines: wgpu::RenderPipeline,
+    /// The cut-away's face and wireframe (their fragment shaders discard
+    /// the removed half; the others never discard, so that a software
+    /// rasteriser tests depth before shading).
+    pub face_cut: wgpu::RenderPipeline,
+    pub lines_cut: wgpu::RenderPipeline,
     pub markers: wgpu::RenderPipeline,
 }
 
@@ -112,21 +119,25 @@ impl Pipelines {
             color: [Some(wgpu::ColorTargetState { format: caps.color.format(), blend: None, write_mask: wgpu::ColorWrites::ALL })],
         };
         let buffers = vertex_buffers();
-        let mesh = |label: &str, vs: &str, fs: &str, topology| {
-            let stage = Stage { module: &face_module, vs, fs, buffers: &buffers, topology };
+        let mesh = |label: &str, vs: &str, fs: &str, topology, cull| {
+            let stage = Stage { module: &face_module, vs, fs, buffers: &buffers, topology, cull };
             out.pipeline(device, label, &face_layout, &stage)
         };
-        let face = mesh("talkface face pipeline", "vs_main", "fs_main", wgpu::PrimitiveTopology::TriangleList);
-        let lines = mesh("talkface wireframe pipeline", "vs_lines", "fs_lines", wgpu::PrimitiveTopology::LineList);
+        let (tri, line) = (wgpu::PrimitiveTopology::TriangleList, wgpu::PrimitiveTopology::LineList);
+        let face = mesh("talkface face pipeline", "vs_main", "fs_main", tri, None);
+        let face_culled = mesh("talkface face pipeline (back faces culled)", "vs_main", "fs_main", tri, Some(wgpu::Face::Back));
+        let lines = mesh("talkface wireframe pipeline", "vs_lines", "fs_lines", line, None);
+        let face_cut = mesh("talkface cut-away face pipeline", "vs_main", "fs_cut", tri, None);
+        let lines_cut = mesh("talkface cut-away wireframe pipeline", "vs_lines", "fs_lines_cut", line, None);
         const INST: [wgpu::VertexAttribute; 4] = wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32, 2 => Float32x4, 3 => Float32x4];
         let instances = [Some(wgpu::VertexBufferLayout {
             array_stride: std::mem::size_of::<MarkerInstance>() as u64,
             step_mode: wgpu::VertexStepMode::Instance,
             attributes: &INST,
         })];
-        let stage = Stage { module: &marker_module, vs: "vs_main", fs: "fs_main", buffers: &instances, topology: wgpu::PrimitiveTopology::TriangleList };
+        let stage = Stage { module: &marker_module, vs: "vs_main", fs: "fs_main", buffers: &instances, topology: wgpu::PrimitiveTopology::TriangleList, cull: None };
         let markers = out.pipeline(device, "talkface marker pipeline", &marker_layout, &stage);
-        Self { samples, vertex_storage, color: caps.color, frame_layout, material_layout, face, lines, markers }
+        Self { samples, vertex_storage, color: caps.color, frame_layout, material_layout, face, face_culled, lines, face_cut, lines_cut, markers }
     }
 }
 
@@ -164,6 +175,7 @@ struct Stage<'a> {
     fs: &'a str,
     buffers: &'a [Option<wgpu::VertexBufferLayout<'a>>],
     topology: wgpu::PrimitiveTopology,
+    cull: Option<wgpu::Face>,
 }
 
 /// What every pipeline draws into: the multisampled colour target, depth tested and written.
@@ -183,7 +195,7 @@ impl Output {
                 compilation_options: Default::default(),
                 buffers: stage.buffers,
             },
-            primitive: wgpu::PrimitiveState { topology: stage.topology, cull_mode: None, ..Default::default() },
+            primitive: wgpu::PrimitiveState { topology: stage.topology, cull_mode: stage.cull, ..Default::default() },
             depth_stencil: Some(wgpu::DepthStencilState {
                 format: DEPTH_FORMAT,
                 depth_write_enabled: Some(true),
