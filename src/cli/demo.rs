@@ -211,6 +211,7 @@ fn write_figure_and_frames(out: &Path, corpus: &Corpus, u: &Utterance, model: &t
         landmarks: None,
         model: Some(model_path),
         audio: Some(u.audio_path.clone()),
+        estimator: None,
         tracks: Some(u.track_path.clone()),
         frame: None,
         time: None,

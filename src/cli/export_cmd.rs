@@ -41,10 +41,11 @@ pub struct ExportArgs {
     #[arg(long)]
     pub model: Option<PathBuf>,
     /// Speech to drive the face with (needs --model).
-    #[arg(long, group = "motion")]
+    #[arg(long)]
     pub audio: Option<PathBuf>,
-    /// Measured tracks (FORMAT.md CSV or C3D) to export instead of estimates.
-    #[arg(long, group = "motion")]
+    /// Measured tracks (FORMAT.md CSV or C3D) to export instead of estimates
+    /// (mp4: with --audio too, measured | estimate side by side).
+    #[arg(long)]
     pub tracks: Option<PathBuf>,
     /// The model's estimator to export (one the model holds).
     #[arg(long, value_name = "NAME", default_value = "neural")]
@@ -121,6 +122,9 @@ fn check_args(args: &ExportArgs) -> anyhow::Result<()> {
     }
     if args.audio.is_some() && args.model.is_none() {
         bail!("--audio needs --model (the estimates come from a trained model)");
+    }
+    if args.audio.is_some() && args.tracks.is_some() && args.format != Format::Mp4 {
+        bail!("--audio and --tracks: give one (both only with --format mp4, which shows measured | estimate side by side)");
     }
     Ok(())
 }
@@ -206,6 +210,7 @@ fn mp4(args: &ExportArgs) -> anyhow::Result<ExitCode> {
         landmarks: args.landmarks.clone(),
         model: args.model.clone(),
         audio: args.audio.clone(),
+        estimator: args.audio.as_ref().map(|_| args.estimator.clone()),
         tracks: args.tracks.clone(),
         frame: None,
         time: None,

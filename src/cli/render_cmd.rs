@@ -42,6 +42,10 @@ pub struct RenderArgs {
     /// Speech for the model's estimates.
     #[arg(long)]
     pub audio: Option<PathBuf>,
+    /// Draw only this estimate of the model (neural, linear, ...; default: every
+    /// estimator the model holds): measured | NAME with --tracks, NAME alone without.
+    #[arg(long, value_name = "NAME")]
+    pub estimator: Option<String>,
     /// Measured tracks (FORMAT.md CSV or C3D) of the same utterance.
     #[arg(long)]
     pub tracks: Option<PathBuf>,
@@ -246,13 +250,27 @@ pub(super) fn sources_and_timeline(
     if let (Some(m), Some(audio)) = (model, &args.audio) {
         let f = talkface::features::features_of_wav(audio, 0, &m.meta.features, &FrameTimes::Fixed)?;
         let inputs = DMatrix::from_row_slice(f.frames(), f.dims(), &f.data);
-        for est in m.estimators() {
+        for est in chosen_estimators(m, args)? {
             let x = talkface::pipeline::estimate(m, &inputs, est)?;
             sources.push(Source { name: est.name(), track: to_track(audio, &f.times_s, columns, &x) });
         }
         timeline = f.times_s.clone();
     }
     Ok((sources, timeline))
+}
+
+/// The model's estimators to draw: --estimator's, refused when the model
+/// lacks it, else all of them.
+fn chosen_estimators(m: &FaceModel, args: &RenderArgs) -> anyhow::Result<Vec<talkface::model::Estimator>> {
+    let all = m.estimators();
+    let Some(name) = &args.estimator else { return Ok(all) };
+    let path = args.model.as_deref().unwrap_or(Path::new("")).display();
+    let names = talkface::model::Estimator::names(&all);
+    let est = talkface::model::Estimator::parse(name).map_err(|_| anyhow::anyhow!("--estimator {name}: not an estimator ({path} holds: {names})"))?;
+    if !all.contains(&est) {
+        bail!("--estimator {name}: {path} holds no such estimator (it has: {names})");
+    }
+    Ok(vec![est])
 }
 
 /// The panes of one frame: each source posed from its `rows` entry, side by

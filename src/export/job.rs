@@ -21,7 +21,9 @@ use crate::mesh::io::gltf::ExportOptions;
 use crate::mesh::io::landmarks::Landmarks;
 use crate::model::FaceModel;
 
-/// The formats made from motion alone (the video is rendered, above the core).
+/// The export formats. All but [`Format::Mp4`] are made from motion alone
+/// by [`write`]; the video is rendered above the core (the CLI's `render`,
+/// the viewer's export panel), its face posed by [`video_animator`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Format {
     Glb,
@@ -30,10 +32,11 @@ pub enum Format {
     C3d,
     Trc,
     Npy,
+    Mp4,
 }
 
 impl Format {
-    pub const ALL: [Format; 6] = [Format::Glb, Format::ArkitCsv, Format::ArkitJson, Format::C3d, Format::Trc, Format::Npy];
+    pub const ALL: [Format; 7] = [Format::Glb, Format::ArkitCsv, Format::ArkitJson, Format::C3d, Format::Trc, Format::Npy, Format::Mp4];
     /// The name `--format` takes.
     pub fn name(self) -> &'static str {
         match self {
@@ -43,6 +46,7 @@ impl Format {
             Format::C3d => "c3d",
             Format::Trc => "trc",
             Format::Npy => "npy",
+            Format::Mp4 => "mp4",
         }
     }
     /// The file extension of its output.
@@ -55,7 +59,7 @@ impl Format {
     }
     /// True when the format poses a face (needs [`Request::face`]).
     pub fn needs_face(self) -> bool {
-        matches!(self, Format::Glb | Format::ArkitCsv | Format::ArkitJson)
+        matches!(self, Format::Glb | Format::ArkitCsv | Format::ArkitJson | Format::Mp4)
     }
 }
 
@@ -92,6 +96,7 @@ pub fn write(req: &Request, face: Option<&Face>, format: Format, path: &Path) ->
         Format::C3d => markers::write_c3d(req.motion, path)?,
         Format::Trc => markers::write_trc(req.motion, path)?,
         Format::Npy => markers::write_npy(req.motion, path)?,
+        Format::Mp4 => return Err(ExportError::Usage("--format mp4 is rendered (talkface render --all --out X.mp4), not written from motion alone".into())),
         Format::Glb => {
             let animated = animated_mesh(face()?, req, &mut notes)?;
             let bytes = gltf_anim::to_glb(&animated, &ExportOptions::default())?;
@@ -141,6 +146,18 @@ fn animator(face: &Face, src: &Request, mode: DeformMode) -> Result<(Animator, V
     let animator = Animator::with_options(mesh, &layout, &neutral, landmarks, mode, &face.rig_options)
         .map_err(|e| ExportError::Usage(format!("the markers on {mesh_name}: {e}")))?;
     Ok((animator, origin))
+}
+
+/// The animator that poses an mp4's panes of `motion` (a model's estimate
+/// with `model`, else measured tracks) on `face`: the markers land as for
+/// every other format (the corpus's orientation, `[markers]`, rig file).
+pub fn video_animator(face: &Face, motion: &Motion, model: Option<&FaceModel>) -> Result<Animator, ExportError> {
+    motion.check()?;
+    if crate::corpus::blendshapes::is_weight_units(&motion.units) {
+        return Err(ExportError::Usage("an mp4 of a blendshape take: use `talkface render --all --out X.mp4`".into()));
+    }
+    let req = Request { motion, model, deform: DeformMode::Markers, progress: &|_, _| {} };
+    Ok(animator(face, &req, DeformMode::Markers)?.0)
 }
 
 /// The glTF's mesh and animation for the source (see

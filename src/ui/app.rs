@@ -655,7 +655,7 @@ impl TalkfaceApp {
         let view = self.view.as_ref().ok_or("nothing loaded")?;
         let model = self.model_index_for(view.speaker.as_deref()).map(|i| &self.models[i].1);
         let face = if format.needs_face() { Some(self.face.export_face(view)?) } else { None };
-        self.export = Some(super::export_panel::ExportJob::start(view, model, face, format, path)?);
+        self.export = Some(super::export_panel::ExportJob::start(view, model, face, format, path, self.face.gpu().cloned())?);
         Ok(())
     }
 

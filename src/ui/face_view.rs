@@ -449,6 +449,11 @@ impl FaceView {
 
     /// The face shown, as an export poses it: this mesh, its sites, and the
     /// placement the view uses for `view` (rig file and edits included).
+    /// The viewer's GPU device (eframe's), when it has one.
+    pub fn gpu(&self) -> Option<&GpuContext> {
+        self.gpu.as_ref()
+    }
+
     pub fn export_face(&self, view: &UtteranceView) -> Result<crate::export::job::Face, String> {
         Ok(crate::export::job::Face {
             mesh: self.mesh.clone(),

@@ -243,3 +243,94 @@ fn frame_queue_orders_reports_errors_and_aborts() {
     drop(q);
     assert!(!finished.load(Ordering::SeqCst));
 }
+
+/// Faces across the middle row of a rendered frame: runs of 4+ pixels
+/// away from the background (sRGB ≈ 246 of linear 0.92), so one per pane.
+fn faces_across(img: &talkface::image::Image) -> usize {
+    let y = img.height as usize / 2;
+    let row = &img.rgba[y * img.width as usize * 4..(y + 1) * img.width as usize * 4];
+    let fg: Vec<bool> = row.chunks_exact(4).map(|p| p[..3].iter().any(|&c| c.abs_diff(246) > 12)).collect();
+    let mut runs = Vec::new();
+    let mut len = 0;
+    for f in fg.iter().chain([&false]) {
+        if *f {
+            len += 1;
+        } else if len > 0 {
+            runs.push(len);
+            len = 0;
+        }
+    }
+    runs.iter().filter(|&&l| l >= 4).count()
+}
+
+/// `render --estimator NAME` draws that estimate's pane alone (with
+/// --audio) or beside the measured one (with --tracks); a name the model
+/// lacks is one line, exit 2. Panes are counted as faces across the frame.
+#[test]
+fn render_estimator_draws_only_its_pane() {
+    if !ready("render_estimator_draws_only_its_pane", false) {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let (c, m) = common::synth_corpus_and_model(dir.path(), "m.tfmodel");
+    let (wav, tracks) = (c.join("audio/spk1_s01_t3.wav"), c.join("tracks/spk1_s01_t3.csv"));
+    let estimators = talkface::model::FaceModel::load(&m).unwrap().estimators().len();
+    assert!(estimators >= 2, "the synthetic model has {estimators} estimators");
+    let faces = |extra: &[&OsStr], name: &str| {
+        let out = dir.path().join(name);
+        let mut args: Vec<&OsStr> = vec![
+            "render".as_ref(), "--model".as_ref(), m.as_os_str(), "--audio".as_ref(), wav.as_os_str(), "--time".as_ref(), "0.5".as_ref(),
+            "--size".as_ref(), "720x160".as_ref(), "--out".as_ref(), out.as_os_str(),
+        ];
+        args.extend_from_slice(extra);
+        let (code, _, err) = run(&args, None);
+        assert_eq!(code, 0, "{err}");
+        faces_across(&talkface::image::Image::read_png(&out).unwrap())
+    };
+    assert_eq!(faces(&[], "all.png"), estimators, "every estimator by default");
+    assert_eq!(faces(&["--estimator".as_ref(), "linear".as_ref()], "linear.png"), 1);
+    assert_eq!(faces(&["--estimator".as_ref(), "neural".as_ref(), "--tracks".as_ref(), tracks.as_os_str()], "pair.png"), 2);
+    let out = dir.path().join("none.png");
+    let (code, _, err) = run(
+        &["render", "--model", m.to_str().unwrap(), "--audio", wav.to_str().unwrap(), "--estimator", "tcn", "--time", "0.5", "--out", out.to_str().unwrap()]
+            .map(OsStr::new),
+        None,
+    );
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("--estimator tcn") && err.contains("m.tfmodel") && err.trim().lines().count() == 1, "{err}");
+    assert!(!out.exists());
+}
+
+/// `export --format mp4 --estimator NAME`: that estimate alone with
+/// --audio, measured | it with --tracks too; counted in a decoded frame.
+#[test]
+fn export_mp4_renders_the_chosen_estimator() {
+    if !ready("export_mp4_renders_the_chosen_estimator", true) {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let (c, m) = common::synth_corpus_and_model(dir.path(), "m.tfmodel");
+    let (wav, tracks) = (c.join("audio/spk1_s01_t3.wav"), c.join("tracks/spk1_s01_t3.csv"));
+    for (extra, panes) in [(vec![], 1), (vec!["--tracks", tracks.to_str().unwrap()], 2)] {
+        let mp4 = dir.path().join(format!("est{panes}.mp4"));
+        let mut args = vec!["export", "--model", m.to_str().unwrap(), "--audio", wav.to_str().unwrap(), "--estimator", "linear"];
+        args.extend(extra);
+        args.extend(["--format", "mp4", "--size", "720x160", "--out", mp4.to_str().unwrap()]);
+        let (code, _, err) = run(&args.iter().map(OsStr::new).collect::<Vec<_>>(), None);
+        assert_eq!(code, 0, "{err}");
+        assert_eq!(probe(&mp4, "v:0")["width"], "720");
+        let png = dir.path().join(format!("est{panes}.png"));
+        let st = std::process::Command::new("ffmpeg").args(["-loglevel", "error", "-ss", "0.5", "-i"]).arg(&mp4).args(["-frames:v", "1"]).arg(&png).status().unwrap();
+        assert!(st.success());
+        assert_eq!(faces_across(&talkface::image::Image::read_png(&png).unwrap()), panes, "{args:?}");
+    }
+    // Both motions are for the mp4 only.
+    let out = dir.path().join("both.c3d");
+    let (code, _, err) = run(
+        &["export", "--model", m.to_str().unwrap(), "--audio", wav.to_str().unwrap(), "--tracks", tracks.to_str().unwrap(), "--format", "c3d", "--out", out.to_str().unwrap()]
+            .map(OsStr::new),
+        None,
+    );
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("--format mp4") && err.trim().lines().count() == 1, "{err}");
+}

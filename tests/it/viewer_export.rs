@@ -55,3 +55,50 @@ fn file_menu_exports_the_shown_motion() {
         }
     }
 }
+
+/// File → Export motion → mp4: the shown take rendered (measured | each
+/// estimate) on a worker thread with the take's audio; ffprobe reads H.264
+/// + AAC with a frame per 1/60 s of the audio. Skips without ffmpeg.
+#[test]
+fn file_menu_exports_an_mp4_with_sound() {
+    let have = |t: &str| std::process::Command::new(t).arg("-version").output().is_ok_and(|o| o.status.success());
+    if !common::gpu_available(4) || !(have("ffmpeg") && have("ffprobe")) {
+        eprintln!("file_menu_exports_an_mp4_with_sound: SKIPPED: no GPU adapter or no ffmpeg/ffprobe");
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let (c, m) = common::synth_corpus_and_model(dir.path(), "spk1.tfmodel");
+    let wav = c.join("audio/spk1_s01_t3.wav");
+    let options =
+        ViewerOptions { corpus: Some(c), utterance: Some("spk1_s01_t3".into()), models: vec![m], muted: true, ..Default::default() };
+    let mut h = Harness::builder().with_size(egui::vec2(1280.0, 800.0)).build_eframe(move |cc| TalkfaceApp::new(cc, options));
+    h.run();
+    h.get_by_label("File").click();
+    h.run();
+    h.get_by_label("Export motion").click();
+    h.run();
+    assert!(h.query_by_label(talkface::ui::export_panel::label(Format::Mp4)).is_some(), "mp4 in the menu");
+    let out = dir.path().join("take.mp4");
+    h.state_mut().start_export(Format::Mp4, out.clone()).unwrap();
+    for _ in 0..60_000 {
+        h.step();
+        if !h.state().exporting() {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    assert!(!h.state().exporting(), "the mp4 did not finish");
+    assert!(h.state().errors().is_empty(), "{:?}", h.state().errors());
+    assert!(h.state().status().starts_with(&format!("wrote {}", out.display())), "{}", h.state().status());
+    let probe = |stream: &str| {
+        let o = std::process::Command::new("ffprobe")
+            .args(["-v", "error", "-count_frames", "-select_streams", stream, "-show_entries", "stream=codec_name,nb_read_frames,width", "-of", "csv=p=0"])
+            .arg(&out)
+            .output()
+            .unwrap();
+        String::from_utf8_lossy(&o.stdout).trim().to_owned()
+    };
+    let frames = (talkface::audio::read_wav(&wav, 0).unwrap().duration_secs() * 60.0).round();
+    assert_eq!(probe("v:0"), format!("h264,1280,{frames}"));
+    assert!(probe("a:0").starts_with("aac"), "{}", probe("a:0"));
+}
