@@ -118,6 +118,28 @@ fn bench_render(mesh: &CpuMesh, lm: &Landmarks, mesh_name: &str, frames: usize) 
             wait(&renderer)?;
         }
         let cpu = t0.elapsed().as_secs_f64() / frames as f64;
+        // The same with back faces culled, as `render` draws sequences
+        // where that leaves the neutral face as it is.
+        let mut renderer = renderer;
+        let neutral = Scene { panes: vec![Pane { pose: MeshPose::Neutral, markers: vec![] }], show_markers: false, ..scene_of(MeshPose::Neutral, vec![]) };
+        if renderer.cull_back_faces_if_unseen(&gpu_mesh, &neutral, &target)? {
+            let mut t0 = Instant::now();
+            for (k, row) in rows.iter().enumerate() {
+                if k == WARMUP {
+                    wait(&renderer)?;
+                    t0 = Instant::now();
+                }
+                rig.pose_m_into(row, &mut state, Some(&mut disp), Some(&mut marks))?;
+                deformer.apply_with_normals(&disp, &mut pos, &mut nrm)?;
+                renderer.render(Some(&gpu_mesh), &scene_of(MeshPose::Cpu { positions: pos.clone(), normals: nrm.clone() }, marks.clone()), &target)?;
+                wait(&renderer)?;
+            }
+            let culled = t0.elapsed().as_secs_f64() / frames as f64;
+            println!("{}x MSAA: CPU deformation, back faces culled {:6.2} ms/frame ({:5.1} frames/s)", renderer.samples(), culled * 1e3, 1.0 / culled);
+        } else {
+            println!("{}x MSAA: back faces show on this mesh: not culled", renderer.samples());
+        }
+        let renderer = renderer;
         if !gpu_deform {
             println!(
                 "{}x MSAA: CPU deformation {:6.2} ms/frame ({:5.1} frames/s; deform+normals {:.2} ms)   GPU deformation: unavailable on this adapter",
