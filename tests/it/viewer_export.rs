@@ -70,7 +70,7 @@ fn file_menu_exports_an_mp4_with_sound() {
     let wav = c.join("audio/spk1_s01_t3.wav");
     let options =
         ViewerOptions { corpus: Some(c), utterance: Some("spk1_s01_t3".into()), models: vec![m], muted: true, ..Default::default() };
-    let mut h = Harness::builder().with_size(egui::vec2(1280.0, 800.0)).build_eframe(move |cc| TalkfaceApp::new(cc, options));
+    let mut h = common::viewer::app_harness(options, false);
     h.run();
     h.get_by_label("File").click();
     h.run();
