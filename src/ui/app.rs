@@ -646,6 +646,12 @@ impl TalkfaceApp {
             ui.close();
         }
         ui.menu_button("Export motion", |ui| {
+            ui.horizontal(|ui| {
+                ui.label("video size");
+                for size in [[640, 360], [1280, 720], [1920, 1080]] {
+                    ui.radio_value(&mut self.state.video_size, size, format!("{}×{}", size[0], size[1]));
+                }
+            });
             for format in crate::export::job::Format::ALL {
                 if ui.add_enabled(self.view.is_some() && self.export.is_none(), egui::Button::new(super::export_panel::label(format))).clicked() {
                     let id = self.view.as_ref().map(|v| v.id.clone()).unwrap_or_default();
@@ -667,7 +673,8 @@ impl TalkfaceApp {
         let view = self.view.as_ref().ok_or("nothing loaded")?;
         let model = self.model_index_for(view.speaker.as_deref()).map(|i| &self.models[i].1);
         let face = if format.needs_face() { Some(self.face.export_face(view)?) } else { None };
-        self.export = Some(super::export_panel::ExportJob::start(view, model, face, format, path, self.face.gpu().cloned())?);
+        let size = (self.state.video_size[0] & !1, self.state.video_size[1] & !1);
+        self.export = Some(super::export_panel::ExportJob::start(view, model, face, format, path, self.face.gpu().cloned(), size)?);
         Ok(())
     }
 

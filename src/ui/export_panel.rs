@@ -41,7 +41,8 @@ impl ExportJob {
     /// Starts writing `format` of `view` to `path`: the first estimate
     /// (with `model`, whose PCA modes the glTF uses), else the measured
     /// tracks; `face` for the formats that pose one.
-    /// `gpu`: the device the mp4 renders on (None: a headless one).
+    /// `gpu`: the device the mp4 renders on (None: a headless one);
+    /// `video_size`: its width × height.
     pub fn start(
         view: &UtteranceView,
         model: Option<&FaceModel>,
@@ -49,11 +50,12 @@ impl ExportJob {
         format: Format,
         path: PathBuf,
         gpu: Option<GpuContext>,
+        video_size: (u32, u32),
     ) -> Result<ExportJob, String> {
         let (motion, model) = motion_of(view, model)?;
         if format == Format::Mp4 {
             let face = face.ok_or("the mp4 needs the face")?;
-            return Ok(video::start(view, motion, model, face, path, gpu));
+            return Ok(video::start(view, motion, model, face, path, gpu, video_size));
         }
         let total = motion.frames();
         let done = Arc::new(AtomicUsize::new(0));
@@ -107,7 +109,8 @@ fn motion_of(view: &UtteranceView, model: Option<&FaceModel>) -> Result<(Motion,
 }
 
 /// The mp4: every frame at 60 frames/s as `talkface render --all --out
-/// X.mp4` draws it (measured | each estimate, 1280×720, 4× MSAA), piped to
+/// X.mp4` draws it (measured | each estimate, at the File menu's video size,
+/// 1280×720 unless changed; 4× MSAA), piped to
 /// ffmpeg with the take's WAV.
 mod video {
     use super::*;
@@ -117,9 +120,15 @@ mod video {
     use crate::render::{Camera, FramePipeline, MarkerCloud, MeshPose, Palette, Pane, Renderer, Scene};
     use crate::video::{FrameQueue, VideoError, VideoParams, VideoWriter, FPS};
 
-    pub(super) const SIZE: (u32, u32) = (1280, 720);
-
-    pub(super) fn start(view: &UtteranceView, motion: Motion, model: Option<FaceModel>, face: Face, path: PathBuf, gpu: Option<GpuContext>) -> ExportJob {
+    pub(super) fn start(
+        view: &UtteranceView,
+        motion: Motion,
+        model: Option<FaceModel>,
+        face: Face,
+        path: PathBuf,
+        gpu: Option<GpuContext>,
+        size: (u32, u32),
+    ) -> ExportJob {
         let frames = ((view.audio.duration_secs() * FPS as f64).round() as usize).max(1);
         let times: Vec<f64> = (0..frames).map(|k| k as f64 / FPS as f64).collect();
         let mut sources: Vec<(&'static str, Track)> = Vec::new();
@@ -137,7 +146,7 @@ mod video {
         let outcome = Arc::new(Mutex::new(None));
         let (d, o, p, audio) = (done.clone(), outcome.clone(), path.clone(), view.audio_path.clone());
         let spawned = std::thread::Builder::new().name("talkface-export-mp4".into()).spawn(move || {
-            let r = write(&face, &motion, model.as_ref(), &sources, frames, audio, &p, gpu, &d).map_err(|e| format!("{}: {e}", p.display()));
+            let r = write(&face, &motion, model.as_ref(), &sources, (frames, size), audio, &p, gpu, &d).map_err(|e| format!("{}: {e}", p.display()));
             *o.lock().unwrap_or_else(|e| e.into_inner()) = Some(r);
         });
         if let Err(e) = spawned {
@@ -153,7 +162,7 @@ mod video {
         motion: &Motion,
         model: Option<&FaceModel>,
         sources: &[(&'static str, Track)],
-        frames: usize,
+        (frames, (width, height)): (usize, (u32, u32)),
         audio: PathBuf,
         path: &std::path::Path,
         gpu: Option<GpuContext>,
@@ -177,10 +186,10 @@ mod video {
             cutaway: None,
         };
         let neutral = scene_of((0..sources.len().max(1)).map(|_| Pane { pose: MeshPose::Neutral, markers: vec![] }).collect());
-        let target = renderer.target(SIZE.0, SIZE.1).map_err(|e| e.to_string())?;
+        let target = renderer.target(width, height).map_err(|e| e.to_string())?;
         renderer.cull_back_faces_if_unseen(&gpu_mesh, &Scene { show_markers: false, ..neutral }, &target).map_err(|e| e.to_string())?;
-        let mut pipeline = FramePipeline::new(&renderer, SIZE.0, SIZE.1, 2).map_err(|e| e.to_string())?;
-        let params = VideoParams { width: SIZE.0, height: SIZE.1, frames, audio: Some(audio) };
+        let mut pipeline = FramePipeline::new(&renderer, width, height, 2).map_err(|e| e.to_string())?;
+        let params = VideoParams { width, height, frames, audio: Some(audio) };
         let mut queue = FrameQueue::spawn(3, vec![VideoWriter::create(path, params).map_err(|e| e.to_string())?]);
         let put = |k: usize, image: Image, q: &mut FrameQueue<VideoError>| {
             done.store(k + 1, Ordering::Relaxed);
@@ -207,6 +216,6 @@ mod video {
         }
         queue.finish().map_err(|e| e.to_string())?;
         let names: Vec<&str> = sources.iter().map(|(n, _)| *n).collect();
-        Ok(vec![format!("{frames} frames {}x{} at {FPS} frames/s of {} with the take's audio", SIZE.0, SIZE.1, names.join(" | "))])
+        Ok(vec![format!("{frames} frames {width}x{height} at {FPS} frames/s of {} with the take's audio", names.join(" | "))])
     }
 }

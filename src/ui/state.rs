@@ -44,6 +44,8 @@ pub struct State {
     pub camera_yaw: f32,
     pub camera_pitch: f32,
     pub camera_zoom: f32,
+    /// File → Export motion → mp4: width × height (even sides).
+    pub video_size: [u32; 2],
 }
 
 impl Default for State {
@@ -68,6 +70,7 @@ impl Default for State {
             camera_yaw: 0.0,
             camera_pitch: 0.0,
             camera_zoom: 1.0,
+            video_size: [1280, 720],
         }
     }
 }

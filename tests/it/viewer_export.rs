@@ -77,6 +77,11 @@ fn file_menu_exports_an_mp4_with_sound() {
     h.get_by_label("Export motion").click();
     h.run();
     assert!(h.query_by_label(talkface::ui::export_panel::label(Format::Mp4)).is_some(), "mp4 in the menu");
+    // The size picker's smallest choice keeps the test short (at 1280×720
+    // it rendered for 46 s on the 2-core VM); the size is what ffprobe sees.
+    h.get_by_label("640×360").click();
+    h.run();
+    assert_eq!(h.state().state.video_size, [640, 360]);
     let out = dir.path().join("take.mp4");
     h.state_mut().start_export(Format::Mp4, out.clone()).unwrap();
     for _ in 0..60_000 {
@@ -98,6 +103,6 @@ fn file_menu_exports_an_mp4_with_sound() {
         String::from_utf8_lossy(&o.stdout).trim().to_owned()
     };
     let frames = (talkface::audio::read_wav(&wav, 0).unwrap().duration_secs() * 60.0).round();
-    assert_eq!(probe("v:0"), format!("h264,1280,{frames}"));
+    assert_eq!(probe("v:0"), format!("h264,640,{frames}"));
     assert!(probe("a:0").starts_with("aac"), "{}", probe("a:0"));
 }
