@@ -22,6 +22,7 @@ pub mod features;
 pub mod geometry;
 pub mod image;
 pub mod io;
+pub mod live;
 pub mod mesh;
 pub mod model;
 pub mod pipeline;

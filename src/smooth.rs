@@ -150,6 +150,99 @@ impl ZeroPhaseLowpass {
     }
 }
 
+/// Which low-pass recovered trajectories get: the paper's zero-phase
+/// filter (needs the whole utterance), the causal one of the live path
+/// ([`CausalLowpass`], delays the motion by its group delay), or none.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum SmoothMode {
+    #[default]
+    ZeroPhase,
+    Causal,
+    None,
+}
+
+/// The causal Butterworth low-pass: the sections of
+/// [`ZeroPhaseLowpass::butterworth`] run once, forward, sample by sample
+/// (scipy's `sosfilt(sos, x, zi=sosfilt_zi(sos) * x[0])`: started from
+/// the steady state of the first sample, so a constant passes unchanged).
+/// It needs no future samples; the price is a delay, its group delay
+/// ([`group_delay_samples`](Self::group_delay_samples)).
+#[derive(Debug, Clone, PartialEq)]
+pub struct CausalLowpass {
+    pub sections: Vec<Section>,
+    zi: Vec<[f64; 2]>,
+}
+
+/// The running state of a [`CausalLowpass`] on one channel.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct CausalState {
+    z: Vec<[f64; 2]>,
+}
+
+impl CausalLowpass {
+    /// Butterworth of `order` with cut-off `cutoff_hz` for samples at `rate_hz`.
+    pub fn butterworth(order: usize, cutoff_hz: f64, rate_hz: f64) -> Result<Self, SmoothError> {
+        let zp = ZeroPhaseLowpass::butterworth(order, cutoff_hz, rate_hz)?;
+        Ok(Self { sections: zp.sections, zi: zp.zi })
+    }
+
+    /// Filters the next sample of one channel; the first sample of a fresh
+    /// `state` sets the steady state.
+    pub fn step(&self, state: &mut CausalState, x: f64) -> f64 {
+        if state.z.is_empty() {
+            state.z = self.zi.iter().map(|zi| [zi[0] * x, zi[1] * x]).collect();
+        }
+        let mut v = x;
+        for (s, z) in self.sections.iter().zip(state.z.iter_mut()) {
+            let out = s.b[0] * v + z[0];
+            z[0] = s.b[1] * v - s.a[0] * out + z[1];
+            z[1] = s.b[2] * v - s.a[1] * out;
+            v = out;
+        }
+        v
+    }
+
+    /// Filters a whole signal (what [`step`](Self::step) gives sample by sample).
+    pub fn apply(&self, x: &[f64], out: &mut [f64]) {
+        assert_eq!(out.len(), x.len());
+        let mut state = CausalState::default();
+        for (o, &v) in out.iter_mut().zip(x) {
+            *o = self.step(&mut state, v);
+        }
+    }
+
+    /// Group delay (samples) at `freq_hz`, from the coefficients: per
+    /// section, Re(Σ k b_k z^−k / Σ b_k z^−k) − Re(Σ k a_k z^−k / Σ a_k z^−k)
+    /// at z = e^{jω}, summed. At 0 Hz: Σ k b_k / Σ b_k − Σ k a_k / Σ a_k.
+    pub fn group_delay_samples(&self, freq_hz: f64, rate_hz: f64) -> f64 {
+        let w = 2.0 * std::f64::consts::PI * freq_hz / rate_hz;
+        let delay = |c: [f64; 3]| {
+            let (mut re, mut im, mut kre, mut kim) = (0.0, 0.0, 0.0, 0.0);
+            for (k, ck) in c.iter().enumerate() {
+                let (cos, sin) = ((k as f64 * w).cos(), -(k as f64 * w).sin());
+                re += ck * cos;
+                im += ck * sin;
+                kre += k as f64 * ck * cos;
+                kim += k as f64 * ck * sin;
+            }
+            (kre * re + kim * im) / (re * re + im * im)
+        };
+        self.sections.iter().map(|s| delay(s.b) - delay([1.0, s.a[0], s.a[1]])).sum()
+    }
+
+    /// The closed form of the group delay at 0 Hz (seconds) of the order-N
+    /// Butterworth designed by the bilinear transform with pre-warping: the
+    /// analog prototype's 1 / (Ω_c sin(π / 2N)) at the pre-warped cut-off
+    /// Ω_c = 2 fs tan(π fc / fs) (the transform maps 0 Hz to 0 with slope
+    /// dΩ/dω = fs, so the delay in seconds is kept). The independent check
+    /// of [`group_delay_samples`](Self::group_delay_samples).
+    pub fn analytic_dc_delay_secs(order: usize, cutoff_hz: f64, rate_hz: f64) -> f64 {
+        use std::f64::consts::PI;
+        let wc = 2.0 * rate_hz * (PI * cutoff_hz / rate_hz).tan();
+        1.0 / (wc * (PI / (2 * order) as f64).sin())
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -203,5 +296,47 @@ mod tests {
         let mut y = vec![0.0; 5];
         f.apply(&[1.0, 2.0, 3.0, 2.0, 1.0], &mut y, &mut scratch);
         assert!(y.iter().all(|v| v.is_finite()));
+    }
+
+    #[test]
+    fn causal_group_delay_matches_the_closed_form() {
+        for (order, fc, fs) in [(4, 8.0, 60.0), (4, 8.0, 100.0), (2, 8.0, 60.0), (3, 5.0, 120.0), (1, 8.0, 60.0)] {
+            let f = CausalLowpass::butterworth(order, fc, fs).unwrap();
+            let computed_secs = f.group_delay_samples(0.0, fs) / fs;
+            let want = CausalLowpass::analytic_dc_delay_secs(order, fc, fs);
+            assert!((computed_secs - want).abs() < 1e-12, "order {order} {fc}/{fs}: {computed_secs} vs {want}");
+            // Continuous in frequency: 1e-4 Hz is DC to 1e-9.
+            assert!((f.group_delay_samples(1e-4, fs) / fs - want).abs() < 1e-9);
+        }
+        // The paper's filter at 60 frames/s: 2.613 / (120 tan(2π/15)) = 48.9 ms.
+        let d = CausalLowpass::analytic_dc_delay_secs(4, 8.0, 60.0);
+        assert!((d - 0.04894).abs() < 5e-5, "{d}");
+    }
+
+    #[test]
+    fn causal_filter_steps_as_it_applies_and_delays_slow_motion() {
+        let (fs, fc) = (60.0, 8.0);
+        let f = CausalLowpass::butterworth(4, fc, fs).unwrap();
+        // Constants pass unchanged from the first sample (steady-state start).
+        let mut y = vec![0.0; 50];
+        f.apply(&[2.5; 50], &mut y);
+        assert!(y.iter().all(|v| (v - 2.5).abs() < 1e-12));
+        // Same magnitude response as one pass of the zero-phase design.
+        let zp = ZeroPhaseLowpass::butterworth(4, fc, fs).unwrap();
+        assert_eq!(f.sections, zp.sections);
+        // A ramp comes out late by the DC group delay (exactly, once the
+        // transient has died: the delay of a line is τ(0)).
+        let x: Vec<f64> = (0..400).map(|i| 0.01 * i as f64).collect();
+        let mut y = vec![0.0; 400];
+        f.apply(&x, &mut y);
+        let tau = f.group_delay_samples(0.0, fs);
+        for i in 200..400 {
+            assert!((y[i] - 0.01 * (i as f64 - tau)).abs() < 1e-9, "{i}: {} vs {}", y[i], 0.01 * (i as f64 - tau));
+        }
+        // Sample by sample is the whole-signal pass, bit for bit.
+        let mut state = CausalState::default();
+        for (i, &v) in x.iter().enumerate() {
+            assert_eq!(f.step(&mut state, v).to_bits(), y[i].to_bits());
+        }
     }
 }

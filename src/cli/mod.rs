@@ -12,6 +12,7 @@ mod figure_cmd;
 #[cfg(feature = "viewer")]
 mod gpu_cmd;
 mod inputs;
+mod live_cmd;
 mod mesh_cmd;
 pub(crate) mod model_cmd;
 #[cfg(feature = "viewer")]
@@ -54,6 +55,8 @@ enum Command {
     Eval(model_cmd::EvalCmd),
     /// Estimate face trajectories from speech with a trained model.
     Predict(model_cmd::PredictCmd),
+    /// Live input: a microphone (or a WAV at real-time pace) drives the face; prints the measured latency.
+    Live(live_cmd::LiveArgs),
     /// The motion out: an animated glTF, ARKit curves, a video with sound, or C3D / TRC / NPY markers.
     Export(export_cmd::ExportArgs),
     /// Render PNG frames of the face driven by measured and estimated markers (no display needed).
@@ -119,6 +122,7 @@ pub fn run() -> anyhow::Result<ExitCode> {
         Command::Train(args) => model_cmd::train(args),
         Command::Eval(args) => model_cmd::eval(args),
         Command::Predict(args) => model_cmd::predict(args),
+        Command::Live(args) => live_cmd::run(args),
         Command::Export(args) => export_cmd::run(args),
         #[cfg(feature = "viewer")]
         Command::Render(args) => render_cmd::run(args),

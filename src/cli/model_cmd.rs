@@ -463,9 +463,32 @@ pub struct PredictCmd {
     /// Tracks CSV in FORMAT.md's layout; with `both`, X.neural.csv and X.linear.csv.
     #[arg(long, short)]
     pub out: PathBuf,
+    /// Smoothing of the trajectories at the model's cut-off: the paper's
+    /// zero-phase filter, the causal one of `talkface live` (same design,
+    /// one forward pass: delayed by its group delay), or none.
+    #[arg(long, value_enum, default_value_t = SmoothArg::ZeroPhase)]
+    pub smooth: SmoothArg,
     /// Replace outputs that exist.
     #[arg(long)]
     pub force: bool,
+}
+
+/// `--smooth`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum SmoothArg {
+    ZeroPhase,
+    Causal,
+    None,
+}
+
+impl From<SmoothArg> for talkface::smooth::SmoothMode {
+    fn from(a: SmoothArg) -> Self {
+        match a {
+            SmoothArg::ZeroPhase => Self::ZeroPhase,
+            SmoothArg::Causal => Self::Causal,
+            SmoothArg::None => Self::None,
+        }
+    }
 }
 
 fn suffixed(path: &Path, tag: &str) -> PathBuf {
@@ -510,7 +533,10 @@ pub fn predict(args: PredictCmd) -> anyhow::Result<ExitCode> {
     let inputs = nalgebra::DMatrix::from_row_slice(times.len(), dims, &data);
     drop(data);
     for (est, path) in outputs {
-        let x = pipeline::estimate(&model, &inputs, est)?;
+        let x = match args.smooth.into() {
+            talkface::smooth::SmoothMode::ZeroPhase => pipeline::estimate(&model, &inputs, est)?,
+            mode => talkface::live::estimate_offline(&model, &inputs, est, mode)?,
+        };
         talkface::corpus::tracks::write_matrix_csv(&path, &times, &model.meta.columns, &x).with_context(|| format!("{}: cannot write", path.display()))?;
         println!("{}: {} frames x {} columns ({} estimator)", path.display(), x.nrows(), x.ncols(), est.name());
     }

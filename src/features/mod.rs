@@ -29,7 +29,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::audio::{self, AudioError, Signal};
 use lsp::{LspOutcome, LspSolver};
-pub use stream::{StreamSummary, stream_wav_features};
+pub use stream::{StreamFrontEnd, StreamSummary, stream_wav_features};
 
 /// The front end's settings; the defaults are the paper's.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -58,48 +58,138 @@ where
     }
     let mut blocks = WavBlocks::open(path, channel).map_err(FeatureError::from)?;
     let source_rate_hz = blocks.sample_rate_hz();
+    let mut front = StreamFrontEnd::new(config, source_rate_hz, times.clone())?;
     // Unknown for a stream of unknown length: frames are then cut while the
     // audio lasts (each lies before the end of what has been read) and, at
     // the end, up to the duration read.
-    let duration_secs = std::cell::Cell::new(blocks.declared_secs().unwrap_or(f64::INFINITY));
-    let mut resampler = StreamResampler::new(source_rate_hz, config.analysis_rate_hz).map_err(FeatureError::from)?;
-    let mut framer = Framer::new(config)?;
-    let time_at = |k: usize| -> Option<f64> {
-        match times {
-            FrameTimes::Fixed => {
-                let t = k as f64 / config.frame_rate_hz;
-                (t < duration_secs.get()).then_some(t)
-            }
-            FrameTimes::Given(t) => t.get(k).copied(),
-        }
-    };
-    let mut prev = 0.0f64;
+    front.duration_secs = blocks.declared_secs().unwrap_or(f64::INFINITY);
     let mut raw = Vec::with_capacity(BLOCK_FRAMES);
-    let mut resampled = Vec::new();
     loop {
         raw.clear();
         let n = blocks.next_block(&mut raw, BLOCK_FRAMES).map_err(FeatureError::from)?;
-        resampled.clear();
-        let ended = n == 0;
-        if ended {
-            let samples = resampler.input_frames();
-            check_stream_length(path, samples, source_rate_hz, config)?;
-            duration_secs.set(duration_secs.get().min(samples as f64 / source_rate_hz as f64));
-            resampler.finish(&mut resampled).map_err(FeatureError::from)?;
-        } else {
-            resampler.push(&raw, &mut resampled).map_err(FeatureError::from)?;
+        if n == 0 {
+            check_stream_length(path, front.source_samples(), source_rate_hz, config)?;
+            return front.finish(&mut sink);
         }
-        pre_emphasise(&mut resampled, config.pre_emphasis, &mut prev);
-        framer.window.extend_from_slice(&resampled);
-        framer.emit_ready(ended, &time_at, &mut sink)?;
-        if ended {
-            break;
-        }
-        framer.drop_done(&time_at);
+        front.push(&raw, &mut sink)?;
     }
-    let (frames, degenerate_frames) = (framer.next, framer.degenerate);
-    framer.finish(&mut sink)?;
-    Ok(StreamSummary { names: config.names(), frames, degenerate_frames, source_rate_hz, source_samples: resampler.input_frames() })
+}
+
+/// The front end fed block by block with one channel of samples at the
+/// source rate, as they arrive (a file read in blocks, a microphone): the
+/// streaming resampler, pre-emphasis with its one sample of state, and each
+/// frame analysed as soon as every sample it covers has arrived. This is
+/// the code [`stream_wav_features`] runs, so a stream pushed here gives the
+/// features of [`super::features_of_wav`] bit for bit. With `deltas`, the
+/// frames are held until [`finish`](Self::finish) (they look two frames ahead).
+pub struct StreamFrontEnd {
+    config: FeatureConfig,
+    times: FrameTimes,
+    /// Frames lie before it; infinite until the stream ends (or a file
+    /// header declares it).
+    duration_secs: f64,
+    source_rate_hz: u32,
+    resampler: StreamResampler,
+    prev: f64,
+    resampled: Vec<f32>,
+    framer: Framer,
+}
+
+impl StreamFrontEnd {
+    /// A front end for samples at `source_rate_hz`, framed at `times`.
+    pub fn new(config: &FeatureConfig, source_rate_hz: u32, times: FrameTimes) -> Result<Self, FeatureError> {
+        config.validate()?;
+        if let FrameTimes::Given(t) = &times {
+            check_times(t)?;
+        }
+        Ok(StreamFrontEnd {
+            config: config.clone(),
+            times,
+            duration_secs: f64::INFINITY,
+            source_rate_hz,
+            resampler: StreamResampler::new(source_rate_hz, config.analysis_rate_hz)?,
+            prev: 0.0,
+            resampled: Vec::new(),
+            framer: Framer::new(config)?,
+        })
+    }
+
+    /// Source samples pushed so far.
+    pub fn source_samples(&self) -> u64 {
+        self.resampler.input_frames()
+    }
+
+    /// The source sample rate.
+    pub fn source_rate_hz(&self) -> u32 {
+        self.source_rate_hz
+    }
+
+    /// Frames analysed so far.
+    pub fn frames(&self) -> usize {
+        self.framer.next
+    }
+
+    /// Takes the next samples of the stream; every frame they complete goes
+    /// to `sink` (held, with deltas).
+    pub fn push<E, F>(&mut self, samples: &[f32], sink: &mut F) -> Result<(), E>
+    where
+        E: From<FeatureError>,
+        F: FnMut(f64, &[f64]) -> Result<(), E>,
+    {
+        self.resampled.clear();
+        self.resampler.push(samples, &mut self.resampled).map_err(FeatureError::from)?;
+        self.take_resampled(false, sink)?;
+        let (times, rate, duration) = (&self.times, self.config.frame_rate_hz, self.duration_secs);
+        self.framer.drop_done(&|k| time_at(times, rate, duration, k));
+        Ok(())
+    }
+
+    /// Ends the stream: the frames up to its end (zero-padded past it), then
+    /// with deltas every held frame, go to `sink`.
+    pub fn finish<E, F>(mut self, sink: &mut F) -> Result<StreamSummary, E>
+    where
+        E: From<FeatureError>,
+        F: FnMut(f64, &[f64]) -> Result<(), E>,
+    {
+        let samples = self.resampler.input_frames();
+        self.duration_secs = self.duration_secs.min(samples as f64 / self.source_rate_hz as f64);
+        self.resampled.clear();
+        self.resampler.finish(&mut self.resampled).map_err(FeatureError::from)?;
+        self.take_resampled(true, sink)?;
+        let (frames, degenerate_frames) = (self.framer.next, self.framer.degenerate);
+        self.framer.finish(sink)?;
+        Ok(StreamSummary {
+            names: self.config.names(),
+            frames,
+            degenerate_frames,
+            source_rate_hz: self.source_rate_hz,
+            source_samples: samples,
+        })
+    }
+
+    /// Pre-emphasises the resampled block onto the window, then analyses
+    /// what is complete.
+    fn take_resampled<E, F>(&mut self, ended: bool, sink: &mut F) -> Result<(), E>
+    where
+        F: FnMut(f64, &[f64]) -> Result<(), E>,
+    {
+        pre_emphasise(&mut self.resampled, self.config.pre_emphasis, &mut self.prev);
+        self.framer.window.extend_from_slice(&self.resampled);
+        let (times, rate, duration) = (&self.times, self.config.frame_rate_hz, self.duration_secs);
+        self.framer.emit_ready(ended, &|k| time_at(times, rate, duration, k), sink)
+    }
+}
+
+/// The centre of frame `k`, if there is one: k / rate before `duration_secs`
+/// for fixed-rate frames, else the `k`-th given time.
+fn time_at(times: &FrameTimes, frame_rate_hz: f64, duration_secs: f64, k: usize) -> Option<f64> {
+    match times {
+        FrameTimes::Fixed => {
+            let t = k as f64 / frame_rate_hz;
+            (t < duration_secs).then_some(t)
+        }
+        FrameTimes::Given(t) => t.get(k).copied(),
+    }
 }
 
 /// At the end of the stream: `samples` source samples must hold at least
@@ -133,8 +223,8 @@ fn pre_emphasise(samples: &mut [f32], alpha: f64, prev: &mut f64) {
 }
 
 /// The frames cut from the analysis-rate signal as it arrives.
-struct Framer<'a> {
-    config: &'a FeatureConfig,
+struct Framer {
+    config: FeatureConfig,
     extractor: FeatureExtractor,
     frame_len: i64,
     /// The part of the (pre-emphasised) analysis-rate signal later frames
@@ -151,10 +241,10 @@ struct Framer<'a> {
     degenerate: usize,
 }
 
-impl<'a> Framer<'a> {
-    fn new(config: &'a FeatureConfig) -> Result<Self, FeatureError> {
+impl Framer {
+    fn new(config: &FeatureConfig) -> Result<Self, FeatureError> {
         Ok(Framer {
-            config,
+            config: config.clone(),
             extractor: FeatureExtractor::new(config)?,
             frame_len: config.frame_len() as i64,
             window: Vec::new(),
@@ -207,7 +297,7 @@ impl<'a> Framer<'a> {
         F: FnMut(f64, &[f64]) -> Result<(), E>,
     {
         if self.config.deltas {
-            let f = super::with_deltas(self.config, self.held_times, self.held, 0);
+            let f = super::with_deltas(&self.config, self.held_times, self.held, 0);
             for (i, t) in f.times_s.iter().enumerate() {
                 sink(*t, f.row(i))?;
             }
