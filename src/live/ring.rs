@@ -154,23 +154,23 @@ mod tests {
 
     #[test]
     fn two_threads_see_every_item_in_order() {
-        let (mut p, mut c) = ring::<u64>(64);
-        let n = 200_000u64;
+        let (mut p, mut c) = ring::<usize>(64);
+        let n = 200_000usize;
         let t = std::thread::spawn(move || {
-            let mut i = 0u64;
+            let mut i = 0usize;
             while i < n {
-                let k = (p.free() as u64).min(n - i).min(7);
-                i += p.push(i..i + k) as u64;
+                let k = p.free().min(n - i).min(7);
+                i += p.push(i..i + k);
             }
         });
         let mut out = Vec::new();
-        while (out.len() as u64) < n {
+        while out.len() < n {
             if c.pop_into(&mut out, 13) == 0 {
                 std::thread::yield_now();
             }
         }
         t.join().unwrap();
-        assert!(out.iter().enumerate().all(|(i, &v)| v == i as u64));
+        assert!(out.iter().enumerate().all(|(i, &v)| v == i));
         assert_eq!(c.overruns(), (0, 0));
     }
 }

@@ -25,6 +25,7 @@ mod figure;
 mod folds;
 mod gltf_suite;
 mod layering;
+mod live;
 mod mesh;
 mod mfcc_reference;
 #[cfg(feature = "viewer")]
