@@ -155,6 +155,7 @@ fn open_viewer(args: &DemoArgs, corpus: &Corpus, u: &Utterance, models: &[talkfa
         muted: args.muted,
         window_size: None,
         hide: Default::default(),
+        live_from_wav: None,
     };
     match talkface::ui::run_viewer(options) {
         Ok(()) => true,

@@ -28,6 +28,10 @@ pub struct ViewArgs {
     /// Window size in points, WIDTHxHEIGHT (default 1440x900).
     #[arg(long, value_name = "WxH")]
     pub size: Option<String>,
+    /// Show the Live panel with this WAV as its source, played at real-time
+    /// pace through the live pipeline (needs --model); Start begins it.
+    #[arg(long, value_name = "WAV")]
+    pub live_from_wav: Option<PathBuf>,
     /// Leave panels out of this run: any of faces, plots, table, browser.
     #[arg(long, value_name = "LIST", default_value = "")]
     pub hide: String,
@@ -67,6 +71,7 @@ pub fn run(args: ViewArgs) -> anyhow::Result<ExitCode> {
         muted: args.muted,
         window_size: args.size.as_deref().map(|s| super::parse_size(s, 200).map(|(w, h)| [w as f32, h as f32])).transpose()?,
         hide: talkface::ui::Hidden::parse(&args.hide).map_err(anyhow::Error::msg)?,
+        live_from_wav: args.live_from_wav,
     };
     talkface::ui::run_viewer(options).map_err(anyhow::Error::msg)?;
     Ok(ExitCode::SUCCESS)

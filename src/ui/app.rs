@@ -30,6 +30,8 @@ pub struct ViewerOptions {
     /// Panels left out of this run (not saved): for a face-only window, or
     /// to measure what each panel costs (`view --hide`).
     pub hide: Hidden,
+    /// The Live source plays this WAV at real-time pace (`view --live-from-wav`).
+    pub live_from_wav: Option<PathBuf>,
 }
 
 /// Panels a run leaves out.
@@ -187,6 +189,8 @@ pub struct TalkfaceApp {
     render_state: Option<egui_wgpu::RenderState>,
     hide: Hidden,
     export: Option<super::export_panel::ExportJob>,
+    /// The Live source (src/ui/live_panel.rs).
+    pub live: super::live_panel::LivePanel,
 }
 
 impl TalkfaceApp {
@@ -217,6 +221,7 @@ impl TalkfaceApp {
             errors: Vec::new(),
             render_state,
             hide: options.hide,
+            live: Default::default(),
         };
         // eframe restores the saved window geometry whatever the builder
         // says: a size asked for on the command line is set once more here.
@@ -238,6 +243,9 @@ impl TalkfaceApp {
 
     /// Opens what the options name (models first, then mesh, corpus, audio).
     pub fn open(&mut self, options: ViewerOptions) {
+        if let Some(w) = &options.live_from_wav {
+            (self.live.from_wav, self.live.shown) = (Some(w.clone()), true);
+        }
         for m in &options.models {
             let r = self.open_model(m);
             self.report(r);
@@ -659,6 +667,26 @@ impl TalkfaceApp {
         Ok(())
     }
 
+    /// The Live panel's events: new frames are shown with the playhead on
+    /// the newest one.
+    fn live_events(&mut self, events: Vec<super::live_panel::LiveEvent>) {
+        use super::live_panel::LiveEvent;
+        for e in events {
+            match e {
+                LiveEvent::Frames => {
+                    if let Some(v) = self.live.view() {
+                        let last = v.times_s.last().copied().unwrap_or(0.0);
+                        self.clock = Clock::new(v.duration_secs().max(last));
+                        self.clock.seek(last);
+                        self.view = Some(v);
+                    }
+                }
+                LiveEvent::Error(e) => self.errors.push(e),
+                LiveEvent::Recorded(p) => self.status = format!("recorded {}", p.display()),
+            }
+        }
+    }
+
     /// The running export's progress bar, and its outcome once done.
     fn export_progress(&mut self, ui: &mut egui::Ui) {
         let Some(job) = &mut self.export else { return };
@@ -706,6 +734,7 @@ impl TalkfaceApp {
         ui.separator();
         ui.checkbox(&mut self.state.show_browser, "utterance browser");
         ui.checkbox(&mut self.state.show_table, "Table 3 bars");
+        ui.checkbox(&mut self.live.shown, "Live input (microphone)");
         if ui.button("reset camera").clicked() {
             self.state.camera_yaw = 0.0;
             self.state.camera_pitch = 0.0;
@@ -817,6 +846,11 @@ impl eframe::App for TalkfaceApp {
         if self.train.shown() {
             let events = egui::Panel::top("train").show(ui, |ui| self.train.ui(ui)).inner;
             self.train_events(events);
+        }
+        if self.live.shown {
+            let (live, models) = (&mut self.live, &self.models);
+            let events = egui::Panel::top("live").show(ui, |ui| live.ui(ui, models.first().map(|(p, m)| (p.as_path(), m)))).inner;
+            self.live_events(events);
         }
         let actions = egui::Panel::bottom("transport")
             .show(ui, |ui| {

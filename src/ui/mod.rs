@@ -7,6 +7,7 @@
 pub mod export_panel;
 pub mod face_blend;
 pub mod face_view;
+pub mod live_panel;
 pub mod figure;
 pub mod offscreen;
 pub mod panes;

@@ -203,8 +203,7 @@ fn live_headless_at_real_time_pace_records_a_corpus() {
 #[test]
 fn live_errors_are_one_line() {
     let dir = tempfile::tempdir().unwrap();
-    let (m, mono) = crate::common::synth_corpus_and_model(dir.path(), "m.tfmodel");
-    let _ = mono;
+    let (_, m) = crate::common::synth_corpus_and_model(dir.path(), "m.tfmodel");
     let wav = dir.path().join("corpus").join("audio");
     let wav = std::fs::read_dir(&wav).unwrap().next().unwrap().unwrap().path();
     let cases: Vec<(Vec<std::ffi::OsString>, &str)> = vec![
@@ -226,4 +225,80 @@ fn live_errors_are_one_line() {
     let (code, out, err) = run(osv(&["live", "--list-devices"]));
     assert_eq!(code, 0, "{err}");
     assert!(!out.is_empty() && !err.contains("panicked"));
+}
+
+/// The viewer's Live panel driven by the WAV source (fast): Start, the
+/// frames of `predict --smooth causal`, Record as a corpus; a snapshot.
+#[cfg(feature = "viewer")]
+mod panel {
+    use super::*;
+    use egui_kittest::Harness;
+    use egui_kittest::kittest::Queryable;
+    use talkface::ui::live_panel::{LiveEvent, LivePanel};
+
+    fn step_until<S>(h: &mut Harness<'_, S>, done: impl Fn(&Harness<'_, S>) -> bool) {
+        for _ in 0..2000 {
+            if done(h) {
+                return;
+            }
+            std::thread::sleep(std::time::Duration::from_millis(2));
+            h.step();
+        }
+        panic!("the live panel never got there");
+    }
+
+    #[test]
+    fn live_panel_plays_a_wav_and_records_it() {
+        let gpu = talkface::render::Renderer::headless(1).is_ok();
+        let dir = tempfile::tempdir().unwrap();
+        let (_, m) = crate::common::synth_corpus_and_model(dir.path(), "m.tfmodel");
+        let wav = dir.path().join("corpus").join("audio").join("spk1_s01_t3.wav");
+        let model = FaceModel::load(&m).unwrap();
+        let rec = dir.path().join("rec");
+        let mut panel = LivePanel::default();
+        (panel.shown, panel.from_wav, panel.fast, panel.record_dir) = (true, Some(wav.clone()), true, Some(rec.clone()));
+        let b = Harness::builder().with_size(egui::vec2(1100.0, 40.0));
+        let b = if gpu { b.wgpu() } else { b };
+        let mp = m.clone();
+        let mut h = b.build_ui_state(
+            move |ui, (p, events): &mut (LivePanel, Vec<LiveEvent>)| {
+                egui::Frame::side_top_panel(ui.style()).show(ui, |ui| {
+                    ui.set_min_size(ui.available_size());
+                    events.extend(p.ui(ui, Some((mp.as_path(), &model))))
+                });
+            },
+            (panel, Vec::new()),
+        );
+        h.run_steps(2);
+        assert!(h.query_by_label_contains("not running").is_some());
+        h.get_by_label("Start live").click();
+        h.step();
+        step_until(&mut h, |h| h.state().0.frames() > 0 && !h.state().0.is_running());
+        h.run_steps(2);
+        // The frames are those of predict --smooth causal.
+        let pcsv = dir.path().join("p.csv");
+        let mut a = osv(&["predict", "--smooth", "causal", "--model"]);
+        a.extend([m.clone().into(), "--audio".into(), wav.clone().into(), "--out".into(), pcsv.clone().into()]);
+        assert_eq!(run(a).0, 0);
+        let (_, offline) = read_numeric_csv(&pcsv);
+        let view = h.state().0.view().unwrap();
+        assert_eq!(view.times_s.len(), offline.len());
+        let est = &view.estimates[0].data;
+        for (r, row) in offline.iter().enumerate() {
+            assert!(row[1..].iter().enumerate().all(|(c, v)| (est[(r, c)] - v).abs() <= 1e-9), "frame {r}");
+        }
+        assert!(h.state().1.contains(&LiveEvent::Frames), "{:?}", h.state().1);
+        assert!(h.query_by_label_contains("overruns 0 (0 samples)").is_some());
+        assert!(h.query_by_label_contains(&format!("ended · {} frames", offline.len())).is_some());
+        if gpu {
+            h.snapshot_options("live_panel_ended", &egui_kittest::SnapshotOptions::new().max_failed_pixels(100));
+        } else {
+            eprintln!("SKIPPED the snapshot: no renderer");
+        }
+        h.get_by_label("Record").click();
+        h.run_steps(2);
+        assert!(h.state().1.iter().any(|e| matches!(e, LiveEvent::Recorded(p) if p == &rec.join("corpus.toml"))), "{:?}", h.state().1);
+        let corpus = talkface::corpus::Corpus::open(&rec).unwrap();
+        assert_eq!(talkface::corpus::tracks::read_csv(&corpus.utterances[0].track_path).unwrap().times_s.len(), offline.len());
+    }
 }
