@@ -302,3 +302,70 @@ mod panel {
         assert_eq!(talkface::corpus::tracks::read_csv(&corpus.utterances[0].track_path).unwrap().times_s.len(), offline.len());
     }
 }
+
+/// A source that delivers `blocks` (interleaved; the first pushed at once,
+/// as a device callback would, without waiting for room), then fails with
+/// `fail` or ends.
+struct ScriptedSource {
+    format: talkface::live::InputFormat,
+    blocks: Vec<Vec<f32>>,
+    fail: Option<String>,
+}
+
+struct Done;
+impl talkface::live::Running for Done {
+    fn stop(&mut self) {}
+}
+
+impl talkface::live::InputSource for ScriptedSource {
+    fn format(&self) -> talkface::live::InputFormat {
+        self.format
+    }
+    fn name(&self) -> String {
+        "scripted device".into()
+    }
+    fn start(self: Box<Self>, mut sink: talkface::live::BlockSink) -> Result<Box<dyn talkface::live::Running>, talkface::live::LiveError> {
+        std::thread::spawn(move || {
+            for (i, b) in self.blocks.iter().enumerate() {
+                // After the first block, wait for room: only the first overruns.
+                while i > 0 && sink.free() < b.len() / self.format.channels {
+                    std::thread::sleep(std::time::Duration::from_millis(1));
+                }
+                sink.push_interleaved(b);
+            }
+            match &self.fail {
+                Some(why) => sink.status.fail(why.clone()),
+                None => sink.end(),
+            }
+        });
+        Ok(Box::new(Done))
+    }
+}
+
+#[test]
+fn overruns_are_counted_and_a_lost_device_ends_the_session() {
+    let dir = tempfile::tempdir().unwrap();
+    let (_, m) = crate::common::synth_corpus_and_model(dir.path(), "m.tfmodel");
+    let model = Arc::new(FaceModel::load(&m).unwrap());
+    let rate = 16_000u32;
+    let speech = talkface::audio::speechlike(3.0, rate).samples;
+    // Stereo at 16 kHz: a 3 s block into a ring of 2 s (rounded up to
+    // 32768 samples) overruns once, dropping the rest; then 0.5 s more.
+    let stereo = |x: &[f32]| x.iter().flat_map(|&v| [v, 0.0]).collect::<Vec<f32>>();
+    let blocks = vec![stereo(&speech), stereo(&speech[..8000])];
+    let format = talkface::live::InputFormat { sample_rate_hz: rate, channels: 2 };
+    let source = ScriptedSource { format, blocks: blocks.clone(), fail: Some("the input device failed: unplugged".into()) };
+    let pipeline = FramePipeline::new(model.clone(), Estimator::Neural, LatencyMode::Quality, SmoothMode::Causal, rate).unwrap();
+    let mut session = Session::start(Box::new(source), pipeline, 0, true).unwrap();
+    let mut frames = 0;
+    let report = session.run_to_end(|o| Ok(frames += o.faces.len())).unwrap();
+    assert_eq!(report.overruns, 1);
+    assert_eq!(report.dropped_samples, 48_000 - 32_768);
+    assert_eq!(report.source_samples, 32_768 + 8000);
+    assert_eq!(session.kept_audio.as_ref().unwrap().len(), 32_768 + 8000);
+    assert_eq!(report.failed.as_deref(), Some("the input device failed: unplugged"));
+    // The frames of what arrived (the pipeline saw 2.548 s): ended cleanly.
+    assert_eq!(frames, report.frames());
+    let rate_hz = model.meta.features.frame_rate_hz;
+    assert_eq!(frames, ((32_768.0 + 8000.0) / rate as f64 * rate_hz).ceil() as usize);
+}
