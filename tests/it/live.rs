@@ -369,3 +369,42 @@ fn overruns_are_counted_and_a_lost_device_ends_the_session() {
     let rate_hz = model.meta.features.frame_rate_hz;
     assert_eq!(frames, ((32_768.0 + 8000.0) / rate as f64 * rate_hz).ceil() as usize);
 }
+
+/// The whole viewer with `view --live-from-wav` (fast): Start in its Live
+/// panel fills the view with the frames of predict --smooth causal, the
+/// playhead on the newest; a snapshot of the window.
+#[cfg(feature = "viewer")]
+#[test]
+fn viewer_shows_the_live_session() {
+    use egui_kittest::Harness;
+    use egui_kittest::kittest::Queryable;
+    use talkface::ui::{TalkfaceApp, ViewerOptions};
+    if !crate::common::gpu_available(1) {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let (c, m) = crate::common::synth_corpus_and_model(dir.path(), "m.tfmodel");
+    let wav = c.join("audio").join("spk1_s01_t3.wav");
+    let options = ViewerOptions { models: vec![m.clone()], live_from_wav: Some(wav.clone()), muted: true, ..Default::default() };
+    let mut h = Harness::builder().with_size(egui::vec2(1280.0, 800.0)).wgpu().build_eframe(move |cc| TalkfaceApp::new(cc, options));
+    h.state_mut().live.fast = true;
+    h.run_steps(2);
+    assert!(h.state().view().is_none());
+    h.get_by_label("Start live").click();
+    for _ in 0..500 {
+        h.step();
+        if h.state().live.frames() > 0 && !h.state().live.is_running() {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    h.run_steps(3);
+    assert!(h.state().errors().is_empty(), "{:?}", h.state().errors());
+    let view = h.state().view().expect("the live session is shown");
+    let n = view.times_s.len();
+    assert_eq!(n, h.state().live.frames());
+    assert!((h.state().position() - view.times_s[n - 1]).abs() < 1e-9, "the playhead is on the newest frame");
+    assert!(h.query_by_label_contains(&format!("ended · {n} frames")).is_some());
+    let name = if crate::common::gl_backend() { "viewer_live_ended_gl" } else { "viewer_live_ended" };
+    h.snapshot_options(name, &egui_kittest::SnapshotOptions::new().max_failed_pixels(1000));
+}
