@@ -221,10 +221,15 @@ fn live_errors_are_one_line() {
         assert_eq!(err.trim().lines().count(), 1, "{err}");
         assert!(err.contains(want) && !err.contains("panicked"), "{want}: {err}");
     }
-    // Listing devices works with none (or any): no panic, status 0.
+    // Listing devices with none (or any): a list (or "no input devices"),
+    // or, where the host cannot list at all, one line and status 2; no panic.
     let (code, out, err) = run(osv(&["live", "--list-devices"]));
-    assert_eq!(code, 0, "{err}");
-    assert!(!out.is_empty() && !err.contains("panicked"));
+    assert!(!err.contains("panicked"), "{err}");
+    match code {
+        0 => assert!(!out.is_empty()),
+        2 => assert_eq!(err.trim().lines().count(), 1, "{err}"),
+        _ => panic!("status {code}: {err}"),
+    }
 }
 
 /// The viewer's Live panel driven by the WAV source (fast): Start, the
