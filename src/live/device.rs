@@ -75,7 +75,7 @@ impl DeviceSource {
         let device = match name_arg {
             None => host.default_input_device().ok_or_else(|| LiveError::Source("no input device (no microphone found; --from-wav FILE plays a WAV instead)".into()))?,
             Some(want) => {
-                let devices = host.input_devices().map_err(|e| LiveError::Source(format!("cannot list input devices: {e}")))?;
+                let devices = host.input_devices().map_err(|e| LiveError::Source(format!("no input device `{want}` (cannot list input devices: {e})")))?;
                 let mut names = Vec::new();
                 let mut found = None;
                 for d in devices {
