@@ -156,6 +156,7 @@ fn open_viewer(args: &DemoArgs, corpus: &Corpus, u: &Utterance, models: &[talkfa
         window_size: None,
         hide: Default::default(),
         live_from_wav: None,
+        live_device: None,
     };
     match talkface::ui::run_viewer(options) {
         Ok(()) => true,

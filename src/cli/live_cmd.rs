@@ -23,9 +23,13 @@ pub struct LiveArgs {
     /// (the latency figures then mean nothing).
     #[arg(long, requires = "from_wav")]
     pub fast: bool,
-    /// No window: print the latency figures at the end.
+    /// No window: print the latency figures at the end. Without it the
+    /// viewer opens on its Live panel (Start begins the session).
     #[arg(long)]
     pub headless: bool,
+    /// The face the window shows (.glb/.gltf); default: the built-in face.
+    #[arg(long, value_name = "FILE", conflicts_with = "headless")]
+    pub mesh: Option<PathBuf>,
     /// Save the session as a corpus folder: DIR/audio/live.wav, DIR/tracks/live.csv (the estimates), DIR/corpus.toml.
     #[arg(long, value_name = "DIR")]
     pub record: Option<PathBuf>,
@@ -71,7 +75,7 @@ pub fn run(args: LiveArgs) -> anyhow::Result<ExitCode> {
         return list_devices();
     }
     if !args.headless {
-        anyhow::bail!("the live window is `talkface view --live-from-wav` (or its Live panel); `talkface live` runs with --headless");
+        return window(&args);
     }
     let model_path = args.model.clone().expect("clap requires --model");
     let model = Arc::new(FaceModel::load(&model_path)?);
@@ -150,4 +154,25 @@ fn list_devices() -> anyhow::Result<ExitCode> {
     }
     #[cfg(not(feature = "playback"))]
     anyhow::bail!("built without audio devices (feature `playback`)")
+}
+
+/// `talkface live` with a window: the viewer on its Live panel, the model
+/// loaded, the WAV or the device picked.
+#[cfg(feature = "viewer")]
+fn window(args: &LiveArgs) -> anyhow::Result<ExitCode> {
+    let model = args.model.clone().expect("clap requires --model");
+    let options = talkface::ui::ViewerOptions {
+        models: vec![model],
+        mesh: args.mesh.clone(),
+        live_from_wav: args.from_wav.clone(),
+        live_device: Some(args.input_device.clone().unwrap_or_default()),
+        ..Default::default()
+    };
+    talkface::ui::run_viewer(options).map_err(anyhow::Error::msg)?;
+    Ok(ExitCode::SUCCESS)
+}
+
+#[cfg(not(feature = "viewer"))]
+fn window(_: &LiveArgs) -> anyhow::Result<ExitCode> {
+    anyhow::bail!("built without the viewer: run `talkface live --headless`")
 }

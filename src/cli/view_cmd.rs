@@ -72,6 +72,7 @@ pub fn run(args: ViewArgs) -> anyhow::Result<ExitCode> {
         window_size: args.size.as_deref().map(|s| super::parse_size(s, 200).map(|(w, h)| [w as f32, h as f32])).transpose()?,
         hide: talkface::ui::Hidden::parse(&args.hide).map_err(anyhow::Error::msg)?,
         live_from_wav: args.live_from_wav,
+        live_device: None,
     };
     talkface::ui::run_viewer(options).map_err(anyhow::Error::msg)?;
     Ok(ExitCode::SUCCESS)

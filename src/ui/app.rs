@@ -32,6 +32,9 @@ pub struct ViewerOptions {
     pub hide: Hidden,
     /// The Live source plays this WAV at real-time pace (`view --live-from-wav`).
     pub live_from_wav: Option<PathBuf>,
+    /// Show the Live panel at start (`talkface live` without `--headless`),
+    /// with this input device picked (`Some("")`: the default device).
+    pub live_device: Option<String>,
 }
 
 /// Panels a run leaves out.
@@ -257,6 +260,8 @@ impl TalkfaceApp {
     pub fn open(&mut self, options: ViewerOptions) {
         if let Some(w) = &options.live_from_wav {
             (self.live.from_wav, self.live.shown) = (Some(w.clone()), true);
+        } else if let Some(d) = &options.live_device {
+            (self.live.device, self.live.shown) = ((!d.is_empty()).then(|| d.clone()), true);
         }
         for m in &options.models {
             let r = self.open_model(m);
