@@ -45,6 +45,11 @@ pub struct LivePanel {
     pub fast: bool,
     /// Where Record saves (None: a folder dialog).
     pub record_dir: Option<PathBuf>,
+    /// Low latency: context estimators without their look-ahead (`live --latency low`).
+    pub low_latency: bool,
+    /// No smoothing (`live --smooth none`): 49 ms less latency with the
+    /// paper's 8 Hz filter, unsmoothed motion.
+    pub unsmoothed: bool,
     run: Option<LiveRun>,
     pub message: Option<String>,
 }
@@ -77,7 +82,9 @@ impl LivePanel {
         };
         let model = Arc::new(model.clone());
         let rate = source.format().sample_rate_hz;
-        let pipeline = FramePipeline::new(model.clone(), estimator, LatencyMode::Quality, SmoothMode::Causal, rate).map_err(|e| e.to_string())?;
+        let latency = if self.low_latency { LatencyMode::Low } else { LatencyMode::Quality };
+        let smooth = if self.unsmoothed { SmoothMode::None } else { SmoothMode::Causal };
+        let pipeline = FramePipeline::new(model.clone(), estimator, latency, smooth, rate).map_err(|e| e.to_string())?;
         let session = Session::start(source, pipeline, 0, true).map_err(|e| e.to_string())?;
         self.run = Some(LiveRun { session, model, model_path: model_path.to_owned(), faces: Vec::new(), out: Output::default() });
         self.message = None;
@@ -160,6 +167,10 @@ impl LivePanel {
         ui.horizontal(|ui| {
             ui.label(egui::RichText::new("Live").strong());
             self.source_picker(ui);
+            ui.add_enabled_ui(!self.is_running(), |ui| {
+                ui.checkbox(&mut self.low_latency, "low latency").on_hover_text("context estimators without their look-ahead frames");
+                ui.checkbox(&mut self.unsmoothed, "unsmoothed").on_hover_text("no causal low-pass: less latency, rougher motion");
+            });
             self.start_stop(ui, model, &mut events);
             self.meters(ui);
             let can_record = self.run.is_some();

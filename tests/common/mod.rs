@@ -224,6 +224,16 @@ pub fn site_landmark(lm: &talkface::mesh::io::landmarks::Landmarks, s: talkface:
 #[cfg(feature = "viewer")]
 pub mod viewer;
 
+/// The first `secs` of the WAV at `wav`, written (16-bit mono) to `out`:
+/// video tests render every frame of their audio, and a 2.4 s take is 143
+/// frames where 0.8 s is 48.
+pub fn short_clip(wav: &std::path::Path, secs: f64, out: &std::path::Path) -> PathBuf {
+    let mut s = talkface::audio::read_wav(wav, 0).unwrap();
+    s.samples.truncate((secs * s.sample_rate_hz as f64).round() as usize);
+    talkface::audio::write_wav_i16(out, &s).unwrap();
+    out.to_owned()
+}
+
 pub fn gpu_available(samples: u32) -> bool {
     match talkface::render::Renderer::headless(samples) {
         Ok(_) => true,

@@ -65,9 +65,10 @@ fn probe(mp4: &Path, stream: &str) -> std::collections::BTreeMap<String, String>
     String::from_utf8_lossy(&out.stdout).lines().filter_map(|l| l.split_once('=')).map(|(k, v)| (k.to_owned(), v.to_owned())).collect()
 }
 
+/// A model and 0.8 s of a take's speech (48 frames at 60 frames/s).
 fn setup(dir: &Path) -> (PathBuf, PathBuf) {
     let (c, m) = common::synth_corpus_and_model(dir, "m.tfmodel");
-    (c.join("audio/spk1_s01_t3.wav"), m)
+    (common::short_clip(&c.join("audio/spk1_s01_t3.wav"), 0.8, &dir.join("clip.wav")), m)
 }
 
 #[test]
@@ -310,7 +311,8 @@ fn export_mp4_renders_the_chosen_estimator() {
     }
     let dir = tempfile::tempdir().unwrap();
     let (c, m) = common::synth_corpus_and_model(dir.path(), "m.tfmodel");
-    let (wav, tracks) = (c.join("audio/spk1_s01_t3.wav"), c.join("tracks/spk1_s01_t3.csv"));
+    let wav = common::short_clip(&c.join("audio/spk1_s01_t3.wav"), 0.8, &dir.path().join("clip.wav"));
+    let tracks = c.join("tracks/spk1_s01_t3.csv");
     for (extra, panes) in [(vec![], 1), (vec!["--tracks", tracks.to_str().unwrap()], 2)] {
         let mp4 = dir.path().join(format!("est{panes}.mp4"));
         let mut args = vec!["export", "--model", m.to_str().unwrap(), "--audio", wav.to_str().unwrap(), "--estimator", "linear"];

@@ -67,9 +67,10 @@ fn file_menu_exports_an_mp4_with_sound() {
     }
     let dir = tempfile::tempdir().unwrap();
     let (c, m) = common::synth_corpus_and_model(dir.path(), "spk1.tfmodel");
-    let wav = c.join("audio/spk1_s01_t3.wav");
-    let options =
-        ViewerOptions { corpus: Some(c), utterance: Some("spk1_s01_t3".into()), models: vec![m], muted: true, ..Default::default() };
+    // 0.8 s of the take's speech with the model's estimates (no measured
+    // pane): every frame is rendered, and the whole take took 46 s.
+    let wav = common::short_clip(&c.join("audio/spk1_s01_t3.wav"), 0.8, &dir.path().join("clip.wav"));
+    let options = ViewerOptions { audio: Some(wav.clone()), models: vec![m], muted: true, ..Default::default() };
     let mut h = common::viewer::app_harness(options, false);
     h.run();
     h.get_by_label("File").click();
