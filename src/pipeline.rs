@@ -677,27 +677,14 @@ pub fn score_by_label(model: &FaceModel, data: &SpeakerData, corpus: &Corpus, sp
 impl LabelReport {
     /// The table: one row per class, frames then RMSE and r of each estimator.
     pub fn table(&self, units: &str) -> String {
-        let mut rows = vec![std::iter::once("class".to_string())
-            .chain(std::iter::once("frames".into()))
-            .chain(self.estimators.iter().flat_map(|(e, _)| [format!("{e} RMSE ({units})"), format!("{e} r")]))
-            .collect::<Vec<_>>()];
-        let classes: Vec<&crate::eval::labels::ClassScore> = self.estimators.first().map(|(_, s)| s.iter().collect()).unwrap_or_default();
-        for (i, c) in classes.iter().enumerate() {
-            let mut row = vec![c.class.clone(), c.frames.to_string()];
-            for (_, scores) in &self.estimators {
-                let s = &scores[i];
-                row.push(s.rmse.map_or("-".into(), |v| format!("{v:.3}")));
-                row.push(s.r.map_or("-".into(), |v| format!("{v:.3}")));
-            }
-            rows.push(row);
-        }
+        let columns: Vec<(String, &[crate::eval::labels::ClassScore])> = self.estimators.iter().map(|(e, s)| (e.clone(), &s[..])).collect();
         format!(
             "by label: tier {} ({}), speaker {}, {} held-out takes\n{}",
             self.tier,
             self.alphabet.name(),
             self.speaker,
             self.utterances,
-            crate::eval::format_table(&rows, 1)
+            crate::eval::labels::class_table(&columns, units)
         )
     }
 }

@@ -241,7 +241,12 @@ impl Study {
 
     /// The best row by mean global r (the first of equals).
     pub fn best(&self) -> Option<&StudyRow> {
-        self.rows.iter().filter(|r| r.result.global.is_some()).fold(None, |best: Option<&StudyRow>, r| match best {
+        self.best_where(|_| true)
+    }
+
+    /// [`Self::best`] among the rows `keep` accepts.
+    fn best_where(&self, keep: impl Fn(&StudyRow) -> bool) -> Option<&StudyRow> {
+        self.rows.iter().filter(|r| r.result.global.is_some() && keep(r)).fold(None, |best: Option<&StudyRow>, r| match best {
             Some(b) if b.result.global.unwrap().mean >= r.result.global.unwrap().mean => Some(b),
             _ => Some(r),
         })
@@ -255,30 +260,14 @@ impl Study {
         let mut speakers: Vec<&str> = self.rows.iter().map(|r| r.result.speaker.as_str()).collect();
         speakers.dedup();
         for sp in speakers {
-            let best = self.rows.iter().filter(|r| r.result.speaker == sp && r.result.global.is_some()).fold(None, |b: Option<&StudyRow>, r| {
-                match b {
-                    Some(b) if b.result.global.unwrap().mean >= r.result.global.unwrap().mean => Some(b),
-                    _ => Some(r),
-                }
-            });
+            let best = self.best_where(|r| r.result.speaker == sp);
             let mut shown: Vec<&StudyRow> = self.paper_neural(sp).into_iter().chain(best).filter(|r| !r.by_label.is_empty()).collect();
             shown.dedup_by(|a, b| std::ptr::eq(*a, *b));
-            let Some(first) = shown.first() else { continue };
-            let name = |r: &StudyRow| format!("{} {} ±{}", r.features, r.result.estimator.name(), r.context);
-            let mut rows = vec![["class".to_string(), "frames".into()]
-                .into_iter()
-                .chain(shown.iter().flat_map(|r| [format!("{} RMSE ({units})", name(r)), "r".into()]))
-                .collect::<Vec<_>>()];
-            for (i, c) in first.by_label.iter().enumerate() {
-                let mut row = vec![c.class.clone(), c.frames.to_string()];
-                for r in &shown {
-                    let s = &r.by_label[i];
-                    row.push(s.rmse.map_or("-".into(), |v| format!("{v:.3}")));
-                    row.push(s.r.map_or("-".into(), |v| format!("{v:.3}")));
-                }
-                rows.push(row);
+            let columns: Vec<(String, &[ClassScore])> =
+                shown.iter().map(|r| (format!("{} {} ±{}", r.features, r.result.estimator.name(), r.context), &r.by_label[..])).collect();
+            if !columns.is_empty() {
+                out.push_str(&format!("\nby label, speaker {sp}:\n{}", crate::eval::labels::class_table(&columns, units)));
             }
-            out.push_str(&format!("\nby label, speaker {sp}:\n{}", eval::format_table(&rows, 1)));
         }
         out
     }

@@ -410,7 +410,8 @@ pub fn eval(args: EvalCmd) -> anyhow::Result<ExitCode> {
     }
     let corpus = Corpus::open(&args.corpus)?;
     let by_label = label_spec(args.by_label.as_deref(), args.alphabet, args.label_classes.as_deref())?;
-    let mut scored: Vec<(FaceModel, PathBuf)> = Vec::new();
+    // The models scored, with their data where it was loaded already (--model).
+    let mut scored: Vec<(FaceModel, PathBuf, Option<pipeline::SpeakerData>)> = Vec::new();
     let (report, warnings) = match &args.model {
         Some(path) => {
             let model = FaceModel::load(path)?;
@@ -432,9 +433,11 @@ pub fn eval(args: EvalCmd) -> anyhow::Result<ExitCode> {
                     );
                 }
             }
-            let out = pipeline::evaluate_model(&model, path, &corpus, args.train.test_take)?;
-            scored.push((model, path.clone()));
-            out
+            let data = pipeline::model_data(&model, path, &corpus, args.train.test_take)?;
+            let report = talkface::eval::Report::new(&corpus.name, pipeline::score(&model, &data)?);
+            let warnings = data.warnings.clone();
+            scored.push((model, path.clone(), Some(data)));
+            (report, warnings)
         }
         None => {
             let params = args.train.params();
@@ -444,7 +447,7 @@ pub fn eval(args: EvalCmd) -> anyhow::Result<ExitCode> {
                 Some(folds) => pipeline::cross_validate(&corpus, &params, &config, folds, &bars)?,
                 None => {
                     let (report, models, warnings) = pipeline::experiment(&corpus, &params, &config, args.train.test_take, &bars)?;
-                    scored.extend(models.into_iter().map(|m| (m, args.corpus.join("corpus.toml"))));
+                    scored.extend(models.into_iter().map(|m| (m, args.corpus.join("corpus.toml"), None)));
                     (report, warnings)
                 }
             }
@@ -454,9 +457,13 @@ pub fn eval(args: EvalCmd) -> anyhow::Result<ExitCode> {
     print!("{}", report.table());
     let mut label_reports = Vec::new();
     if let Some(spec) = &by_label {
-        for (model, path) in &scored {
-            let data = pipeline::model_data(model, path, &corpus, args.train.test_take)?;
-            let r = pipeline::score_by_label(model, &data, &corpus, spec)?;
+        for (model, path, data) in scored {
+            // The experiment's data are its own; they are loaded again here.
+            let data = match data {
+                Some(d) => d,
+                None => pipeline::model_data(&model, &path, &corpus, args.train.test_take)?,
+            };
+            let r = pipeline::score_by_label(&model, &data, &corpus, spec)?;
             print!("\n{}", r.table(&corpus.units));
             label_reports.push(r);
         }

@@ -285,6 +285,25 @@ impl ClassPool {
     }
 }
 
+/// The by-label table: a row per class (those of the first column), its
+/// frames, then the RMSE and r of each named column of scores (estimators,
+/// or study rows), all over the same classes and frames.
+pub fn class_table(columns: &[(String, &[ClassScore])], units: &str) -> String {
+    let mut header = vec!["class".to_string(), "frames".into()];
+    header.extend(columns.iter().flat_map(|(name, _)| [format!("{name} RMSE ({units})"), format!("{name} r")]));
+    let mut rows = vec![header];
+    let cell = |v: Option<f64>| v.map_or("-".into(), |v| format!("{v:.3}"));
+    for (i, c) in columns.first().map_or(&[][..], |(_, s)| *s).iter().enumerate() {
+        let mut row = vec![c.class.clone(), c.frames.to_string()];
+        for (_, scores) in columns {
+            row.push(cell(scores[i].rmse));
+            row.push(cell(scores[i].r));
+        }
+        rows.push(row);
+    }
+    super::format_table(&rows, 1)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -249,8 +249,13 @@ pub fn gpu_available(samples: u32) -> bool {
 /// `dir/corpus` and the paper's model trained on it, saved as `dir/model_file`:
 /// (corpus dir, model path).
 pub fn synth_corpus_and_model(dir: &std::path::Path, model_file: &str) -> (PathBuf, PathBuf) {
+    synth_corpus_and_model_with(dir, model_file, &talkface::model::TrainParams::default())
+}
+
+/// [`synth_corpus_and_model`] trained with `train`.
+pub fn synth_corpus_and_model_with(dir: &std::path::Path, model_file: &str, train: &talkface::model::TrainParams) -> (PathBuf, PathBuf) {
     use talkface::corpus::{Corpus, HoldOut};
-    use talkface::model::{Quiet, TrainParams};
+    use talkface::model::Quiet;
     use talkface::synth::{self, SynthParams};
     let params = SynthParams { speakers: 1, sentences: 2, takes: 3, ..SynthParams::default() };
     let c = dir.join("corpus");
@@ -258,7 +263,7 @@ pub fn synth_corpus_and_model(dir: &std::path::Path, model_file: &str) -> (PathB
     let corpus = Corpus::open(&c).unwrap();
     let f = talkface::features::FeatureConfig { frame_rate_hz: corpus.frame_rate_hz, ..Default::default() };
     let data = talkface::pipeline::SpeakerData::load(&corpus, &corpus.speakers()[0], &f, HoldOut::Largest).unwrap();
-    let model = TrainParams::default().fit(&data.train_set().unwrap(), &Quiet).unwrap();
+    let model = train.fit(&data.train_set().unwrap(), &Quiet).unwrap();
     let m = dir.join(model_file);
     model.save(&m).unwrap();
     (c, m)

@@ -11,7 +11,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use talkface::live::{FramePipeline, LatencyMode, Output, Pace, Session, WavSource};
-use talkface::model::{Estimator, FaceModel, Quiet, TrainParams};
+use talkface::model::{Estimator, FaceModel, TrainParams};
 use talkface::smooth::SmoothMode;
 
 use crate::common::{read_numeric_csv, run_talkface};
@@ -19,18 +19,9 @@ use crate::common::{read_numeric_csv, run_talkface};
 /// A synthetic corpus and a model with the paper's estimators, ridge and
 /// the TCN (±2 frames of context for ridge): (model path, one utterance's WAV).
 fn model_with_context(dir: &Path) -> (PathBuf, PathBuf) {
-    use talkface::corpus::{Corpus, HoldOut};
-    use talkface::synth::{self, SynthParams};
-    let params = SynthParams { speakers: 1, sentences: 2, takes: 3, ..SynthParams::default() };
-    let c = dir.join("corpus");
-    synth::write_corpus(&synth::generate(&params).unwrap(), &c, false).unwrap();
-    let corpus = Corpus::open(&c).unwrap();
-    let f = talkface::features::FeatureConfig { frame_rate_hz: corpus.frame_rate_hz, ..Default::default() };
-    let data = talkface::pipeline::SpeakerData::load(&corpus, &corpus.speakers()[0], &f, HoldOut::Largest).unwrap();
     let train = TrainParams { extra: vec![Estimator::Ridge, Estimator::Tcn], context: 2, ..TrainParams::default() };
-    let model = train.fit(&data.train_set().unwrap(), &Quiet).unwrap();
-    let m = dir.join("m.tfmodel");
-    model.save(&m).unwrap();
+    let (c, m) = crate::common::synth_corpus_and_model_with(dir, "m.tfmodel", &train);
+    let corpus = talkface::corpus::Corpus::open(&c).unwrap();
     (m, corpus.utterances[0].audio_path.clone())
 }
 
